@@ -1,0 +1,1 @@
+//! Q-learning tracker and Mellinger conversion (work in progress).

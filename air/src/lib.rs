@@ -1,0 +1,9 @@
+//! rrtqx-air: the airborne stack.
+//!
+//! - [`planner`]: the dynamic RRTˣ replanner (pure: budgets and time are
+//!   arguments).
+//! - [`control`]: the continuous-time Q-learning actor-critic and the
+//!   Mellinger conversion (pure: state, reference and time are arguments).
+
+pub mod control;
+pub mod planner;

@@ -1,0 +1,1 @@
+//! RRTˣ replanner (work in progress).

@@ -1,0 +1,228 @@
+//! Geometry shared by planner, sim and ground: the arena (flight volume),
+//! obstacle shapes in the ENU world frame, and exact clearance queries.
+//!
+//! Shapes are plain data (serde) so they travel in messages and scenario
+//! files; the exact distance queries go through `parry3d-f64` so that the
+//! planner's inflated-obstacle checks and the sim's collision judge agree on
+//! one geometry. Vertical cylinders are parry cylinders (axis y) rotated so
+//! their axis is world z.
+
+use nalgebra::Vector3;
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::query;
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, SharedShape};
+use serde::{Deserialize, Serialize};
+
+/// A position or vector in the ENU world frame, metres.
+pub type Vec3 = Vector3<f64>;
+
+/// The flight volume (geofence): an axis-aligned box in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Arena {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Arena {
+    pub fn min_world(&self) -> Vec3 {
+        Vec3::from(self.min)
+    }
+    pub fn max_world(&self) -> Vec3 {
+        Vec3::from(self.max)
+    }
+    /// Is `p_world` inside the arena, at least `margin` from every face?
+    pub fn contains(&self, p_world: &Vec3, margin: f64) -> bool {
+        (0..3).all(|i| p_world[i] >= self.min[i] + margin && p_world[i] <= self.max[i] - margin)
+    }
+    /// Distance from `p_world` to the nearest arena face (negative outside).
+    pub fn clearance(&self, p_world: &Vec3) -> f64 {
+        (0..3)
+            .map(|i| (p_world[i] - self.min[i]).min(self.max[i] - p_world[i]))
+            .fold(f64::INFINITY, f64::min)
+    }
+    pub fn volume(&self) -> f64 {
+        (0..3).map(|i| (self.max[i] - self.min[i]).max(0.0)).product()
+    }
+}
+
+/// An obstacle shape, centred on its obstacle's `center`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Shape {
+    /// Axis-aligned box.
+    Box {
+        half_extents: [f64; 3],
+    },
+    Sphere {
+        radius: f64,
+    },
+    /// Cylinder with a vertical (world z) axis.
+    Cylinder {
+        radius: f64,
+        half_height: f64,
+    },
+}
+
+impl Shape {
+    /// The scenario-file name of this kind.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Shape::Box { .. } => "box",
+            Shape::Sphere { .. } => "sphere",
+            Shape::Cylinder { .. } => "cylinder",
+        }
+    }
+
+    /// Half extents of the axis-aligned bounding box.
+    pub fn half_extents(&self) -> Vec3 {
+        match *self {
+            Shape::Box { half_extents } => Vec3::from(half_extents),
+            Shape::Sphere { radius } => Vec3::repeat(radius),
+            Shape::Cylinder { radius, half_height } => Vec3::new(radius, radius, half_height),
+        }
+    }
+
+    /// Every dimension finite and strictly positive.
+    pub fn is_valid(&self) -> bool {
+        let ok = |x: f64| x.is_finite() && x > 0.0;
+        match *self {
+            Shape::Box { half_extents } => half_extents.iter().all(|&x| ok(x)),
+            Shape::Sphere { radius } => ok(radius),
+            Shape::Cylinder { radius, half_height } => ok(radius) && ok(half_height),
+        }
+    }
+
+    /// Volume of the shape (m³).
+    pub fn volume(&self) -> f64 {
+        match *self {
+            Shape::Box { half_extents } => 8.0 * half_extents.iter().product::<f64>(),
+            Shape::Sphere { radius } => 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+            Shape::Cylinder { radius, half_height } => {
+                std::f64::consts::PI * radius * radius * 2.0 * half_height
+            }
+        }
+    }
+
+    /// The parry shape and its pose when centred at `center_world`.
+    pub fn to_parry(&self, center_world: &Vec3) -> (SharedShape, Pose) {
+        let t = Vector::new(center_world.x, center_world.y, center_world.z);
+        match *self {
+            Shape::Box { half_extents } => (
+                SharedShape::new(Cuboid::new(Vector::from_array(half_extents))),
+                Pose::from_translation(t),
+            ),
+            Shape::Sphere { radius } => {
+                (SharedShape::new(Ball::new(radius)), Pose::from_translation(t))
+            }
+            Shape::Cylinder { radius, half_height } => (
+                SharedShape::new(Cylinder::new(half_height, radius)),
+                // parry's cylinder axis is local y; turn it onto world z.
+                Pose::from_parts(t, Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2)),
+            ),
+        }
+    }
+}
+
+/// An obstacle in the world frame. `velocity_world` is non-zero for a tracked
+/// (moving) obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Obstacle {
+    pub id: String,
+    pub shape: Shape,
+    pub center: [f64; 3],
+    pub velocity: [f64; 3],
+}
+
+impl Obstacle {
+    pub fn new(id: impl Into<String>, shape: Shape, center_world: Vec3) -> Self {
+        Obstacle { id: id.into(), shape, center: center_world.into(), velocity: [0.0; 3] }
+    }
+    pub fn center_world(&self) -> Vec3 {
+        Vec3::from(self.center)
+    }
+    pub fn velocity_world(&self) -> Vec3 {
+        Vec3::from(self.velocity)
+    }
+    pub fn is_moving(&self) -> bool {
+        self.velocity.iter().any(|v| *v != 0.0)
+    }
+    /// An exact collider for clearance queries.
+    pub fn collider(&self) -> Collider {
+        Collider::new(&self.shape, &self.center_world())
+    }
+}
+
+/// A parry shape at its world pose, for exact distance queries.
+#[derive(Clone)]
+pub struct Collider {
+    pub shape: SharedShape,
+    pub world_from_shape: Pose,
+}
+
+impl Collider {
+    pub fn new(shape: &Shape, center_world: &Vec3) -> Self {
+        let (shape, world_from_shape) = shape.to_parry(center_world);
+        Collider { shape, world_from_shape }
+    }
+
+    /// Distance from `p_world` to the shape's surface (0 inside).
+    pub fn point_distance(&self, p_world: &Vec3) -> f64 {
+        let p = Vector::new(p_world.x, p_world.y, p_world.z);
+        self.shape.distance_to_point(&self.world_from_shape, p, true)
+    }
+
+    /// Exact distance between the segment `a_world`–`b_world` and the shape
+    /// (0 when they touch or overlap).
+    pub fn segment_distance(&self, a_world: &Vec3, b_world: &Vec3) -> f64 {
+        let seg = Segment::new(
+            Vector::new(a_world.x, a_world.y, a_world.z),
+            Vector::new(b_world.x, b_world.y, b_world.z),
+        );
+        // Every shape here is convex with a support map, so the default
+        // dispatcher always answers; keep the conservative answer otherwise.
+        query::distance(&Pose::IDENTITY, &seg, &self.world_from_shape, self.shape.as_ref())
+            .map_or(0.0, |d| d.distance)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_point_distance_is_exact() {
+        let c =
+            Collider::new(&Shape::Box { half_extents: [0.5, 1.0, 2.0] }, &Vec3::new(1.0, 0.0, 0.0));
+        assert!((c.point_distance(&Vec3::new(3.0, 0.0, 0.0)) - 1.5).abs() < 1e-9);
+        assert_eq!(c.point_distance(&Vec3::new(1.0, 0.5, 0.0)), 0.0);
+    }
+
+    #[test]
+    fn cylinder_axis_is_vertical() {
+        let c = Collider::new(
+            &Shape::Cylinder { radius: 0.5, half_height: 2.0 },
+            &Vec3::new(0.0, 0.0, 2.0),
+        );
+        // 1.5 m above the centre is still inside (half height 2).
+        assert_eq!(c.point_distance(&Vec3::new(0.0, 0.0, 3.5)), 0.0);
+        // 1 m to the side is 0.5 outside the radius.
+        assert!((c.point_distance(&Vec3::new(1.0, 0.0, 2.0)) - 0.5).abs() < 1e-6);
+        assert!((c.point_distance(&Vec3::new(0.0, 0.0, 5.0)) - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn segment_distance_passes_beside_a_sphere() {
+        let c = Collider::new(&Shape::Sphere { radius: 1.0 }, &Vec3::zeros());
+        let d = c.segment_distance(&Vec3::new(-5.0, 2.0, 0.0), &Vec3::new(5.0, 2.0, 0.0));
+        assert!((d - 1.0).abs() < 1e-6, "{d}");
+        let hit = c.segment_distance(&Vec3::new(-5.0, 0.5, 0.0), &Vec3::new(5.0, 0.5, 0.0));
+        assert_eq!(hit, 0.0);
+    }
+
+    #[test]
+    fn arena_clearance_and_contains() {
+        let a = Arena { min: [0.0; 3], max: [4.0, 4.0, 2.0] };
+        assert!(a.contains(&Vec3::new(1.0, 1.0, 1.0), 0.5));
+        assert!(!a.contains(&Vec3::new(1.0, 1.0, 1.8), 0.5));
+        assert!((a.clearance(&Vec3::new(1.0, 3.5, 1.0)) - 0.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,13 @@
+//! rrtqx-common: what every rrtqx process shares.
+//!
+//! - [`geometry`]: the arena and obstacle shapes in the ENU world frame, with
+//!   exact clearance queries (parry3d-f64).
+//! - [`scenario`]: the scenario file contract (`scenarios/*.toml`) and its
+//!   validation.
+//! - [`msg`]: the message catalogue, postcard behind a format-version byte.
+//! - [`keys`]: the key-expression catalogue, parameterised by vehicle id.
+//! - [`link`]: opening a Zenoh session from flags, and typed publishers and
+//!   subscribers that encode and decode through [`msg`].
+
+pub mod geometry;
+pub mod scenario;

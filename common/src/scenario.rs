@@ -1,0 +1,464 @@
+//! The scenario file contract (`scenarios/*.toml`, ../shared/DESIGN.md §5).
+//!
+//! [`ScenarioFile`] mirrors the TOML exactly (every field of the contract,
+//! plus the sim-only `[sim]` table); [`Scenario::load`] / [`Scenario::parse`]
+//! validate it into typed values and report the file, the field and the
+//! reason of the first problem found. `air` reads only the arena, the
+//! vehicle radius and the obstacles; the rest is the sim's truth and the
+//! ground's script.
+
+use crate::geometry::{Arena, Obstacle, Shape, Vec3};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A scenario problem: which file, which field, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {field}: {reason}")]
+pub struct ScenarioError {
+    pub file: String,
+    pub field: String,
+    pub reason: String,
+}
+
+/// The raw TOML document.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScenarioFile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub arena: Arena,
+    pub vehicle: VehicleSpec,
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<ObstacleSpec>,
+    #[serde(default, rename = "step")]
+    pub steps: Vec<StepSpec>,
+    #[serde(default)]
+    pub expect: Option<Expect>,
+    #[serde(default)]
+    pub sim: SimSpec,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct VehicleSpec {
+    /// Collision radius (m).
+    pub radius: f64,
+    pub start: [f64; 3],
+    /// Sim truth only; air never reads it.
+    #[serde(default = "default_mass")]
+    pub mass_kg: f64,
+    /// Steady wind (m/s, world frame), sim only.
+    #[serde(default)]
+    pub wind: Option<[f64; 3]>,
+}
+
+fn default_mass() -> f64 {
+    0.73
+}
+
+/// Sim-only disturbances and sensing; every field has a default.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SimSpec {
+    /// Standard deviation of the wind gusts (m/s), first-order filtered.
+    pub gust_std: f64,
+    /// Gust correlation time (s).
+    pub gust_tau_s: f64,
+    /// Fraction of the available thrust lost per minute of flight.
+    pub battery_sag_per_min: f64,
+    /// Lowest fraction of full thrust the battery sags to.
+    pub battery_min_fraction: f64,
+    /// Vehicle state publication rate (Hz).
+    pub state_rate_hz: f64,
+    /// Standard deviation of position noise (m) and velocity noise (m/s).
+    pub position_noise_m: f64,
+    pub velocity_noise_mps: f64,
+    /// Added latency of published states (ms).
+    pub latency_ms: f64,
+}
+
+impl Default for SimSpec {
+    fn default() -> Self {
+        SimSpec {
+            gust_std: 0.0,
+            gust_tau_s: 1.0,
+            battery_sag_per_min: 0.0,
+            battery_min_fraction: 0.6,
+            state_rate_hz: 125.0,
+            position_noise_m: 0.0,
+            velocity_noise_mps: 0.0,
+            latency_ms: 0.0,
+        }
+    }
+}
+
+/// An obstacle as written in the file (flat: the kind picks the fields).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ObstacleSpec {
+    pub id: String,
+    pub kind: String,
+    pub center: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_extents: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_height: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[f64; 3]>,
+}
+
+impl ObstacleSpec {
+    /// The typed obstacle, or (field, reason).
+    pub fn to_obstacle(&self) -> Result<Obstacle, (String, String)> {
+        let need = |name: &str, v: Option<f64>| -> Result<f64, (String, String)> {
+            let v = v.ok_or_else(|| (name.to_string(), format!("a {} needs {name}", self.kind)))?;
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err((name.to_string(), format!("must be positive, got {v}")))
+            }
+        };
+        let shape = match self.kind.as_str() {
+            "box" => {
+                let h = self.half_extents.ok_or_else(|| {
+                    ("half_extents".to_string(), "a box needs half_extents".to_string())
+                })?;
+                for v in h {
+                    need("half_extents", Some(v))?;
+                }
+                Shape::Box { half_extents: h }
+            }
+            "sphere" => Shape::Sphere { radius: need("radius", self.radius)? },
+            "cylinder" => Shape::Cylinder {
+                radius: need("radius", self.radius)?,
+                half_height: need("half_height", self.half_height)?,
+            },
+            other => {
+                return Err((
+                    "kind".into(),
+                    format!("unknown kind '{other}' (expected box, sphere or cylinder)"),
+                ))
+            }
+        };
+        if self.id.is_empty() {
+            return Err(("id".into(), "must not be empty".into()));
+        }
+        if !self.center.iter().all(|v| v.is_finite()) {
+            return Err(("center".into(), "must be finite".into()));
+        }
+        let velocity = self.velocity.unwrap_or([0.0; 3]);
+        if !velocity.iter().all(|v| v.is_finite()) {
+            return Err(("velocity".into(), "must be finite".into()));
+        }
+        Ok(Obstacle { id: self.id.clone(), shape, center: self.center, velocity })
+    }
+
+    /// The file form of a typed obstacle.
+    pub fn from_obstacle(o: &Obstacle) -> Self {
+        let mut spec = ObstacleSpec {
+            id: o.id.clone(),
+            kind: o.shape.kind().to_string(),
+            center: o.center,
+            velocity: o.is_moving().then_some(o.velocity),
+            ..Default::default()
+        };
+        match o.shape {
+            Shape::Box { half_extents } => spec.half_extents = Some(half_extents),
+            Shape::Sphere { radius } => spec.radius = Some(radius),
+            Shape::Cylinder { radius, half_height } => {
+                spec.radius = Some(radius);
+                spec.half_height = Some(half_height);
+            }
+        }
+        spec
+    }
+}
+
+/// A script step as written in the file.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct StepSpec {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_s: Option<f64>,
+    pub command: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub altitude: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacle: Option<ObstacleSpec>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub id: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
+}
+
+/// What a run must show.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Expect {
+    /// reached | rejected | blocked | landed
+    pub outcome: String,
+    pub within_s: f64,
+    #[serde(default)]
+    pub max_collisions: u32,
+}
+
+/// A validated script command.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    Takeoff { altitude: f64 },
+    Goto { position: Vec3 },
+    Loiter,
+    Land,
+    MapAdd { obstacle: Obstacle },
+    MapRemove { id: String },
+    MapMove { id: String, center: Vec3 },
+    Wait { seconds: f64 },
+}
+
+impl Command {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Command::Takeoff { .. } => "takeoff",
+            Command::Goto { .. } => "goto",
+            Command::Loiter => "loiter",
+            Command::Land => "land",
+            Command::MapAdd { .. } => "map-add",
+            Command::MapRemove { .. } => "map-remove",
+            Command::MapMove { .. } => "map-move",
+            Command::Wait { .. } => "wait",
+        }
+    }
+    pub fn is_map_edit(&self) -> bool {
+        matches!(self, Command::MapAdd { .. } | Command::MapRemove { .. } | Command::MapMove { .. })
+    }
+}
+
+/// A validated step: run at `at_s` sim time, or in order when `None`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    pub at_s: Option<f64>,
+    pub command: Command,
+}
+
+/// Expected outcome of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    Reached,
+    Rejected,
+    Blocked,
+    Landed,
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Where it was read from (for messages), or "<memory>".
+    pub source: PathBuf,
+    pub file: ScenarioFile,
+    pub obstacles: Vec<Obstacle>,
+    pub steps: Vec<Step>,
+    pub expect_outcome: Option<Outcome>,
+}
+
+impl Scenario {
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: path.display().to_string(),
+            field: "(file)".into(),
+            reason: e.to_string(),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate `text`; `source` only names it in errors.
+    pub fn parse(text: &str, source: &Path) -> Result<Scenario, ScenarioError> {
+        let file_name = source.display().to_string();
+        let err = |field: String, reason: String| ScenarioError {
+            file: file_name.clone(),
+            field,
+            reason,
+        };
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            let field = e
+                .span()
+                .map(|s| format!("line {}", text[..s.start].lines().count().max(1)))
+                .unwrap_or_else(|| "(document)".into());
+            err(field, e.message().to_string())
+        })?;
+        Self::validate(file, source).map_err(|(field, reason)| err(field, reason))
+    }
+
+    fn validate(file: ScenarioFile, source: &Path) -> Result<Scenario, (String, String)> {
+        let arena = file.arena;
+        for i in 0..3 {
+            if !(arena.min[i].is_finite() && arena.max[i].is_finite()) {
+                return Err(("arena".into(), "bounds must be finite".into()));
+            }
+            if arena.max[i] <= arena.min[i] {
+                return Err((
+                    format!("arena.max[{i}]"),
+                    format!("must exceed arena.min[{i}] ({} <= {})", arena.max[i], arena.min[i]),
+                ));
+            }
+        }
+        let v = &file.vehicle;
+        if !(v.radius.is_finite() && v.radius > 0.0) {
+            return Err(("vehicle.radius".into(), format!("must be positive, got {}", v.radius)));
+        }
+        if !(v.mass_kg.is_finite() && v.mass_kg > 0.0) {
+            return Err(("vehicle.mass_kg".into(), format!("must be positive, got {}", v.mass_kg)));
+        }
+        let start = Vec3::from(v.start);
+        if !arena.contains(&start, 0.0) {
+            return Err(("vehicle.start".into(), format!("{:?} is outside the arena", v.start)));
+        }
+        let obstacles = file
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                let o = spec.to_obstacle().map_err(|(f, r)| (format!("obstacle[{i}].{f}"), r))?;
+                check_inside(&arena, &o).map_err(|r| (format!("obstacle[{i}].center"), r))?;
+                Ok(o)
+            })
+            .collect::<Result<Vec<_>, (String, String)>>()?;
+        for (i, o) in obstacles.iter().enumerate() {
+            if obstacles[..i].iter().any(|p| p.id == o.id) {
+                return Err((format!("obstacle[{i}].id"), format!("duplicate id '{}'", o.id)));
+            }
+            // Standing on the ground is fine; inside the body is not.
+            if o.collider().point_distance(&start) < v.radius * 0.5 {
+                return Err((
+                    "vehicle.start".into(),
+                    format!("{:?} is inside obstacle '{}'", v.start, o.id),
+                ));
+            }
+        }
+        let steps = file
+            .steps
+            .iter()
+            .enumerate()
+            .map(|(i, s)| parse_step(&arena, s).map_err(|(f, r)| (format!("step[{i}].{f}"), r)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let expect_outcome = match &file.expect {
+            None => None,
+            Some(e) => {
+                if !(e.within_s.is_finite() && e.within_s > 0.0) {
+                    return Err(("expect.within_s".into(), "must be positive".into()));
+                }
+                Some(match e.outcome.as_str() {
+                    "reached" => Outcome::Reached,
+                    "rejected" => Outcome::Rejected,
+                    "blocked" => Outcome::Blocked,
+                    "landed" => Outcome::Landed,
+                    other => {
+                        return Err((
+                            "expect.outcome".into(),
+                            format!(
+                                "unknown outcome '{other}' (reached, rejected, blocked or landed)"
+                            ),
+                        ))
+                    }
+                })
+            }
+        };
+        let s = &file.sim;
+        if !(s.state_rate_hz.is_finite() && s.state_rate_hz > 0.0) {
+            return Err(("sim.state_rate_hz".into(), "must be positive".into()));
+        }
+        Ok(Scenario { source: source.to_path_buf(), obstacles, steps, expect_outcome, file })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.file.name
+    }
+    pub fn arena(&self) -> Arena {
+        self.file.arena
+    }
+    pub fn vehicle_radius(&self) -> f64 {
+        self.file.vehicle.radius
+    }
+    pub fn start(&self) -> Vec3 {
+        Vec3::from(self.file.vehicle.start)
+    }
+    /// The first goto goal of the script, if any.
+    pub fn first_goal(&self) -> Option<Vec3> {
+        self.steps.iter().find_map(|s| match s.command {
+            Command::Goto { position } => Some(position),
+            _ => None,
+        })
+    }
+}
+
+fn check_inside(arena: &Arena, o: &Obstacle) -> Result<(), String> {
+    if arena.contains(&o.center_world(), 0.0) {
+        Ok(())
+    } else {
+        Err(format!("obstacle '{}' at {:?} is outside the arena", o.id, o.center))
+    }
+}
+
+fn parse_step(arena: &Arena, s: &StepSpec) -> Result<Step, (String, String)> {
+    if let Some(t) = s.at_s {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(("at_s".into(), format!("must be a non-negative time, got {t}")));
+        }
+    }
+    let missing = |f: &str| (f.to_string(), format!("'{}' needs {f}", s.command));
+    let command = match s.command.as_str() {
+        "takeoff" => {
+            let altitude = s.altitude.unwrap_or(1.0);
+            if !(altitude.is_finite() && altitude > 0.0 && altitude <= arena.max[2] - arena.min[2])
+            {
+                return Err((
+                    "altitude".into(),
+                    format!("{altitude} m does not fit the arena's height"),
+                ));
+            }
+            Command::Takeoff { altitude }
+        }
+        "goto" => {
+            let p = Vec3::from(s.position.ok_or_else(|| missing("position"))?);
+            if !arena.contains(&p, 0.0) {
+                return Err(("position".into(), format!("goal {:?} is outside the arena", p.as_slice())));
+            }
+            Command::Goto { position: p }
+        }
+        "loiter" => Command::Loiter,
+        "land" => Command::Land,
+        "map-add" => {
+            let spec = s.obstacle.as_ref().ok_or_else(|| missing("obstacle"))?;
+            let obstacle = spec.to_obstacle().map_err(|(f, r)| (format!("obstacle.{f}"), r))?;
+            check_inside(arena, &obstacle).map_err(|r| ("obstacle.center".to_string(), r))?;
+            Command::MapAdd { obstacle }
+        }
+        "map-remove" => Command::MapRemove { id: s.id.clone().ok_or_else(|| missing("id"))? },
+        "map-move" => {
+            let id = s.id.clone().ok_or_else(|| missing("id"))?;
+            let center = Vec3::from(s.center.ok_or_else(|| missing("center"))?);
+            if !arena.contains(&center, 0.0) {
+                return Err(("center".into(), format!("{:?} is outside the arena", center.as_slice())));
+            }
+            Command::MapMove { id, center }
+        }
+        "wait" => {
+            let seconds = s.seconds.ok_or_else(|| missing("seconds"))?;
+            if !(seconds.is_finite() && seconds >= 0.0) {
+                return Err(("seconds".into(), format!("must be non-negative, got {seconds}")));
+            }
+            Command::Wait { seconds }
+        }
+        other => {
+            return Err((
+                "command".into(),
+                format!(
+                    "unknown step command '{other}' (takeoff, goto, loiter, land, map-add, map-remove, map-move, wait)"
+                ),
+            ))
+        }
+    };
+    Ok(Step { at_s: s.at_s, command })
+}

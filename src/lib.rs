@@ -1,0 +1,1 @@
+//! rrtqx: end-to-end tests live in tests/.
