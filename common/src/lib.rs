@@ -10,4 +10,7 @@
 //!   subscribers that encode and decode through [`msg`].
 
 pub mod geometry;
+pub mod keys;
+pub mod link;
+pub mod msg;
 pub mod scenario;

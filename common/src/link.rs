@@ -1,0 +1,373 @@
+//! Zenoh link helpers: open a session from the command-line flags every rrtqx
+//! binary shares, and typed publishers, subscribers, queryables and queries
+//! that encode and decode through [`crate::msg`].
+//!
+//! Session configuration, in order: zenoh defaults (peer mode, multicast
+//! scouting on — the Wi-Fi case), then `--zenoh-config FILE` (JSON5), then
+//! explicit `--listen` / `--connect` endpoints. Giving any endpoint turns
+//! multicast scouting off (you said where your peers are); gossip scouting
+//! stays on so peers learn each other's locators through the ones they
+//! connect to (DEPENDENCIES.md: zenoh peers do not forward for each other).
+//!
+//! A payload that does not decode is counted per key and kind, and the first
+//! of each (key, kind) is logged; it never reaches the callback.
+
+use crate::keys::{BadVehicleId, Keys, Role};
+use crate::msg::{self, DecodeError, Message};
+use std::collections::HashMap;
+use std::marker::PhantomData;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::Wait;
+
+/// The flags every binary takes.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct LinkArgs {
+    /// Zenoh configuration file (JSON5); the flags below apply on top of it.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable). Any
+    /// explicit endpoint turns multicast scouting off.
+    #[arg(long = "listen", value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Endpoint of a peer or router to connect to (repeatable).
+    #[arg(long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Vehicle id: every key is under rrtqx/<vehicle-id>/.
+    #[arg(long, value_name = "ID", default_value = "uav1")]
+    pub vehicle_id: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error(transparent)]
+    VehicleId(#[from] BadVehicleId),
+    #[error("zenoh config {path}: {reason}")]
+    ConfigFile { path: String, reason: String },
+    #[error("zenoh config {key}: {reason}")]
+    Config { key: String, reason: String },
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    #[error("no reply on {key} within {timeout_ms} ms")]
+    NoReply { key: String, timeout_ms: u64 },
+    #[error("reply on {key}: {source}")]
+    BadReply { key: String, source: DecodeError },
+}
+
+fn zerr(e: zenoh::Error) -> LinkError {
+    LinkError::Zenoh(e.to_string())
+}
+
+/// The quality of service classes of DESIGN.md §3.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Qos {
+    /// vehicle/state, vehicle/setpoint: RealTime, express, drop when congested.
+    Control,
+    /// nav, map/edit, map/state, vehicle/command: InteractiveHigh, never dropped.
+    Command,
+    /// status, plan: Data, dropped when congested.
+    Status,
+    /// tree, learning, tracked visuals: DataLow, dropped when congested.
+    Telemetry,
+}
+
+impl Qos {
+    fn priority(self) -> Priority {
+        match self {
+            Qos::Control => Priority::RealTime,
+            Qos::Command => Priority::InteractiveHigh,
+            Qos::Status => Priority::Data,
+            Qos::Telemetry => Priority::DataLow,
+        }
+    }
+    fn congestion(self) -> CongestionControl {
+        match self {
+            Qos::Command => CongestionControl::Block,
+            _ => CongestionControl::Drop,
+        }
+    }
+}
+
+/// Build the Zenoh configuration the flags describe.
+pub fn config(args: &LinkArgs) -> Result<zenoh::Config, LinkError> {
+    let mut config = match &args.zenoh_config {
+        Some(path) => zenoh::Config::from_file(path).map_err(|e| LinkError::ConfigFile {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?,
+        None => {
+            let mut c = zenoh::Config::default();
+            set(&mut c, "mode", "\"peer\"")?;
+            c
+        }
+    };
+    let json_list = |v: &[String]| {
+        let quoted: Vec<String> = v.iter().map(|e| format!("{e:?}")).collect();
+        format!("[{}]", quoted.join(","))
+    };
+    if !args.listen.is_empty() {
+        set(&mut config, "listen/endpoints", &json_list(&args.listen))?;
+    }
+    if !args.connect.is_empty() {
+        set(&mut config, "connect/endpoints", &json_list(&args.connect))?;
+    }
+    if !args.listen.is_empty() || !args.connect.is_empty() {
+        set(&mut config, "scouting/multicast/enabled", "false")?;
+    }
+    Ok(config)
+}
+
+fn set(config: &mut zenoh::Config, key: &str, value: &str) -> Result<(), LinkError> {
+    config
+        .insert_json5(key, value)
+        .map_err(|e| LinkError::Config { key: key.to_string(), reason: e.to_string() })
+}
+
+/// Decode errors seen on this session, by key and kind.
+#[derive(Default)]
+pub struct DecodeStats {
+    counts: Mutex<HashMap<(String, &'static str), u64>>,
+}
+
+impl DecodeStats {
+    fn record(&self, key: &str, err: &DecodeError) {
+        let mut counts = self.counts.lock().unwrap_or_else(|p| p.into_inner());
+        let n = counts.entry((key.to_string(), err.kind())).or_insert(0);
+        *n += 1;
+        if *n == 1 {
+            tracing::warn!(%key, error = %err, "dropping a payload that does not decode (logged once per key and kind)");
+        }
+    }
+    /// Total decode errors on every key.
+    pub fn total(&self) -> u64 {
+        self.counts.lock().unwrap_or_else(|p| p.into_inner()).values().sum()
+    }
+    /// Decode errors on one key.
+    pub fn on_key(&self, key: &str) -> u64 {
+        let counts = self.counts.lock().unwrap_or_else(|p| p.into_inner());
+        counts.iter().filter(|((k, _), _)| k == key).map(|(_, n)| n).sum()
+    }
+}
+
+/// An open Zenoh session bound to one vehicle's keys.
+pub struct Link {
+    session: zenoh::Session,
+    keys: Keys,
+    stats: Arc<DecodeStats>,
+}
+
+/// A declared subscriber; dropping it undeclares.
+pub struct Subscription {
+    _inner: zenoh::pubsub::Subscriber<()>,
+}
+
+/// A declared queryable; dropping it undeclares.
+pub struct Service {
+    _inner: zenoh::query::Queryable<()>,
+}
+
+/// A liveliness token; dropping it tells the peers this process is gone.
+pub struct Alive {
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+/// A typed publisher.
+pub struct Publisher<M> {
+    inner: zenoh::pubsub::Publisher<'static>,
+    _m: PhantomData<fn(&M)>,
+}
+
+impl<M: Message> Publisher<M> {
+    pub fn put(&self, m: &M) -> Result<(), LinkError> {
+        self.inner.put(msg::encode(m)).wait().map_err(zerr)
+    }
+    /// Put an already-encoded payload (see [`msg::encode`]).
+    pub fn put_encoded(&self, bytes: Vec<u8>) -> Result<(), LinkError> {
+        self.inner.put(bytes).wait().map_err(zerr)
+    }
+}
+
+impl Link {
+    pub fn open(args: &LinkArgs) -> Result<Link, LinkError> {
+        let keys = Keys::new(&args.vehicle_id)?;
+        let session = zenoh::open(config(args)?).wait().map_err(zerr)?;
+        Ok(Link { session, keys, stats: Arc::new(DecodeStats::default()) })
+    }
+
+    pub fn keys(&self) -> &Keys {
+        &self.keys
+    }
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+    pub fn decode_stats(&self) -> &DecodeStats {
+        &self.stats
+    }
+
+    pub fn publisher<M: Message>(&self, key: &str, qos: Qos) -> Result<Publisher<M>, LinkError> {
+        let inner = self
+            .session
+            .declare_publisher(key.to_string())
+            .priority(qos.priority())
+            .congestion_control(qos.congestion())
+            .express(qos == Qos::Control)
+            .wait()
+            .map_err(zerr)?;
+        Ok(Publisher { inner, _m: PhantomData })
+    }
+
+    /// Call `on_message` with every payload on `key` that decodes as an `M`.
+    pub fn subscribe<M, F>(&self, key: &str, on_message: F) -> Result<Subscription, LinkError>
+    where
+        M: Message + 'static,
+        F: Fn(M) + Send + Sync + 'static,
+    {
+        let stats = self.stats.clone();
+        let k = key.to_string();
+        let inner = self
+            .session
+            .declare_subscriber(key.to_string())
+            .callback(move |sample| match msg::decode::<M>(&sample.payload().to_bytes()) {
+                Ok(m) => on_message(m),
+                Err(e) => stats.record(&k, &e),
+            })
+            .wait()
+            .map_err(zerr)?;
+        Ok(Subscription { _inner: inner })
+    }
+
+    /// Serve `key`: each query's payload is decoded as a `Req` and answered
+    /// with `handler`'s `Rep`. A request that does not decode is counted and
+    /// answered with `on_bad(error)` so the asker learns why.
+    pub fn serve<Req, Rep, F, B>(
+        &self,
+        key: &str,
+        handler: F,
+        on_bad: B,
+    ) -> Result<Service, LinkError>
+    where
+        Req: Message + 'static,
+        Rep: Message + 'static,
+        F: Fn(Req) -> Rep + Send + Sync + 'static,
+        B: Fn(&DecodeError) -> Rep + Send + Sync + 'static,
+    {
+        let stats = self.stats.clone();
+        let k = key.to_string();
+        let inner = self
+            .session
+            .declare_queryable(key.to_string())
+            .callback(move |query| {
+                let bytes = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+                let reply = match msg::decode::<Req>(&bytes) {
+                    Ok(req) => handler(req),
+                    Err(e) => {
+                        stats.record(&k, &e);
+                        on_bad(&e)
+                    }
+                };
+                if let Err(e) = query.reply(query.key_expr().clone(), msg::encode(&reply)).wait() {
+                    tracing::warn!(key = %k, error = %e, "could not send a reply");
+                }
+            })
+            .wait()
+            .map_err(zerr)?;
+        Ok(Service { _inner: inner })
+    }
+
+    /// Ask `key` and wait up to `timeout` for the first reply.
+    pub fn query<Req: Message, Rep: Message>(
+        &self,
+        key: &str,
+        req: &Req,
+        timeout: Duration,
+    ) -> Result<Rep, LinkError> {
+        let replies = self
+            .session
+            .get(key.to_string())
+            .payload(msg::encode(req))
+            .timeout(timeout)
+            .wait()
+            .map_err(zerr)?;
+        let no_reply =
+            || LinkError::NoReply { key: key.to_string(), timeout_ms: timeout.as_millis() as u64 };
+        // The handler closes when the timeout elapses or every replier answered.
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.into_result() {
+                return msg::decode::<Rep>(&sample.payload().to_bytes())
+                    .map_err(|source| LinkError::BadReply { key: key.to_string(), source });
+            }
+        }
+        Err(no_reply())
+    }
+
+    /// Declare this process alive as `role` for this vehicle.
+    pub fn declare_alive(&self, role: Role) -> Result<Alive, LinkError> {
+        let token =
+            self.session.liveliness().declare_token(self.keys.alive(role)).wait().map_err(zerr)?;
+        Ok(Alive { _token: token })
+    }
+
+    /// Call `on_change(alive)` whenever a process of `role` appears or goes
+    /// (also for those alive before this call).
+    pub fn watch_alive<F>(&self, role: Role, on_change: F) -> Result<Subscription, LinkError>
+    where
+        F: Fn(bool) + Send + Sync + 'static,
+    {
+        let inner = self
+            .session
+            .liveliness()
+            .declare_subscriber(self.keys.alive(role))
+            .history(true)
+            .callback(move |sample| on_change(sample.kind() == zenoh::sample::SampleKind::Put))
+            .wait()
+            .map_err(zerr)?;
+        Ok(Subscription { _inner: inner })
+    }
+
+    /// Close the session (flushes pending messages).
+    pub fn close(self) -> Result<(), LinkError> {
+        self.session.close().wait().map_err(zerr)
+    }
+}
+
+/// Loopback endpoint for a TCP port: `tcp/127.0.0.1:PORT`.
+pub fn loopback(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// Duration helper for CLI timeouts.
+pub fn millis(ms: u64) -> Duration {
+    Duration::from_millis(ms)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn explicit_endpoints_turn_multicast_off() {
+        let args = LinkArgs {
+            listen: vec![loopback(17447)],
+            connect: vec![loopback(17448)],
+            vehicle_id: "uav1".into(),
+            ..Default::default()
+        };
+        let c = config(&args).unwrap();
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert!(c.get_json("listen/endpoints").unwrap().contains("127.0.0.1:17447"));
+        assert!(c.get_json("connect/endpoints").unwrap().contains("127.0.0.1:17448"));
+    }
+
+    #[test]
+    fn bad_config_file_names_the_file() {
+        let args = LinkArgs {
+            zenoh_config: Some("/nonexistent/zenoh.json5".into()),
+            vehicle_id: "uav1".into(),
+            ..Default::default()
+        };
+        let e = config(&args).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/zenoh.json5"), "{e}");
+    }
+}

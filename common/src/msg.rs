@@ -1,0 +1,544 @@
+//! The message catalogue (../shared/DESIGN.md §3).
+//!
+//! Every payload on the wire is `[FORMAT_VERSION, type tag, postcard…]`. The
+//! type tag makes a payload sent to the wrong key a typed error instead of a
+//! silently misread value. [`decode`] never panics: garbled, truncated,
+//! foreign or other-version bytes and non-finite numbers all come back as a
+//! [`DecodeError`] naming what is wrong.
+//!
+//! Frames follow the house rule: world = ENU (x east, y north, z up),
+//! quaternions are `[w, x, y, z]` of `world_from_body` with body = FLU.
+
+use crate::geometry::{Arena, Obstacle, Shape};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// Bumped whenever any message's encoding changes.
+pub const FORMAT_VERSION: u8 = 1;
+
+/// Why a payload did not decode.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    #[error("empty payload")]
+    Empty,
+    #[error("format version {got}, this build speaks {expected}")]
+    Version { got: u8, expected: u8 },
+    #[error("payload is a {got}, expected a {expected}")]
+    WrongType { got: String, expected: &'static str },
+    #[error("malformed {message}: {reason}")]
+    Malformed { message: &'static str, reason: String },
+    #[error("{message}: {extra} trailing bytes")]
+    TrailingBytes { message: &'static str, extra: usize },
+    #[error("{message}.{field} is not finite")]
+    NonFinite { message: &'static str, field: &'static str },
+    #[error("{message}.{field}: {reason}")]
+    Invalid { message: &'static str, field: &'static str, reason: String },
+}
+
+impl DecodeError {
+    /// A short name of the kind of error, for counting and log-once.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            DecodeError::Empty => "empty",
+            DecodeError::Version { .. } => "version",
+            DecodeError::WrongType { .. } => "wrong-type",
+            DecodeError::Malformed { .. } => "malformed",
+            DecodeError::TrailingBytes { .. } => "trailing",
+            DecodeError::NonFinite { .. } => "non-finite",
+            DecodeError::Invalid { .. } => "invalid",
+        }
+    }
+}
+
+/// A message of the catalogue: a unique tag and validation of its fields.
+pub trait Message: Serialize + DeserializeOwned {
+    const TAG: u8;
+    const NAME: &'static str;
+    /// Checks that cannot be expressed in the type (finite numbers, ranges).
+    fn validate(&self) -> Result<(), DecodeError> {
+        Ok(())
+    }
+}
+
+/// Encode `m` with the version byte and type tag.
+pub fn encode<M: Message>(m: &M) -> Vec<u8> {
+    let mut out = vec![FORMAT_VERSION, M::TAG];
+    // postcard only fails on a full fixed buffer or unsupported serde
+    // features (none used by the catalogue); the Vec flavour grows.
+    postcard::to_io(m, &mut out).expect("catalogue messages always encode");
+    out
+}
+
+/// Decode and validate a payload that must be an `M`.
+pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
+    let (&version, rest) = bytes.split_first().ok_or(DecodeError::Empty)?;
+    if version != FORMAT_VERSION {
+        return Err(DecodeError::Version { got: version, expected: FORMAT_VERSION });
+    }
+    let (&tag, body) = rest
+        .split_first()
+        .ok_or(DecodeError::Malformed { message: M::NAME, reason: "no type tag".into() })?;
+    if tag != M::TAG {
+        return Err(DecodeError::WrongType { got: tag_name(tag), expected: M::NAME });
+    }
+    let (m, extra) = postcard::take_from_bytes::<M>(body)
+        .map_err(|e| DecodeError::Malformed { message: M::NAME, reason: e.to_string() })?;
+    if !extra.is_empty() {
+        return Err(DecodeError::TrailingBytes { message: M::NAME, extra: extra.len() });
+    }
+    m.validate()?;
+    Ok(m)
+}
+
+fn tag_name(tag: u8) -> String {
+    let name = match tag {
+        NavRequest::TAG => NavRequest::NAME,
+        NavReply::TAG => NavReply::NAME,
+        MapEdit::TAG => MapEdit::NAME,
+        TrackedObstacles::TAG => TrackedObstacles::NAME,
+        MapSnapshot::TAG => MapSnapshot::NAME,
+        VehicleState::TAG => VehicleState::NAME,
+        AttitudeThrust::TAG => AttitudeThrust::NAME,
+        VehicleCommand::TAG => VehicleCommand::NAME,
+        NavStatus::TAG => NavStatus::NAME,
+        Plan::TAG => Plan::NAME,
+        TreeSnapshot::TAG => TreeSnapshot::NAME,
+        LearningStatus::TAG => LearningStatus::NAME,
+        _ => return format!("unknown type tag {tag}"),
+    };
+    name.to_string()
+}
+
+// ---------------------------------------------------------------- checks
+
+struct Check(&'static str);
+
+impl Check {
+    fn finite(&self, field: &'static str, values: &[f64]) -> Result<(), DecodeError> {
+        if values.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(DecodeError::NonFinite { message: self.0, field })
+        }
+    }
+    fn invalid(&self, field: &'static str, reason: impl Into<String>) -> DecodeError {
+        DecodeError::Invalid { message: self.0, field, reason: reason.into() }
+    }
+    fn obstacle(&self, field: &'static str, o: &Obstacle) -> Result<(), DecodeError> {
+        self.finite(field, &o.center)?;
+        self.finite(field, &o.velocity)?;
+        if !o.shape.is_valid() {
+            return Err(self.invalid(field, format!("obstacle '{}' has a non-positive size", o.id)));
+        }
+        Ok(())
+    }
+    fn arena(&self, field: &'static str, a: &Arena) -> Result<(), DecodeError> {
+        self.finite(field, &a.min)?;
+        self.finite(field, &a.max)?;
+        if (0..3).any(|i| a.max[i] <= a.min[i]) {
+            return Err(self.invalid(field, "max must exceed min"));
+        }
+        Ok(())
+    }
+}
+
+// ------------------------------------------------------------ navigation
+
+/// An operator request to the navigator (`nav` queryable).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum NavRequest {
+    /// Take off to `altitude` above the start (the configured default when None).
+    Takeoff {
+        altitude: Option<f64>,
+    },
+    Goto {
+        position: [f64; 3],
+    },
+    Loiter,
+    Land,
+    Cancel,
+}
+
+impl Message for NavRequest {
+    const TAG: u8 = 1;
+    const NAME: &'static str = "NavRequest";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        match self {
+            NavRequest::Takeoff { altitude: Some(a) } => c.finite("altitude", &[*a]),
+            NavRequest::Goto { position } => c.finite("position", position),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Why a request was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RejectReason {
+    WrongMode,
+    GoalOutsideArena,
+    GoalInObstacle,
+    NoPath,
+    VehicleNotReady,
+    Malformed,
+}
+
+impl RejectReason {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            RejectReason::WrongMode => "wrong mode",
+            RejectReason::GoalOutsideArena => "goal outside the arena",
+            RejectReason::GoalInObstacle => "goal inside an inflated obstacle",
+            RejectReason::NoPath => "no path within the budget",
+            RejectReason::VehicleNotReady => "vehicle not ready",
+            RejectReason::Malformed => "malformed request",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum NavReply {
+    Accepted,
+    Rejected { reason: RejectReason, detail: String },
+}
+
+impl Message for NavReply {
+    const TAG: u8 = 2;
+    const NAME: &'static str = "NavReply";
+}
+
+/// Navigator modes (DESIGN §2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    Idle,
+    Takeoff,
+    Loiter,
+    NavigateToPose,
+    Land,
+}
+
+impl Mode {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Mode::Idle => "idle",
+            Mode::Takeoff => "takeoff",
+            Mode::Loiter => "loiter",
+            Mode::NavigateToPose => "navigate-to-pose",
+            Mode::Land => "land",
+        }
+    }
+}
+
+/// Health flags carried in every status.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Health {
+    /// Vehicle states are arriving.
+    pub vehicle_link: bool,
+    /// A ground station is alive (liveliness).
+    pub ground_link: bool,
+    /// The planner has no path to the goal: holding position.
+    pub blocked: bool,
+    /// The learning controller tripped to its initial law.
+    pub learning_fallback: bool,
+    /// No vehicle state for the failsafe timeout: not commanding.
+    pub vehicle_lost: bool,
+    pub armed: bool,
+    /// Free text for the operator (last event).
+    pub message: String,
+}
+
+/// Navigator status (`status`, 10 Hz).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NavStatus {
+    pub stamp_s: f64,
+    pub mode: Mode,
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    pub goal: Option<[f64; 3]>,
+    pub waypoint_index: u32,
+    pub path_cost: Option<f64>,
+    pub health: Health,
+}
+
+impl Message for NavStatus {
+    const TAG: u8 = 9;
+    const NAME: &'static str = "NavStatus";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s])?;
+        c.finite("position", &self.position)?;
+        c.finite("velocity", &self.velocity)?;
+        if let Some(g) = &self.goal {
+            c.finite("goal", g)?;
+        }
+        Ok(())
+    }
+}
+
+// --------------------------------------------------------------- mapping
+
+/// An operator edit of the obstacle map (`map/edit`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum MapEdit {
+    /// Add, or replace the obstacle with the same id.
+    Upsert(Obstacle),
+    Remove {
+        id: String,
+    },
+    Clear,
+    /// Replace every operator obstacle with these.
+    Snapshot(Vec<Obstacle>),
+}
+
+impl Message for MapEdit {
+    const TAG: u8 = 3;
+    const NAME: &'static str = "MapEdit";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        match self {
+            MapEdit::Upsert(o) => c.obstacle("obstacle", o),
+            MapEdit::Snapshot(all) => all.iter().try_for_each(|o| c.obstacle("obstacles", o)),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Obstacles seen by a tracking system (`map/tracked`, the mocap stand-in).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackedObstacles {
+    pub stamp_s: f64,
+    pub obstacles: Vec<Obstacle>,
+}
+
+impl Message for TrackedObstacles {
+    const TAG: u8 = 4;
+    const NAME: &'static str = "TrackedObstacles";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s])?;
+        self.obstacles.iter().try_for_each(|o| c.obstacle("obstacles", o))
+    }
+}
+
+/// The map as air holds it (`map/state`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapSnapshot {
+    pub stamp_s: f64,
+    pub arena: Arena,
+    pub vehicle_radius_m: f64,
+    /// Radius + kinodynamic margin the planner inflates obstacles by.
+    pub inflation_m: f64,
+    pub obstacles: Vec<Obstacle>,
+    pub tracked: Vec<Obstacle>,
+}
+
+impl Message for MapSnapshot {
+    const TAG: u8 = 5;
+    const NAME: &'static str = "MapSnapshot";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s, self.vehicle_radius_m, self.inflation_m])?;
+        c.arena("arena", &self.arena)?;
+        self.obstacles.iter().try_for_each(|o| c.obstacle("obstacles", o))?;
+        self.tracked.iter().try_for_each(|o| c.obstacle("tracked", o))
+    }
+}
+
+// --------------------------------------------------------------- vehicle
+
+/// The vehicle's state estimate (`vehicle/state`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    /// Increments by one per state; set-points echo it (lockstep, latency).
+    pub seq: u64,
+    /// Vehicle clock (s).
+    pub stamp_s: f64,
+    pub p_world: [f64; 3],
+    pub v_world: [f64; 3],
+    /// `[w, x, y, z]` of world_from_body (ENU from FLU).
+    pub q_world_from_body: [f64; 4],
+    /// Body rates (rad/s, FLU).
+    pub omega_body: [f64; 3],
+    pub armed: bool,
+    pub landed: bool,
+    /// No valid set-point for the offboard timeout: failsafe descent.
+    pub offboard_loss: bool,
+    /// Fraction of full thrust the battery can still give, 0..1.
+    pub battery: f64,
+}
+
+impl Message for VehicleState {
+    const TAG: u8 = 6;
+    const NAME: &'static str = "VehicleState";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s])?;
+        c.finite("p_world", &self.p_world)?;
+        c.finite("v_world", &self.v_world)?;
+        c.finite("q_world_from_body", &self.q_world_from_body)?;
+        c.finite("omega_body", &self.omega_body)?;
+        c.finite("battery", &[self.battery])?;
+        let n = self.q_world_from_body.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if (n - 1.0).abs() > 1e-3 {
+            return Err(c.invalid("q_world_from_body", format!("norm {n} is not 1")));
+        }
+        Ok(())
+    }
+}
+
+/// Attitude + collective thrust set-point (`vehicle/setpoint`).
+///
+/// Validation here covers finiteness only: the vehicle itself must judge the
+/// quaternion norm and thrust range (and count what it rejects), so those
+/// checks stay with the receiver.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AttitudeThrust {
+    /// Sequence number of the state this answers.
+    pub seq: u64,
+    pub stamp_s: f64,
+    /// `[w, x, y, z]` of the desired world_from_body.
+    pub q_world_from_body: [f64; 4],
+    /// Normalised collective thrust, 0..1.
+    pub thrust: f64,
+}
+
+impl Message for AttitudeThrust {
+    const TAG: u8 = 7;
+    const NAME: &'static str = "AttitudeThrust";
+}
+
+/// Arm / disarm / kill (`vehicle/command`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum VehicleCommand {
+    Arm,
+    Disarm,
+    Kill,
+}
+
+impl Message for VehicleCommand {
+    const TAG: u8 = 8;
+    const NAME: &'static str = "VehicleCommand";
+}
+
+// ------------------------------------------------------------- telemetry
+
+/// A new or repaired path (`plan`, on change).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub stamp_s: f64,
+    pub goal: [f64; 3],
+    /// Empty when there is no path.
+    pub waypoints: Vec<[f64; 3]>,
+    pub cost: Option<f64>,
+    pub tree_nodes: u32,
+    pub replan_ms: f64,
+}
+
+impl Message for Plan {
+    const TAG: u8 = 10;
+    const NAME: &'static str = "Plan";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s, self.replan_ms])?;
+        c.finite("goal", &self.goal)?;
+        self.waypoints.iter().try_for_each(|w| c.finite("waypoints", w))
+    }
+}
+
+/// Decimated tree edges for the viewer (`tree`, ≤ 2 Hz); f32 keeps it small.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TreeSnapshot {
+    pub stamp_s: f64,
+    pub nodes: u32,
+    pub edges: Vec<[[f32; 3]; 2]>,
+}
+
+impl Message for TreeSnapshot {
+    const TAG: u8 = 11;
+    const NAME: &'static str = "TreeSnapshot";
+}
+
+/// The learning controller's internals (`learning`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LearningStatus {
+    pub stamp_s: f64,
+    pub q_hat: f64,
+    pub x_bar: [f64; 6],
+    pub u: [f64; 3],
+    /// 45 critic weights.
+    pub w_c: Vec<f64>,
+    /// 6×3 actor weights, row-major.
+    pub w_a: Vec<f64>,
+    pub e_c1: f64,
+    pub e_c2: f64,
+    pub e_a: [f64; 3],
+    pub fallback: bool,
+}
+
+impl Message for LearningStatus {
+    const TAG: u8 = 12;
+    const NAME: &'static str = "LearningStatus";
+}
+
+/// Shapes travel inside obstacles; keep the type reachable from here.
+pub type ObstacleShape = Shape;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> VehicleState {
+        VehicleState {
+            seq: 7,
+            stamp_s: 1.5,
+            p_world: [1.0, 2.0, 3.0],
+            v_world: [0.1, 0.2, 0.3],
+            q_world_from_body: [1.0, 0.0, 0.0, 0.0],
+            omega_body: [0.0; 3],
+            armed: true,
+            landed: false,
+            offboard_loss: false,
+            battery: 1.0,
+        }
+    }
+
+    #[test]
+    fn round_trip() {
+        let s = state();
+        assert_eq!(decode::<VehicleState>(&encode(&s)).unwrap(), s);
+        let r = NavRequest::Goto { position: [1.0, 2.0, 1.0] };
+        assert_eq!(decode::<NavRequest>(&encode(&r)).unwrap(), r);
+    }
+
+    #[test]
+    fn rejects_other_version_and_type() {
+        let mut bytes = encode(&state());
+        assert!(matches!(
+            decode::<AttitudeThrust>(&bytes),
+            Err(DecodeError::WrongType { expected: "AttitudeThrust", .. })
+        ));
+        bytes[0] = FORMAT_VERSION + 1;
+        assert!(matches!(decode::<VehicleState>(&bytes), Err(DecodeError::Version { .. })));
+        assert_eq!(decode::<VehicleState>(&[]), Err(DecodeError::Empty));
+    }
+
+    #[test]
+    fn names_the_non_finite_field() {
+        let mut s = state();
+        s.v_world[1] = f64::NAN;
+        let e = decode::<VehicleState>(&encode(&s)).unwrap_err();
+        assert_eq!(e, DecodeError::NonFinite { message: "VehicleState", field: "v_world" });
+        let g = NavRequest::Goto { position: [0.0, f64::INFINITY, 0.0] };
+        assert!(decode::<NavRequest>(&encode(&g)).unwrap_err().to_string().contains("position"));
+    }
+
+    #[test]
+    fn rejects_trailing_bytes() {
+        let mut bytes = encode(&VehicleCommand::Arm);
+        bytes.push(0);
+        assert!(matches!(
+            decode::<VehicleCommand>(&bytes),
+            Err(DecodeError::TrailingBytes { extra: 1, .. })
+        ));
+    }
+}

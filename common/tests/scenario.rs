@@ -1,0 +1,143 @@
+//! The scenario contract: the shipped files load, and every kind of mistake
+//! is reported with its file, field and reason.
+
+use rrtqx_common::scenario::{Command, Scenario};
+use std::path::{Path, PathBuf};
+
+fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
+}
+
+const BASE: &str = r#"
+name = "t"
+[arena]
+min = [0.0, 0.0, 0.0]
+max = [10.0, 10.0, 3.0]
+[vehicle]
+radius = 0.2
+start = [1.0, 1.0, 0.0]
+[[obstacle]]
+id = "b"
+kind = "box"
+center = [5.0, 5.0, 1.0]
+half_extents = [0.5, 0.5, 1.0]
+[[step]]
+command = "takeoff"
+altitude = 1.0
+[[step]]
+command = "goto"
+position = [8.0, 8.0, 1.0]
+"#;
+
+fn parse(text: &str) -> Result<Scenario, String> {
+    Scenario::parse(text, Path::new("mem.toml")).map_err(|e| e.to_string())
+}
+
+#[test]
+fn every_shipped_scenario_loads() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(scenarios_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 1);
+}
+
+#[test]
+fn the_lab_is_the_seeds_lab() {
+    let s = Scenario::load(&scenarios_dir().join("lab-21-boxes.toml")).unwrap();
+    assert_eq!(s.obstacles.len(), 21);
+    assert_eq!(s.arena().max, [4.2672, 4.8768, 1.3]);
+    assert_eq!(s.vehicle_radius(), 0.2);
+    assert_eq!(s.first_goal().unwrap(), rrtqx_common::geometry::Vec3::new(4.0, 4.6, 1.0));
+    // Boxes are taller than the ceiling allows the vehicle to clear.
+    let top =
+        s.obstacles.iter().map(|o| o.center[2] + o.shape.half_extents()[2]).fold(0.0, f64::max);
+    assert!(top + 2.0 * s.vehicle_radius() > s.arena().max[2]);
+    assert!(matches!(s.steps[0].command, Command::Takeoff { altitude } if altitude == 1.0));
+    assert!(matches!(s.steps.last().unwrap().command, Command::Land));
+}
+
+#[test]
+fn base_is_valid() {
+    let s = parse(BASE).unwrap();
+    assert_eq!(s.steps.len(), 2);
+}
+
+fn assert_error(text: &str, field: &str, reason: &str) {
+    let e = parse(text).unwrap_err();
+    assert!(e.starts_with("mem.toml: "), "{e}");
+    assert!(e.contains(field), "expected field '{field}' in: {e}");
+    assert!(e.contains(reason), "expected '{reason}' in: {e}");
+}
+
+#[test]
+fn unknown_kind() {
+    assert_error(
+        &BASE.replace("kind = \"box\"", "kind = \"torus\""),
+        "obstacle[0].kind",
+        "unknown kind 'torus'",
+    );
+}
+
+#[test]
+fn non_positive_size() {
+    assert_error(
+        &BASE.replace("[0.5, 0.5, 1.0]", "[0.5, 0.0, 1.0]"),
+        "obstacle[0].half_extents",
+        "positive",
+    );
+}
+
+#[test]
+fn obstacle_outside_the_arena() {
+    assert_error(
+        &BASE.replace("[5.0, 5.0, 1.0]", "[15.0, 5.0, 1.0]"),
+        "obstacle[0].center",
+        "outside the arena",
+    );
+}
+
+#[test]
+fn goal_outside_the_arena() {
+    assert_error(
+        &BASE.replace("[8.0, 8.0, 1.0]", "[8.0, 8.0, 5.0]"),
+        "step[1].position",
+        "outside the arena",
+    );
+}
+
+#[test]
+fn start_inside_an_obstacle() {
+    assert_error(
+        &BASE.replace("[1.0, 1.0, 0.0]", "[5.0, 5.0, 0.0]"),
+        "vehicle.start",
+        "inside obstacle 'b'",
+    );
+}
+
+#[test]
+fn unknown_step_command() {
+    assert_error(
+        &BASE.replace("command = \"takeoff\"", "command = \"barrel-roll\""),
+        "step[0].command",
+        "unknown step command",
+    );
+}
+
+#[test]
+fn missing_step_field() {
+    assert_error(
+        &BASE.replace("position = [8.0, 8.0, 1.0]", ""),
+        "step[1].position",
+        "needs position",
+    );
+}
+
+#[test]
+fn syntax_errors_name_the_line() {
+    assert_error(&BASE.replace("radius = 0.2", "radius = "), "line", "");
+}
