@@ -1,0 +1,132 @@
+//! Shared pieces of the end-to-end tests: free loopback ports, the built
+//! binaries, child processes that die with the test, and bounded waits.
+//!
+//! The binaries come from `cargo test --workspace`, which builds every
+//! member's binaries before running any test (each member has tests).
+#![allow(dead_code)]
+
+use rrtqx_common::link::{loopback, Link, LinkArgs};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A TCP port on 127.0.0.1 that was free a moment ago.
+pub fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0").local_addr().unwrap().port()
+}
+
+/// Path of a workspace binary next to this test's target directory.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("current exe");
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run the tests with `cargo test --workspace`, which builds it",
+        path.display()
+    );
+    path
+}
+
+pub fn repo_path(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// A child process that is killed when dropped (also when a test fails).
+pub struct ChildGuard {
+    pub child: Option<Child>,
+    pub name: String,
+}
+
+impl ChildGuard {
+    pub fn spawn(name: &str, args: &[String]) -> ChildGuard {
+        let child = Command::new(bin(name))
+            .args(args)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {name}: {e}"));
+        ChildGuard { child: Some(child), name: name.to_string() }
+    }
+
+    /// Send SIGTERM and wait (bounded) for a clean exit; returns stdout.
+    pub fn terminate(mut self, within: Duration) -> (std::process::ExitStatus, String) {
+        let mut child = self.child.take().expect("child");
+        let pid = child.id() as i32;
+        // SAFETY: plain kill(2) on our own child's pid.
+        unsafe { libc_kill(pid, 15) };
+        let status = wait_bounded(&mut child, within)
+            .unwrap_or_else(|| panic!("{} did not exit within {within:?} of SIGTERM", self.name));
+        let mut out = String::new();
+        if let Some(mut s) = child.stdout.take() {
+            use std::io::Read;
+            let _ = s.read_to_string(&mut out);
+        }
+        (status, out)
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+pub fn wait_bounded(child: &mut Child, within: Duration) -> Option<std::process::ExitStatus> {
+    let deadline = Instant::now() + within;
+    while Instant::now() < deadline {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+/// Poll `cond` every 10 ms until it holds or `within` elapses.
+pub fn wait_until(within: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + within;
+    while Instant::now() < deadline {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    cond()
+}
+
+/// Link flags for a process that listens on `listen` and connects to `connect`.
+pub fn link_flags(listen: Option<u16>, connect: &[u16]) -> Vec<String> {
+    let mut v = Vec::new();
+    if let Some(p) = listen {
+        v.push("--listen".into());
+        v.push(loopback(p));
+    }
+    for p in connect {
+        v.push("--connect".into());
+        v.push(loopback(*p));
+    }
+    v
+}
+
+/// A test peer's session on loopback.
+pub fn test_link(listen: Option<u16>, connect: &[u16]) -> Link {
+    let args = LinkArgs {
+        listen: listen.map(loopback).into_iter().collect(),
+        connect: connect.iter().map(|p| loopback(*p)).collect(),
+        vehicle_id: "uav1".into(),
+        zenoh_config: None,
+    };
+    Link::open(&args).expect("open test link")
+}
