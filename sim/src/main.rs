@@ -152,7 +152,7 @@ fn run(args: Args) -> Result<()> {
         if let Err(e) = state_pub.put(&to_msg(seq, &sample)) {
             tracing::warn!(error = %e, "could not publish the vehicle state");
         }
-        if args.tracked_every > 0 && seq % args.tracked_every == 0 {
+        if args.tracked_every > 0 && seq.is_multiple_of(args.tracked_every) {
             let obstacles = sim.tracked_obstacles();
             if !obstacles.is_empty() {
                 let m = TrackedObstacles { stamp_s: sim.time_s(), obstacles };
