@@ -104,6 +104,7 @@ fn tag_name(tag: u8) -> String {
         Plan::TAG => Plan::NAME,
         TreeSnapshot::TAG => TreeSnapshot::NAME,
         LearningStatus::TAG => LearningStatus::NAME,
+        MapQuery::TAG => MapQuery::NAME,
         _ => return format!("unknown type tag {tag}"),
     };
     name.to_string()
@@ -320,6 +321,15 @@ impl Message for TrackedObstacles {
     }
 }
 
+/// A question for the `map/state` queryable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapQuery;
+
+impl Message for MapQuery {
+    const TAG: u8 = 13;
+    const NAME: &'static str = "MapQuery";
+}
+
 /// The map as air holds it (`map/state`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapSnapshot {
@@ -465,9 +475,9 @@ pub struct LearningStatus {
     pub q_hat: f64,
     pub x_bar: [f64; 6],
     pub u: [f64; 3],
-    /// 45 critic weights.
+    /// Critic weights: 45 per time-basis function, basis by basis.
     pub w_c: Vec<f64>,
-    /// 6×3 actor weights, row-major.
+    /// Actor weights: a 6×3 matrix (row-major) per time-basis function.
     pub w_a: Vec<f64>,
     pub e_c1: f64,
     pub e_c2: f64,

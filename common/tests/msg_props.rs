@@ -20,6 +20,7 @@ fn decode_all(bytes: &[u8]) -> usize {
         decode::<Plan>(bytes).is_ok(),
         decode::<TreeSnapshot>(bytes).is_ok(),
         decode::<LearningStatus>(bytes).is_ok(),
+        decode::<MapQuery>(bytes).is_ok(),
     ]
     .iter()
     .filter(|ok| **ok)

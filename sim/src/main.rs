@@ -58,6 +58,8 @@ struct Args {
 struct Inbox {
     setpoints: Vec<AttitudeThrust>,
     commands: Vec<VehicleCommand>,
+    /// Operator map edits: in the simulated world they are real obstacles.
+    edits: Vec<msg::MapEdit>,
     /// Highest state sequence number answered by a set-point.
     answered_seq: Option<u64>,
 }
@@ -120,6 +122,11 @@ fn run(args: Args) -> Result<()> {
         let (lock, cv) = &*inbox;
         lock.lock().unwrap_or_else(|p| p.into_inner()).commands.push(cmd);
         cv.notify_all();
+    })?;
+
+    let inbox = shared.clone();
+    let _edit_sub = link.subscribe::<msg::MapEdit, _>(&keys.map_edit(), move |e| {
+        lock(&inbox.0).edits.push(e);
     })?;
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -204,8 +211,7 @@ fn run(args: Args) -> Result<()> {
             .with_context(|| format!("writing the summary to {}", path.display()))?;
     }
     println!("{json}");
-    drop(_sp_sub);
-    drop(_cmd_sub);
+    drop((_sp_sub, _cmd_sub, _edit_sub));
     link.close().context("closing the Zenoh session")?;
     Ok(())
 }
@@ -229,10 +235,17 @@ fn wait_for_answer(shared: &Shared, seq: u64, timeout: Duration, stop: &AtomicBo
 
 /// Hand everything received since the last step to the simulator, in order.
 fn apply_inbox(shared: &Shared, sim: &mut Simulator) {
-    let (setpoints, commands) = {
-        let mut ib = shared.0.lock().unwrap_or_else(|p| p.into_inner());
-        (std::mem::take(&mut ib.setpoints), std::mem::take(&mut ib.commands))
+    let (setpoints, commands, edits) = {
+        let mut ib = lock(&shared.0);
+        (
+            std::mem::take(&mut ib.setpoints),
+            std::mem::take(&mut ib.commands),
+            std::mem::take(&mut ib.edits),
+        )
     };
+    for edit in edits {
+        apply_edit(sim, edit);
+    }
     for cmd in commands {
         match sim.command(cmd) {
             Ok(()) => tracing::info!(?cmd, t = sim.time_s(), "vehicle command"),
@@ -243,6 +256,25 @@ fn apply_inbox(shared: &Shared, sim: &mut Simulator) {
         let [w, x, y, z] = sp.q_world_from_body;
         if let Err(e) = sim.apply_setpoint(Quaternion::new(w, x, y, z), sp.thrust) {
             tracing::debug!(error = %e, seq = sp.seq, "set-point rejected");
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// An operator's map edit changes the simulated world's truth (a box
+/// dropped in the simulation is really there for the judge).
+fn apply_edit(sim: &mut Simulator, edit: msg::MapEdit) {
+    tracing::info!(?edit, t = sim.time_s(), "world edit");
+    match edit {
+        msg::MapEdit::Upsert(o) => sim.upsert_obstacle(o),
+        msg::MapEdit::Remove { id } => {
+            sim.remove_obstacle(&id);
+        }
+        msg::MapEdit::Clear | msg::MapEdit::Snapshot(_) => {
+            tracing::warn!("clear/snapshot edits are not applied to the simulated world");
         }
     }
 }
