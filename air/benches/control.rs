@@ -1,1 +1,31 @@
-fn main() {}
+//! One full tracker update (critic + actor + control + limits + Mellinger +
+//! thrust map) on a moving state, learning active.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::{UnitQuaternion, Vector3};
+use rrtqx_air::control::{StateEstimate, Tracker, TrackerParams};
+use std::hint::black_box;
+
+fn bench_update(c: &mut Criterion) {
+    let mut params = TrackerParams::default();
+    params.learning.probing_amplitude = 0.3;
+    let mut tr = Tracker::new(params).unwrap();
+    tr.set_reference(Vector3::new(1.0, 2.0, 1.5), 0.0);
+    let mut i: u64 = 0;
+    c.bench_function("tracker_update", |b| {
+        b.iter(|| {
+            i += 1;
+            let t = i as f64 * 0.008;
+            let s = (t * 0.7).sin();
+            let state = StateEstimate {
+                p_world: Vector3::new(0.3 * s, 1.0, 1.2 + 0.1 * s),
+                v_world: Vector3::new(0.2, -0.1 * s, 0.05),
+                q_world_from_body: UnitQuaternion::from_euler_angles(0.05 * s, -0.02, 0.1),
+            };
+            black_box(tr.update(black_box(t), black_box(&state)))
+        })
+    });
+}
+
+criterion_group!(benches, bench_update);
+criterion_main!(benches);

@@ -1,1 +1,204 @@
-fn main() {}
+//! Benchmarks of the RRTˣ replanner on the three scenes (lab-21-boxes,
+//! forest-200, maze-3-level):
+//! - `first_path/<scene>`: construction + growth until a first path exists
+//!   (a new seed each iteration);
+//! - `grow_20k/<scene>`: growth from scratch to 20 000 nodes (throughput in
+//!   nodes/s);
+//! - `repair/<scene>/<n>`: repair (+ path extraction) after a sphere is dropped
+//!   on the middle of the current path of an n-node tree (the sphere is
+//!   removed again, untimed, between iterations);
+//! - printed, not criterion: the median repair time over 51 drops, the cost
+//!   after 200 ms relative to the best cost within 10 s (set
+//!   `RRTQX_BENCH_LONG_S` to change the 10 s), and memory per node
+//!   (`Rrtx::memory_bytes() / node_count()`: capacities of the node store,
+//!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use rrtqx_air::planner::{PlannerConfig, Rrtx, StepProgress, UntilNodes};
+use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
+use rrtqx_common::scenario::{Command, Scenario};
+use std::hint::black_box;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+struct Scene {
+    name: &'static str,
+    scenario: Scenario,
+    start: Vec3,
+    goal: Vec3,
+    drop_radius: f64,
+}
+
+fn scene(name: &'static str, drop_radius: f64) -> Scene {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(format!("{name}.toml"));
+    let scenario = Scenario::load(&path).expect("scenario loads");
+    let mut start = scenario.start();
+    if let Some(Command::Takeoff { altitude }) = scenario.steps.first().map(|s| &s.command) {
+        start.z += altitude;
+    }
+    let goal = scenario.first_goal().expect("a goto");
+    Scene { name, scenario, start, goal, drop_radius }
+}
+
+fn scenes() -> Vec<Scene> {
+    vec![scene("lab-21-boxes", 0.25), scene("forest-200", 1.0), scene("maze-3-level", 0.6)]
+}
+
+fn planner(s: &Scene, seed: u64) -> Rrtx {
+    let arena = s.scenario.arena();
+    Rrtx::new(
+        PlannerConfig::for_arena(&arena),
+        arena,
+        &s.scenario.obstacles,
+        s.scenario.vehicle_radius(),
+        s.start,
+        s.goal,
+        seed,
+    )
+    .expect("valid problem")
+}
+
+fn until_path(p: &StepProgress) -> bool {
+    p.has_path || p.iterations >= 2_000_000
+}
+
+fn grown(s: &Scene, seed: u64, nodes: usize) -> Rrtx {
+    let mut p = planner(s, seed);
+    p.step(UntilNodes { nodes, max_iterations: 100 * nodes });
+    p.step(until_path);
+    p
+}
+
+/// The point halfway along the current path.
+fn path_middle(p: &Rrtx) -> Vec3 {
+    let path = p.path().expect("a path");
+    let w = &path.waypoints;
+    let mut left = 0.5 * path.cost;
+    for s in w.windows(2) {
+        let l = (s[1] - s[0]).norm();
+        if left <= l {
+            return s[0] + (s[1] - s[0]) * (left / l);
+        }
+        left -= l;
+    }
+    w[w.len() - 1]
+}
+
+/// Drop a sphere on the middle of the path, repair, read the path; returns
+/// the repair time. The sphere is removed again afterwards (untimed).
+fn drop_and_repair(p: &mut Rrtx, radius: f64) -> Duration {
+    let c = path_middle(p);
+    let o = Obstacle::new("drop", Shape::Sphere { radius }, c);
+    let t = Instant::now();
+    p.add_obstacle(o).expect("valid obstacle");
+    black_box(p.path());
+    let dt = t.elapsed();
+    p.remove_obstacle("drop");
+    dt
+}
+
+fn bench_first_path(c: &mut Criterion) {
+    let mut g = c.benchmark_group("first_path");
+    g.sample_size(50).measurement_time(Duration::from_secs(4));
+    for s in scenes() {
+        let mut seed = 0u64;
+        g.bench_function(s.name, |b| {
+            b.iter_batched(
+                || {
+                    seed += 1;
+                    seed
+                },
+                |seed| {
+                    let mut p = planner(&s, seed);
+                    p.step(until_path);
+                    black_box(p.cost())
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+fn bench_grow(c: &mut Criterion) {
+    let mut g = c.benchmark_group("grow_20k");
+    g.sample_size(10).measurement_time(Duration::from_secs(8));
+    g.throughput(Throughput::Elements(20_000));
+    for s in scenes() {
+        g.bench_function(s.name, |b| {
+            b.iter(|| {
+                let mut p = planner(&s, 1);
+                p.step(UntilNodes { nodes: 20_000, max_iterations: 2_000_000 });
+                black_box(p.node_count())
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_repair(c: &mut Criterion) {
+    let mut g = c.benchmark_group("repair");
+    g.sample_size(30).measurement_time(Duration::from_secs(3));
+    for s in scenes() {
+        for n in [5_000usize, 20_000] {
+            let mut p = grown(&s, 2, n);
+            g.bench_function(format!("{}/{n}", s.name), |b| {
+                b.iter_custom(|iters| {
+                    (0..iters).map(|_| drop_and_repair(&mut p, s.drop_radius)).sum()
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+/// Printed figures: median repair, cost after 200 ms vs the long-run best,
+/// memory per node.
+fn report(_c: &mut Criterion) {
+    let long =
+        std::env::var("RRTQX_BENCH_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(10.0);
+    println!("\n== printed planner figures ==");
+    for s in scenes() {
+        for n in [5_000usize, 20_000] {
+            let mut p = grown(&s, 3, n);
+            let mut t: Vec<f64> = (0..51)
+                .map(|_| drop_and_repair(&mut p, s.drop_radius).as_secs_f64() * 1e3)
+                .collect();
+            t.sort_by(f64::total_cmp);
+            println!(
+                "{:14} repair at {:6} nodes: median {:.3} ms, p90 {:.3} ms, max {:.3} ms; memory {:.0} B/node",
+                s.name,
+                p.node_count(),
+                t[25],
+                t[45],
+                t[50],
+                p.memory_bytes() as f64 / p.node_count() as f64
+            );
+        }
+        let mut p = planner(&s, 4);
+        let t0 = Instant::now();
+        let short = Duration::from_millis(200);
+        p.step(|_: &StepProgress| t0.elapsed() >= short);
+        let c200 = p.path().map(|q| q.cost);
+        let n200 = p.node_count();
+        let mut best = c200.unwrap_or(f64::INFINITY);
+        let end = Duration::from_secs_f64(long);
+        while t0.elapsed() < end {
+            p.step(|q: &StepProgress| q.iterations >= 2000 || t0.elapsed() >= end);
+            if let Some(q) = p.path() {
+                best = best.min(q.cost);
+            }
+        }
+        println!(
+            "{:14} cost after 200 ms: {:?} m ({n200} nodes); best in {long} s: {best:.3} m ({} nodes); ratio {:.4}",
+            s.name,
+            c200,
+            p.node_count(),
+            c200.map_or(f64::NAN, |c| c / best)
+        );
+    }
+}
+
+criterion_group!(benches, bench_first_path, bench_grow, bench_repair, report);
+criterion_main!(benches);

@@ -1,1 +1,28 @@
-//! RRTˣ replanner (work in progress).
+//! The dynamic RRTˣ replanner (Otte & Frazzoli, IJRR 2016) in 3-D position
+//! space. Pure: no threads, no clocks — the caller supplies budgets
+//! ([`Budget`]) and the robot's position; obstacle events are method calls.
+//!
+//! - [`config`]: tuning and budgets;
+//! - [`obstacles`]: the inflated obstacle map (parry BVH + exact tests);
+//! - [`graph`]: nodes, tree and neighbour sets;
+//! - [`queue`]: the `(min(g, lmc), g)` inconsistency queue;
+//! - [`rrtx`]: the growth loop, UpdateLMC, Rewire, ReduceInconsistency;
+//! - `events`: obstacle add / remove / move, margin changes;
+//! - `robot`: the robot's node; `path`: path extraction and views.
+//!
+//! A new goal means a new tree: construct a new [`Rrtx`].
+
+pub mod config;
+pub mod error;
+mod events;
+pub mod graph;
+pub mod obstacles;
+mod path;
+pub mod queue;
+mod robot;
+pub mod rrtx;
+
+pub use config::{Budget, Iterations, PlannerConfig, StepProgress, StepReport, UntilNodes};
+pub use error::PlanError;
+pub use path::{polyline_length, NodeInfo, PlannedPath};
+pub use rrtx::Rrtx;

@@ -1,0 +1,369 @@
+//! Tracker parameters with the seed's defaults, deserialisable from a config
+//! (serde, `deny_unknown_fields`, missing fields take the defaults) and
+//! validated by [`TrackerParams::validate`].
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// A parameter that is out of its admissible range.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("invalid tracker parameter `{name}` = {value}: {reason}")]
+pub struct ParamError {
+    pub name: &'static str,
+    pub value: f64,
+    pub reason: &'static str,
+}
+
+fn check(name: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), ParamError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError { name, value, reason })
+    }
+}
+
+/// The reading of the IRL Bellman equation (15) the critic error (16) uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CriticForm {
+    /// (16) as printed: U = [x̄; u] with the applied u and its cost. (15)
+    /// holds for Q* only along u = u*, so with u ≠ u* this critic does not
+    /// converge to the Q-function; kept for comparison.
+    Paper,
+    /// (15) at the actor's action (the u* of (15)): U = [x̄; û], the policy's
+    /// cost ½ûᵀRû, and the off-policy correction −∫(u − û)ᵀQ̂_ux x̄ dτ for the
+    /// applied u ≠ û (probing, limits). Q_π is an exact fixed point; the
+    /// gradient runs on the 45 entries of ½svec(Q̄) per node, where the
+    /// Q_ux direction is badly conditioned (slow).
+    OffPolicy,
+    /// The same error as `OffPolicy`, with the critic basis written in
+    /// value–advantage coordinates per node: S_j (the value ½x̄ᵀS_jx̄ of the
+    /// actor) and G_j = Q_ux,j, with Q_uu = R and
+    /// Q_xx,j = S_j − K_jᵀG_j − G_jᵀK_j − K_jᵀRK_j (K_j the actor gain), so
+    /// the value and the u–x block have decoupled regressors.
+    ValueAdvantage,
+}
+
+/// The actor-critic (seed §2, §4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearningParams {
+    /// Critic convergence rate α_c (20).
+    pub alpha_c: f64,
+    /// Actor convergence rate α_a (21).
+    pub alpha_a: f64,
+    /// Finite horizon T, seconds.
+    pub horizon_s: f64,
+    /// diag P(T) over x̄ = [p − p_r; v − v_r].
+    pub p_terminal_diag: [f64; 6],
+    /// diag R.
+    pub r_diag: [f64; 3],
+    /// diag M.
+    pub m_diag: [f64; 6],
+    /// Initial (and fallback) PD law: u = −kp (p − p_r) − kd (v − v_r).
+    pub kp_init: f64,
+    pub kd_init: f64,
+    /// Integrate (20) with the Bellman residual as a rate, σ/Δt and e_c1/Δt
+    /// (the continuous-time residual dQ̂/dt + ½(x̄ᵀMx̄ + uᵀRu)), instead of
+    /// the literal one-sample difference. The literal form makes the e_c1
+    /// step O(Δt³) per sample: at 125 Hz the critic then hardly learns.
+    pub ec1_rate_form: bool,
+    /// Which reading of (15)/(16) the critic learns, see [`CriticForm`].
+    pub critic_form: CriticForm,
+    /// Amplitude s of the critic bases, ν(t) = s b(τ) ⊗ I₄₅ (free in the
+    /// paper). With the normalised law (20) the step along σ is
+    /// α_c s²|σ|²/(1 + s²|σ|²)², largest for s|σ| ≈ 1; weights and status are
+    /// reported in Q̄ units (½svec(Q̄) per node) whatever s.
+    pub critic_basis_scale: f64,
+    /// Relative amplitude of the advantage (G = Q_ux) bases against the value
+    /// bases in `ValueAdvantage` form (a diagonal basis scaling, i.e. a
+    /// preconditioner of (20) between the two decoupled blocks).
+    pub advantage_basis_scale: f64,
+    /// Exponent of the normaliser in (20): 2 as printed, σ/(1 + σᵀσ)²; 1 is
+    /// the classic normalised LMS, σ/(1 + σᵀσ) (default: with 2 the critic
+    /// converges too slowly to reach the optimum in the checked horizons,
+    /// see tests/control_optimum.rs).
+    pub critic_normalisation_power: u8,
+    /// Hold the Q_uu block of the critic at R, as (8) states exactly and
+    /// model-free (R is the designer's).
+    pub hold_quu: bool,
+    /// Apply the terminal error e_c2 (17) (the reference code multiplied it by 0).
+    pub terminal_error: bool,
+    /// Probing-noise amplitude (m/s², per axis; 0 = off), for persistence of
+    /// excitation: a sum of three sinusoids with seeded random phases and
+    /// frequencies, re-drawn each horizon.
+    pub probing_amplitude: f64,
+    /// Fraction of each horizon during which probing is applied.
+    pub probing_fraction: f64,
+    /// Seed of the probing noise.
+    pub probing_seed: u64,
+    /// Learning runs only above this altitude (m, world z).
+    pub min_altitude_m: f64,
+    /// Learning runs only for 0 < Δt < this (s).
+    pub max_dt_s: f64,
+    /// A critic weight with |w| above this trips the fallback to the initial law.
+    pub weight_bound: f64,
+    /// An actor weight (a feedback gain, 1/s² or 1/s) with |w| above this
+    /// trips the fallback.
+    pub actor_weight_bound: f64,
+}
+
+impl Default for LearningParams {
+    fn default() -> Self {
+        Self {
+            alpha_c: 10.0,
+            alpha_a: 0.5,
+            horizon_s: 3.0,
+            p_terminal_diag: [100.0, 100.0, 100.0, 10.0, 10.0, 10.0],
+            r_diag: [20.0, 20.0, 20.0],
+            m_diag: [10.0, 10.0, 10.0, 30.0, 30.0, 30.0],
+            kp_init: 2.07,
+            kd_init: 3.0,
+            ec1_rate_form: true,
+            critic_form: CriticForm::ValueAdvantage,
+            hold_quu: true,
+            critic_basis_scale: 1.0,
+            critic_normalisation_power: 1,
+            advantage_basis_scale: 3.0,
+            terminal_error: true,
+            probing_amplitude: 0.0,
+            probing_fraction: 0.5,
+            probing_seed: 0x5eed,
+            min_altitude_m: 0.6,
+            max_dt_s: 0.1,
+            weight_bound: 1.0e5,
+            actor_weight_bound: 50.0,
+        }
+    }
+}
+
+/// Force limits applied to f_des = u + g e_z (mass-normalised, m/s²).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitParams {
+    /// Largest tilt of f_des from the vertical, degrees.
+    pub max_tilt_deg: f64,
+    /// Smallest vertical component of f_des (> 0 keeps z_B,des defined).
+    pub min_accel_z: f64,
+    /// Largest ‖f_des‖.
+    pub max_accel: f64,
+}
+
+impl Default for LimitParams {
+    fn default() -> Self {
+        Self { max_tilt_deg: 35.0, min_accel_z: 2.0, max_accel: 18.0 }
+    }
+}
+
+/// Mapping of the collective mass-normalised thrust c to a normalised
+/// throttle in [0, 1] with an online hover-throttle estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThrustParams {
+    /// Initial hover throttle (the throttle that gives c = g).
+    pub hover_throttle_init: f64,
+    /// Bounds of the hover-throttle estimate.
+    pub hover_throttle_min: f64,
+    pub hover_throttle_max: f64,
+    /// Throttle output bounds.
+    pub throttle_min: f64,
+    pub throttle_max: f64,
+    /// Time constant of the vertical-acceleration low-pass filter, s.
+    pub accel_filter_s: f64,
+    /// Time constant of the hover-throttle estimator, s (0 = no estimation).
+    pub estimator_s: f64,
+    /// The estimator runs only above this altitude (m) and with Δt < max_dt.
+    pub min_altitude_m: f64,
+}
+
+impl Default for ThrustParams {
+    fn default() -> Self {
+        Self {
+            hover_throttle_init: 0.5,
+            hover_throttle_min: 0.1,
+            hover_throttle_max: 0.9,
+            throttle_min: 0.02,
+            throttle_max: 1.0,
+            accel_filter_s: 0.1,
+            estimator_s: 1.0,
+            min_altitude_m: 0.1,
+        }
+    }
+}
+
+/// All tracker parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerParams {
+    pub learning: LearningParams,
+    pub limits: LimitParams,
+    pub thrust: ThrustParams,
+    /// Constant yaw set-point ψ_des, radians (ENU, from x east).
+    pub yaw_rad: f64,
+    /// Gravity, m/s².
+    pub gravity: f64,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        Self {
+            learning: LearningParams::default(),
+            limits: LimitParams::default(),
+            thrust: ThrustParams::default(),
+            yaw_rad: 0.0,
+            gravity: 9.81,
+        }
+    }
+}
+
+impl LearningParams {
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check("alpha_c", self.alpha_c, self.alpha_c >= 0.0, "must be ≥ 0")?;
+        check("alpha_a", self.alpha_a, self.alpha_a >= 0.0, "must be ≥ 0")?;
+        check("horizon_s", self.horizon_s, self.horizon_s > 0.0, "must be > 0")?;
+        for &p in &self.p_terminal_diag {
+            check("p_terminal_diag", p, p > 0.0, "P(T) must be positive definite")?;
+        }
+        for &r in &self.r_diag {
+            check("r_diag", r, r > 0.0, "R must be positive definite")?;
+        }
+        for &m in &self.m_diag {
+            check("m_diag", m, m >= 0.0, "M must be positive semi-definite")?;
+        }
+        check(
+            "critic_basis_scale",
+            self.critic_basis_scale,
+            self.critic_basis_scale > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "critic_normalisation_power",
+            self.critic_normalisation_power as f64,
+            matches!(self.critic_normalisation_power, 1 | 2),
+            "must be 1 or 2",
+        )?;
+        check(
+            "advantage_basis_scale",
+            self.advantage_basis_scale,
+            self.advantage_basis_scale > 0.0,
+            "must be > 0",
+        )?;
+        check("kp_init", self.kp_init, self.kp_init > 0.0, "the initial law must stabilise")?;
+        check("kd_init", self.kd_init, self.kd_init > 0.0, "the initial law must stabilise")?;
+        check(
+            "probing_amplitude",
+            self.probing_amplitude,
+            self.probing_amplitude >= 0.0,
+            "must be ≥ 0",
+        )?;
+        check(
+            "probing_fraction",
+            self.probing_fraction,
+            (0.0..=1.0).contains(&self.probing_fraction),
+            "must be in [0, 1]",
+        )?;
+        check("min_altitude_m", self.min_altitude_m, true, "must be finite")?;
+        check("max_dt_s", self.max_dt_s, self.max_dt_s > 0.0, "must be > 0")?;
+        check("weight_bound", self.weight_bound, self.weight_bound > 0.0, "must be > 0")?;
+        check(
+            "actor_weight_bound",
+            self.actor_weight_bound,
+            self.actor_weight_bound > self.kp_init.max(self.kd_init),
+            "must exceed the initial gains",
+        )?;
+        Ok(())
+    }
+}
+
+impl TrackerParams {
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.learning.validate()?;
+        let l = &self.limits;
+        check(
+            "max_tilt_deg",
+            l.max_tilt_deg,
+            l.max_tilt_deg > 0.0 && l.max_tilt_deg < 89.0,
+            "must be in (0, 89)",
+        )?;
+        check(
+            "min_accel_z",
+            l.min_accel_z,
+            l.min_accel_z > 0.0 && l.min_accel_z < self.gravity,
+            "must be in (0, g)",
+        )?;
+        check("max_accel", l.max_accel, l.max_accel > self.gravity, "must exceed g")?;
+        let t = &self.thrust;
+        check(
+            "hover_throttle_min",
+            t.hover_throttle_min,
+            t.hover_throttle_min > 0.0 && t.hover_throttle_min <= t.hover_throttle_max,
+            "must be in (0, hover_throttle_max]",
+        )?;
+        check(
+            "hover_throttle_max",
+            t.hover_throttle_max,
+            t.hover_throttle_max <= 1.0,
+            "must be ≤ 1",
+        )?;
+        check(
+            "hover_throttle_init",
+            t.hover_throttle_init,
+            (t.hover_throttle_min..=t.hover_throttle_max).contains(&t.hover_throttle_init),
+            "must be within the hover-throttle bounds",
+        )?;
+        check(
+            "throttle_min",
+            t.throttle_min,
+            t.throttle_min >= 0.0 && t.throttle_min < t.throttle_max,
+            "must be in [0, throttle_max)",
+        )?;
+        check("throttle_max", t.throttle_max, t.throttle_max <= 1.0, "must be ≤ 1")?;
+        check("accel_filter_s", t.accel_filter_s, t.accel_filter_s > 0.0, "must be > 0")?;
+        check("estimator_s", t.estimator_s, t.estimator_s >= 0.0, "must be ≥ 0")?;
+        check("min_altitude_m", t.min_altitude_m, true, "must be finite")?;
+        check("yaw_rad", self.yaw_rad, true, "must be finite")?;
+        check("gravity", self.gravity, self.gravity > 0.0, "must be > 0")?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_seed_and_valid() {
+        let p = TrackerParams::default();
+        p.validate().unwrap();
+        assert_eq!(p.learning.alpha_c, 10.0);
+        assert_eq!(p.learning.alpha_a, 0.5);
+        assert_eq!(p.learning.horizon_s, 3.0);
+        assert_eq!(p.learning.p_terminal_diag, [100.0, 100.0, 100.0, 10.0, 10.0, 10.0]);
+        assert_eq!(p.learning.r_diag, [20.0; 3]);
+        assert_eq!(p.learning.m_diag, [10.0, 10.0, 10.0, 30.0, 30.0, 30.0]);
+    }
+
+    #[test]
+    fn deserialise_partial_and_reject_unknown() {
+        let p: TrackerParams =
+            serde_json::from_str(r#"{"learning":{"alpha_c":5.0},"yaw_rad":0.5}"#).unwrap();
+        assert_eq!(p.learning.alpha_c, 5.0);
+        assert_eq!(p.learning.alpha_a, 0.5);
+        assert_eq!(p.yaw_rad, 0.5);
+        assert!(serde_json::from_str::<TrackerParams>(r#"{"learning":{"alpha_x":5.0}}"#).is_err());
+        assert!(serde_json::from_str::<TrackerParams>(r#"{"bogus":1}"#).is_err());
+    }
+
+    #[test]
+    fn validation_rejects_bad_values() {
+        let mut p = TrackerParams::default();
+        p.learning.r_diag[1] = 0.0;
+        assert_eq!(p.validate().unwrap_err().name, "r_diag");
+        let mut p = TrackerParams::default();
+        p.learning.horizon_s = f64::NAN;
+        assert!(p.validate().is_err());
+        let mut p = TrackerParams::default();
+        p.limits.max_tilt_deg = 95.0;
+        assert!(p.validate().is_err());
+    }
+}

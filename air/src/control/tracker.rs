@@ -1,0 +1,260 @@
+//! The full per-update pipeline: x̄ from the state estimate and the reference,
+//! the Q-learning actor-critic, the tilt/thrust limits, the Mellinger
+//! conversion and the thrust map, plus a status value for telemetry.
+//!
+//! Pure: time and state are arguments; no threads, clocks or I/O; no heap
+//! allocation per update.
+
+use super::mellinger::mellinger;
+use super::params::{LimitParams, ParamError, TrackerParams};
+use super::qlearning::{ActorWeights, CriticWeights, QLearner, XBar};
+use super::thrust::ThrustMap;
+use nalgebra::{UnitQuaternion, Vector3};
+use rrtqx_common::geometry::Vec3;
+
+/// The vehicle state the tracker needs (world ENU).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateEstimate {
+    pub p_world: Vec3,
+    pub v_world: Vec3,
+    pub q_world_from_body: UnitQuaternion<f64>,
+}
+
+/// The set-point for the autopilot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeThrustCmd {
+    pub q_des_world_from_body: UnitQuaternion<f64>,
+    /// Normalised collective thrust in [0, 1].
+    pub thrust_normalised: f64,
+}
+
+/// The tracked reference x_r = [p_r; v_r].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    pub p_world: Vec3,
+    pub v_world: Vec3,
+}
+
+/// Telemetry of one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerStatus {
+    pub t: f64,
+    /// τ = (t − t_k)/T on the current horizon.
+    pub tau: f64,
+    pub q_hat: f64,
+    pub xbar: XBar,
+    /// Applied u (mass-normalised force minus gravity, world).
+    pub u_world: Vec3,
+    pub f_des_world: Vec3,
+    pub w_c: CriticWeights,
+    pub w_a: ActorWeights,
+    pub e_c1: f64,
+    pub e_c2: f64,
+    pub e_a: Vec3,
+    /// Non-finite or diverging weights tripped the fallback to the initial law.
+    pub fallback: bool,
+    /// The weights were updated at this update (altitude and Δt gates open).
+    pub learning: bool,
+    pub new_horizon: bool,
+    /// The force limits changed the policy's output.
+    pub saturated: bool,
+    /// The state estimate was not finite: a level, hover-thrust command was sent.
+    pub invalid_input: bool,
+    /// Collective mass-normalised thrust c (m/s²).
+    pub c: f64,
+    pub hover_throttle: f64,
+}
+
+/// The tracker. Plain data.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    params: TrackerParams,
+    learner: QLearner,
+    thrust: ThrustMap,
+    reference: Option<Reference>,
+    last_t: Option<f64>,
+}
+
+impl Tracker {
+    pub fn new(params: TrackerParams) -> Result<Self, ParamError> {
+        params.validate()?;
+        Ok(Self {
+            learner: QLearner::new(&params.learning)?,
+            thrust: ThrustMap::new(&params.thrust, params.gravity),
+            params,
+            reference: None,
+            last_t: None,
+        })
+    }
+
+    pub fn params(&self) -> &TrackerParams {
+        &self.params
+    }
+
+    pub fn learner(&self) -> &QLearner {
+        &self.learner
+    }
+
+    pub fn learner_mut(&mut self) -> &mut QLearner {
+        &mut self.learner
+    }
+
+    pub fn reference(&self) -> Option<Reference> {
+        self.reference
+    }
+
+    /// A new waypoint (zero reference velocity): reset the weights to the
+    /// initial law and start a new horizon at `t_now`.
+    pub fn set_reference(&mut self, p_ref_world: Vec3, t_now: f64) {
+        self.set_reference_state(p_ref_world, Vec3::zeros(), t_now);
+    }
+
+    /// A new reference with a velocity.
+    pub fn set_reference_state(&mut self, p_ref_world: Vec3, v_ref_world: Vec3, t_now: f64) {
+        self.reference = Some(Reference { p_world: p_ref_world, v_world: v_ref_world });
+        self.learner.reset_weights();
+        self.learner.new_horizon(t_now);
+    }
+
+    /// Hold a position (a reference with zero velocity).
+    pub fn hold(&mut self, p_world: Vec3, t_now: f64) {
+        self.set_reference(p_world, t_now);
+    }
+
+    /// Forget everything: weights, horizon, reference, hover-thrust estimate.
+    /// The next update holds the position it sees.
+    pub fn reset(&mut self) {
+        self.learner.reset_weights();
+        self.thrust.reset();
+        self.reference = None;
+        self.last_t = None;
+    }
+
+    /// One update on a new state estimate.
+    pub fn update(
+        &mut self,
+        t_now: f64,
+        state: &StateEstimate,
+    ) -> (AttitudeThrustCmd, TrackerStatus) {
+        let g = self.params.gravity;
+        let finite = t_now.is_finite()
+            && state.p_world.iter().all(|v| v.is_finite())
+            && state.v_world.iter().all(|v| v.is_finite())
+            && state.q_world_from_body.coords.iter().all(|v| v.is_finite());
+        // A state estimate whose quaternion is far from unit norm is garbage;
+        // a slightly denormalised one is renormalised.
+        let q_norm = state.q_world_from_body.coords.norm();
+        if !finite || !(0.5..2.0).contains(&q_norm) {
+            return self.invalid_update(t_now);
+        }
+        let state = &StateEstimate {
+            q_world_from_body: UnitQuaternion::new_normalize(*state.q_world_from_body.quaternion()),
+            ..*state
+        };
+        if self.reference.is_none() {
+            self.hold(state.p_world, t_now);
+        }
+        let reference =
+            self.reference.unwrap_or(Reference { p_world: state.p_world, v_world: Vec3::zeros() });
+        let dt = self.last_t.map_or(0.0, |t| t_now - t);
+        let dt_ok = dt > 0.0 && dt < self.params.learning.max_dt_s;
+        self.last_t = Some(t_now);
+
+        let z_b_up = (state.q_world_from_body * Vector3::z()).z;
+        self.thrust.observe(dt, state.v_world.z, z_b_up, state.p_world.z, dt_ok);
+
+        let mut xbar = XBar::zeros();
+        xbar.fixed_rows_mut::<3>(0).copy_from(&(state.p_world - reference.p_world));
+        xbar.fixed_rows_mut::<3>(3).copy_from(&(state.v_world - reference.v_world));
+
+        let limits = self.params.limits;
+        let learn_gate = state.p_world.z > self.params.learning.min_altitude_m;
+        let mut saturated = false;
+        let step = self.learner.step(t_now, &xbar, learn_gate, |u| {
+            let f = limit_force(&(u + Vector3::z() * g), &limits);
+            saturated = (f - (u + Vector3::z() * g)).norm() > 1e-9;
+            f - Vector3::z() * g
+        });
+        let f_des = step.u + Vector3::z() * g;
+        let mel = mellinger(&f_des, self.params.yaw_rad, &state.q_world_from_body);
+        let thrust = self.thrust.map(mel.c);
+        let cmd = AttitudeThrustCmd {
+            q_des_world_from_body: mel.q_des_world_from_body,
+            thrust_normalised: thrust,
+        };
+        let status = TrackerStatus {
+            t: t_now,
+            tau: step.tau,
+            q_hat: step.q_hat,
+            xbar,
+            u_world: step.u,
+            f_des_world: f_des,
+            w_c: *self.learner.critic_weights(),
+            w_a: *self.learner.actor_weights(),
+            e_c1: step.e_c1,
+            e_c2: step.e_c2,
+            e_a: step.e_a,
+            fallback: step.fallback,
+            learning: step.learned,
+            new_horizon: step.new_horizon,
+            saturated,
+            invalid_input: false,
+            c: mel.c,
+            hover_throttle: self.thrust.hover_throttle(),
+        };
+        (cmd, status)
+    }
+
+    fn invalid_update(&mut self, t_now: f64) -> (AttitudeThrustCmd, TrackerStatus) {
+        self.thrust.reset_history();
+        let g = self.params.gravity;
+        let q = UnitQuaternion::from_euler_angles(
+            0.0,
+            0.0,
+            if self.params.yaw_rad.is_finite() { self.params.yaw_rad } else { 0.0 },
+        );
+        let thrust = self.thrust.map(g);
+        let cmd = AttitudeThrustCmd { q_des_world_from_body: q, thrust_normalised: thrust };
+        let status = TrackerStatus {
+            t: if t_now.is_finite() { t_now } else { 0.0 },
+            tau: 0.0,
+            q_hat: 0.0,
+            xbar: XBar::zeros(),
+            u_world: Vec3::zeros(),
+            f_des_world: Vector3::z() * g,
+            w_c: *self.learner.critic_weights(),
+            w_a: *self.learner.actor_weights(),
+            e_c1: 0.0,
+            e_c2: 0.0,
+            e_a: Vec3::zeros(),
+            fallback: self.learner.fallback(),
+            learning: false,
+            new_horizon: false,
+            saturated: false,
+            invalid_input: true,
+            c: g,
+            hover_throttle: self.thrust.hover_throttle(),
+        };
+        (cmd, status)
+    }
+}
+
+/// Bound f_des (world, m/s², gravity included): non-finite → hover;
+/// f_z ≥ min_accel_z; tilt ≤ max_tilt; ‖f‖ ≤ max_accel.
+pub fn limit_force(f: &Vec3, limits: &LimitParams) -> Vec3 {
+    if !f.iter().all(|v| v.is_finite()) {
+        return Vec3::new(0.0, 0.0, limits.min_accel_z.max(1e-3));
+    }
+    let fz = f.z.max(limits.min_accel_z);
+    let max_h = fz * limits.max_tilt_deg.to_radians().tan();
+    let h = Vector3::new(f.x, f.y, 0.0);
+    let hn = h.norm();
+    let h = if hn > max_h { h * (max_h / hn) } else { h };
+    let out = Vec3::new(h.x, h.y, fz);
+    let n = out.norm();
+    if n > limits.max_accel {
+        out * (limits.max_accel / n)
+    } else {
+        out
+    }
+}

@@ -1,0 +1,143 @@
+//! Planner tuning ([`PlannerConfig`]) and the caller-supplied work budget
+//! ([`Budget`]) that bounds one anytime [`step`](super::Rrtx::step).
+//!
+//! The planner never reads a clock: a time budget is a closure the caller
+//! writes around its own clock (`|_| Instant::now() >= deadline`).
+
+/// Tuning of the RRTˣ replanner. All distances in metres.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// Saturation distance δ: the longest new edge, and the cap on the
+    /// shrinking-ball radius.
+    pub delta: f64,
+    /// ε of ε-consistency: a node is re-propagated to its neighbours only when
+    /// its cost-to-goal fell by more than this.
+    pub epsilon: f64,
+    /// γ of the shrinking ball `r = min(δ, γ (ln(1+n)/n)^(1/3))`. `None`:
+    /// the paper's bound from the free volume, γ = γ_factor ·
+    /// (2 (1 + 1/d))^(1/d) (μ(X_free)/ζ_d)^(1/d).
+    pub gamma: Option<f64>,
+    /// Multiplier on the paper's γ bound when `gamma` is `None` (the paper
+    /// asks for strictly more than the bound).
+    pub gamma_factor: f64,
+    /// Probability that a sample is the robot's position. The tree is rooted
+    /// at the goal, so biasing towards the robot is RRT's "goal bias".
+    pub goal_bias: f64,
+    /// Shortcut the returned waypoints (every shortcut segment is checked
+    /// against the inflated map).
+    pub shortcut: bool,
+    /// Samples injected into the region freed by a removed or moved obstacle.
+    pub inject_samples: usize,
+    /// The robot advances its target node to the target's parent when closer
+    /// than this.
+    pub robot_reach: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            delta: 1.0,
+            epsilon: 1e-3,
+            gamma: None,
+            gamma_factor: 1.1,
+            goal_bias: 0.1,
+            shortcut: true,
+            inject_samples: 24,
+            robot_reach: 0.1,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Defaults with δ scaled to the arena: a tenth of its largest extent,
+    /// clamped to [0.5, 4] m.
+    pub fn for_arena(arena: &rrtqx_common::geometry::Arena) -> Self {
+        let extent = (0..3).map(|i| arena.max[i] - arena.min[i]).fold(0.0, f64::max);
+        PlannerConfig { delta: (0.1 * extent).clamp(0.5, 4.0), ..Default::default() }
+    }
+
+    /// The first invalid field and why, if any.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(self.delta) {
+            return Err(format!("delta must be positive, got {}", self.delta));
+        }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err(format!("epsilon must be non-negative, got {}", self.epsilon));
+        }
+        if let Some(g) = self.gamma {
+            if !pos(g) {
+                return Err(format!("gamma must be positive, got {g}"));
+            }
+        }
+        if !pos(self.gamma_factor) {
+            return Err(format!("gamma_factor must be positive, got {}", self.gamma_factor));
+        }
+        if !(0.0..=1.0).contains(&self.goal_bias) {
+            return Err(format!("goal_bias must be in [0, 1], got {}", self.goal_bias));
+        }
+        if !(self.robot_reach.is_finite() && self.robot_reach >= 0.0) {
+            return Err(format!("robot_reach must be non-negative, got {}", self.robot_reach));
+        }
+        Ok(())
+    }
+}
+
+/// What a [`Budget`] sees before each iteration of a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepProgress {
+    /// Iterations (samples) done so far in this step.
+    pub iterations: usize,
+    /// Nodes in the tree.
+    pub nodes: usize,
+    /// Is a robot → goal path known?
+    pub has_path: bool,
+}
+
+/// Bounds the work of one [`step`](super::Rrtx::step): asked before every
+/// iteration, `true` stops the step.
+pub trait Budget {
+    fn exhausted(&mut self, progress: &StepProgress) -> bool;
+}
+
+/// Any `FnMut(&StepProgress) -> bool` is a budget (e.g. a deadline check).
+impl<F: FnMut(&StepProgress) -> bool> Budget for F {
+    fn exhausted(&mut self, progress: &StepProgress) -> bool {
+        self(progress)
+    }
+}
+
+/// A fixed number of iterations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Iterations(pub usize);
+
+impl Budget for Iterations {
+    fn exhausted(&mut self, progress: &StepProgress) -> bool {
+        progress.iterations >= self.0
+    }
+}
+
+/// Grow until the tree holds this many nodes (or `max_iterations` ran).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UntilNodes {
+    pub nodes: usize,
+    pub max_iterations: usize,
+}
+
+impl Budget for UntilNodes {
+    fn exhausted(&mut self, progress: &StepProgress) -> bool {
+        progress.nodes >= self.nodes || progress.iterations >= self.max_iterations
+    }
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    pub iterations: usize,
+    pub nodes_added: usize,
+    pub nodes: usize,
+    /// Cost of the best robot → goal path after the step (tree cost, before
+    /// shortcutting), `None` when there is no path.
+    pub cost: Option<f64>,
+}

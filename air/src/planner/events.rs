@@ -1,0 +1,301 @@
+//! Obstacle events of RRTˣ: AddNewObstacle (block edges, VerrifyOrphan,
+//! PropagateDescendants), RemoveObstacle (re-check blocked edges,
+//! UpdateLMC, inject samples into the freed region), moving an obstacle
+//! (remove + add in one repair) and changing the kinodynamic margin (re-runs
+//! the events for every obstacle and for the arena faces).
+
+use super::error::PlanError;
+use super::graph::{INF, NONE};
+use super::obstacles::{segment_hits, Entry};
+use super::rrtx::Rrtx;
+use rrtqx_common::geometry::{Obstacle, Vec3};
+
+impl Rrtx {
+    /// Add an obstacle, or replace the one with the same id (upsert), and
+    /// repair the tree.
+    pub fn add_obstacle(&mut self, obstacle: Obstacle) -> Result<(), PlanError> {
+        if !obstacle.shape.is_valid() || !obstacle.center.iter().all(|c| c.is_finite()) {
+            return Err(PlanError::BadObstacle(obstacle.id));
+        }
+        let removed = self.obstacles.remove(&obstacle.id);
+        self.obstacles.insert(obstacle.clone());
+        let added = self.obstacles.get(&obstacle.id).cloned();
+        self.apply_events(removed.as_slice(), added.as_slice(), self.inflation());
+        Ok(())
+    }
+
+    /// Remove an obstacle and repair; `false` if the id is unknown.
+    pub fn remove_obstacle(&mut self, id: &str) -> bool {
+        match self.obstacles.remove(id) {
+            Some(e) => {
+                self.apply_events(std::slice::from_ref(&e), &[], self.inflation());
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Move an obstacle's centre and repair; `false` if the id is unknown.
+    pub fn move_obstacle(&mut self, id: &str, center_world: Vec3) -> bool {
+        let Some(e) = self.obstacles.get(id) else {
+            return false;
+        };
+        let mut o = e.obstacle.clone();
+        o.center = center_world.into();
+        self.add_obstacle(o).is_ok()
+    }
+
+    /// The kinodynamic margin (inflation = vehicle radius + margin).
+    pub fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// Change the kinodynamic margin: raising it re-runs AddNewObstacle for
+    /// every obstacle (and blocks edges of nodes now too close to an arena
+    /// face); lowering it re-runs RemoveObstacle likewise.
+    pub fn set_margin(&mut self, margin: f64) -> Result<(), PlanError> {
+        if !(margin.is_finite() && margin >= 0.0) {
+            return Err(PlanError::Inflation(margin));
+        }
+        let old = self.inflation();
+        self.margin = margin;
+        let new = self.inflation();
+        let entries: Vec<Entry> = self.obstacles.iter().cloned().collect();
+        if new > old {
+            self.apply_events(&[], &entries, old);
+        } else if new < old {
+            self.apply_events(&entries, &[], old);
+        }
+        Ok(())
+    }
+
+    /// One repair: re-check blocked edges near `removed`, block edges hitting
+    /// `added`, follow an inflation change from `old_inflation` at the arena
+    /// faces, then UpdateLMC, PropagateDescendants, VerrifyQueue(robot),
+    /// ReduceInconsistency.
+    fn apply_events(&mut self, removed: &[Entry], added: &[Entry], old_inflation: f64) {
+        let inflation = self.inflation();
+        let mut changed = Vec::new();
+        for e in removed {
+            self.unblock_near(e, old_inflation, &mut changed);
+            if old_inflation == inflation {
+                self.inject_samples(e, old_inflation);
+            }
+        }
+        if old_inflation > inflation {
+            self.unblock_walls(old_inflation, &mut changed);
+        }
+        for e in added {
+            self.block_near(e, inflation);
+        }
+        if old_inflation < inflation {
+            self.block_walls();
+        }
+        for &v in &changed {
+            if !self.graph.get(v).orphan && v != self.goal {
+                self.update_lmc(v);
+                let n = self.graph.get(v);
+                if n.g - n.lmc > self.cfg.epsilon {
+                    self.verify_queue(v);
+                }
+            }
+        }
+        self.propagate_descendants();
+        if self.robot != NONE {
+            self.verify_queue(self.robot);
+        }
+        self.reduce_inconsistency();
+        self.refresh_robot();
+    }
+
+    /// Nodes whose edges may pass within `inflation` of `e` into `region`.
+    fn region_around(&mut self, e: &Entry, inflation: f64) -> Vec<u32> {
+        let mut region = std::mem::take(&mut self.region);
+        let radius = e.bounding_radius() + inflation + 0.5 * self.max_edge + 1e-9;
+        self.within(&e.center_world, radius, &mut region);
+        region.sort_unstable();
+        region
+    }
+
+    /// Edges {v, u} (each once) incident to `region` for which `pick` holds.
+    fn region_edges(
+        &mut self,
+        region: &[u32],
+        mut pick: impl FnMut(&Vec3, &Vec3, f64) -> bool,
+    ) -> Vec<(u32, u32)> {
+        let epoch = self.new_epoch();
+        for &v in region {
+            self.stamp[v as usize] = epoch;
+        }
+        let mut out = Vec::new();
+        for &v in region {
+            let n = self.graph.get(v);
+            for e in n.orig.iter().chain(&n.run_in) {
+                // An edge inside the region is handled from its smaller end.
+                if self.stamp[e.id as usize] == epoch && e.id < v {
+                    continue;
+                }
+                if pick(&n.p_world, &self.graph.get(e.id).p_world, e.d) {
+                    out.push((v, e.id));
+                }
+            }
+        }
+        out
+    }
+
+    /// AddNewObstacle's first half: block edges hitting `e` and mark the
+    /// nodes whose parent edge broke (VerrifyOrphan).
+    fn block_near(&mut self, e: &Entry, inflation: f64) {
+        let region = self.region_around(e, inflation);
+        let hits =
+            self.region_edges(&region, |a, b, d| d < INF && segment_hits(e, a, b, inflation));
+        self.region = region;
+        for (v, u) in hits {
+            self.block_edge(v, u);
+        }
+    }
+
+    fn block_edge(&mut self, v: u32, u: u32) {
+        self.graph.set_edge_cost(v, u, INF);
+        if self.graph.get(v).parent == u {
+            self.verify_orphan(v);
+        }
+        if self.graph.get(u).parent == v {
+            self.verify_orphan(u);
+        }
+    }
+
+    /// Block every edge of nodes now closer than the inflation to an arena
+    /// face.
+    fn block_walls(&mut self) {
+        let inflation = self.inflation();
+        for v in 0..self.graph.len() as u32 {
+            if self.obstacles.in_arena(&self.graph.get(v).p_world, inflation) {
+                continue;
+            }
+            let n = self.graph.get(v);
+            let ids: Vec<u32> =
+                n.orig.iter().chain(&n.run_in).filter(|e| e.d < INF).map(|e| e.id).collect();
+            for u in ids {
+                self.block_edge(v, u);
+            }
+        }
+    }
+
+    /// RemoveObstacle's first half: blocked edges that passed within
+    /// `inflation` of `e` and are now free get their length back.
+    fn unblock_near(&mut self, e: &Entry, inflation: f64, changed: &mut Vec<u32>) {
+        let region = self.region_around(e, inflation);
+        let now = self.inflation();
+        let hits =
+            self.region_edges(&region, |a, b, d| d == INF && segment_hits(e, a, b, inflation));
+        self.region = region;
+        for (v, u) in hits {
+            let (a, b) = (self.graph.get(v).p_world, self.graph.get(u).p_world);
+            if self.obstacles.segment_free(&a, &b, now) {
+                self.graph.set_edge_cost(v, u, (a - b).norm());
+                changed.push(v);
+                changed.push(u);
+            }
+        }
+    }
+
+    /// After the inflation shrank from `old`: re-check blocked edges of nodes
+    /// that were too close to an arena face.
+    fn unblock_walls(&mut self, old: f64, changed: &mut Vec<u32>) {
+        let now = self.inflation();
+        for v in 0..self.graph.len() as u32 {
+            if self.obstacles.in_arena(&self.graph.get(v).p_world, old) {
+                continue;
+            }
+            let n = self.graph.get(v);
+            let ids: Vec<u32> =
+                n.orig.iter().chain(&n.run_in).filter(|e| e.d == INF).map(|e| e.id).collect();
+            for u in ids {
+                let (a, b) = (self.graph.get(v).p_world, self.graph.get(u).p_world);
+                if self.obstacles.segment_free(&a, &b, now) {
+                    self.graph.set_edge_cost(v, u, (a - b).norm());
+                    changed.push(v);
+                    changed.push(u);
+                }
+            }
+        }
+    }
+
+    /// Queue samples inside the region `e` (inflated) used to occupy.
+    fn inject_samples(&mut self, e: &Entry, inflation: f64) {
+        let a = *self.obstacles.arena();
+        let m = self.inflation();
+        let lo = e.center_world - e.half_extents - Vec3::repeat(inflation);
+        let hi = e.center_world + e.half_extents + Vec3::repeat(inflation);
+        for _ in 0..self.cfg.inject_samples {
+            let mut p = Vec3::zeros();
+            for i in 0..3 {
+                let (l, h) = (lo[i].max(a.min[i] + m), hi[i].min(a.max[i] - m));
+                p[i] = if h > l {
+                    use rand::RngExt;
+                    self.rng.random_range(l..h)
+                } else {
+                    0.5 * (l + h)
+                };
+            }
+            self.pending.push_back(p);
+        }
+    }
+
+    /// VerrifyOrphan: take v out of the queue and into the orphan set.
+    pub(crate) fn verify_orphan(&mut self, v: u32) {
+        self.queue.remove(v);
+        let n = self.graph.get_mut(v);
+        if !n.orphan {
+            n.orphan = true;
+            self.orphans.push(v);
+        }
+    }
+
+    /// PropagateDescendants: orphan every descendant of an orphan, make the
+    /// orphans' non-orphan out-neighbours (and parents) re-propagate
+    /// (g ← ∞, queued), then reset the orphans (g = lmc = ∞, no parent).
+    pub(crate) fn propagate_descendants(&mut self) {
+        if self.orphans.is_empty() {
+            return;
+        }
+        let mut orphans = std::mem::take(&mut self.orphans);
+        let mut i = 0;
+        while i < orphans.len() {
+            let v = orphans[i];
+            for k in 0..self.graph.get(v).children.len() {
+                let c = self.graph.get(v).children[k];
+                if !self.graph.get(c).orphan {
+                    self.graph.get_mut(c).orphan = true;
+                    self.queue.remove(c);
+                    orphans.push(c);
+                }
+            }
+            i += 1;
+        }
+        let mut touch = std::mem::take(&mut self.nbr_scratch);
+        for &v in &orphans {
+            touch.clear();
+            let n = self.graph.get(v);
+            touch.extend(n.orig.iter().chain(&n.run_out).copied());
+            let parent = n.parent;
+            for u in touch.iter().map(|e| e.id).chain((parent != NONE).then_some(parent)) {
+                if !self.graph.get(u).orphan {
+                    self.graph.get_mut(u).g = INF;
+                    self.verify_queue(u);
+                }
+            }
+        }
+        self.nbr_scratch = touch;
+        for &v in &orphans {
+            self.graph.clear_parent(v);
+            let n = self.graph.get_mut(v);
+            n.orphan = false;
+            n.g = INF;
+            n.lmc = INF;
+        }
+        orphans.clear();
+        self.orphans = orphans;
+    }
+}

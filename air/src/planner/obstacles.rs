@@ -1,0 +1,225 @@
+//! The obstacle map as the planner sees it: obstacles by id, their exact
+//! parry colliders, and a parry [`Bvh`] over their bounding boxes as the
+//! broad phase. A segment or point is free when it keeps `inflation` (vehicle
+//! radius + kinodynamic margin) from every obstacle and from every arena face.
+//!
+//! The BVH holds the obstacles' own AABBs; queries loosen the query box by
+//! the inflation, so changing the margin never rebuilds it.
+
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::math::Vector;
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
+use rrtqx_common::geometry::{Arena, Collider, Obstacle, Vec3};
+use std::collections::HashMap;
+
+/// One obstacle in the store.
+#[derive(Clone)]
+pub struct Entry {
+    pub obstacle: Obstacle,
+    pub collider: Collider,
+    pub center_world: Vec3,
+    pub half_extents: Vec3,
+}
+
+impl Entry {
+    fn new(obstacle: Obstacle) -> Self {
+        Entry {
+            collider: obstacle.collider(),
+            center_world: obstacle.center_world(),
+            half_extents: obstacle.shape.half_extents(),
+            obstacle,
+        }
+    }
+    /// Radius of the bounding sphere around the centre.
+    pub fn bounding_radius(&self) -> f64 {
+        self.half_extents.norm()
+    }
+    fn aabb(&self) -> Aabb {
+        to_aabb(&(self.center_world - self.half_extents), &(self.center_world + self.half_extents))
+    }
+}
+
+fn v(p: &Vec3) -> Vector {
+    Vector::new(p.x, p.y, p.z)
+}
+
+fn to_aabb(min_world: &Vec3, max_world: &Vec3) -> Aabb {
+    Aabb::new(v(min_world), v(max_world))
+}
+
+/// Obstacles, broad phase and exact clearance tests.
+pub struct ObstacleStore {
+    arena: Arena,
+    slots: Vec<Option<Entry>>,
+    free_slots: Vec<u32>,
+    by_id: HashMap<String, u32>,
+    bvh: Bvh,
+}
+
+impl ObstacleStore {
+    pub fn new(arena: Arena) -> Self {
+        ObstacleStore {
+            arena,
+            slots: Vec::new(),
+            free_slots: Vec::new(),
+            by_id: HashMap::new(),
+            bvh: Bvh::new(),
+        }
+    }
+
+    /// Build from a list at once (binned BVH build).
+    pub fn with_obstacles(arena: Arena, obstacles: &[Obstacle]) -> Self {
+        let mut s = Self::new(arena);
+        for o in obstacles {
+            s.by_id.insert(o.id.clone(), s.slots.len() as u32);
+            s.slots.push(Some(Entry::new(o.clone())));
+        }
+        let leaves: Vec<Aabb> = s.slots.iter().flatten().map(Entry::aabb).collect();
+        s.bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
+        s
+    }
+
+    pub fn arena(&self) -> &Arena {
+        &self.arena
+    }
+
+    pub fn len(&self) -> usize {
+        self.by_id.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.by_id.is_empty()
+    }
+
+    pub fn get(&self, id: &str) -> Option<&Entry> {
+        self.by_id.get(id).and_then(|&s| self.slots[s as usize].as_ref())
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &Entry> {
+        self.slots.iter().flatten()
+    }
+
+    /// Insert (the id must be new); returns its slot.
+    pub fn insert(&mut self, obstacle: Obstacle) -> u32 {
+        let entry = Entry::new(obstacle);
+        let aabb = entry.aabb();
+        let slot = match self.free_slots.pop() {
+            Some(s) => {
+                self.slots[s as usize] = Some(entry);
+                s
+            }
+            None => {
+                self.slots.push(Some(entry));
+                (self.slots.len() - 1) as u32
+            }
+        };
+        if let Some(e) = &self.slots[slot as usize] {
+            self.by_id.insert(e.obstacle.id.clone(), slot);
+        }
+        self.bvh.insert(aabb, slot);
+        slot
+    }
+
+    /// Remove by id; returns the removed entry.
+    pub fn remove(&mut self, id: &str) -> Option<Entry> {
+        let slot = self.by_id.remove(id)?;
+        self.bvh.remove(slot);
+        self.free_slots.push(slot);
+        self.slots[slot as usize].take()
+    }
+
+    /// Is `p_world` inside the arena shrunk by `inflation`?
+    pub fn in_arena(&self, p_world: &Vec3, inflation: f64) -> bool {
+        self.arena.contains(p_world, inflation)
+    }
+
+    /// The first obstacle within `inflation` of `p_world`, if any.
+    pub fn point_hit(&self, p_world: &Vec3, inflation: f64) -> Option<&Entry> {
+        let r = Vec3::repeat(inflation);
+        let q = to_aabb(&(p_world - r), &(p_world + r));
+        let slots = &self.slots;
+        let hit = self.bvh.intersect_aabb(&q).find_map(|s| {
+            let e = slots[s as usize].as_ref()?;
+            (e.collider.point_distance(p_world) < inflation).then_some(e)
+        });
+        hit
+    }
+
+    /// Is the point clear of the arena faces and every inflated obstacle?
+    pub fn point_free(&self, p_world: &Vec3, inflation: f64) -> bool {
+        self.in_arena(p_world, inflation) && self.point_hit(p_world, inflation).is_none()
+    }
+
+    /// Is the segment clear of every inflated obstacle and (both endpoints in
+    /// the shrunk arena, which is convex) of the arena faces?
+    pub fn segment_free(&self, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
+        if !(self.in_arena(a_world, inflation) && self.in_arena(b_world, inflation)) {
+            return false;
+        }
+        let r = Vec3::repeat(inflation);
+        let q = to_aabb(&(a_world.inf(b_world) - r), &(a_world.sup(b_world) + r));
+        let slots = &self.slots;
+        let blocked = self.bvh.intersect_aabb(&q).any(|s| {
+            slots[s as usize].as_ref().is_some_and(|e| segment_hits(e, a_world, b_world, inflation))
+        });
+        !blocked
+    }
+}
+
+/// Does the segment pass within `inflation` of this obstacle (exact)?
+pub fn segment_hits(e: &Entry, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
+    // Cheap reject on the AABB loosened by the inflation.
+    let lo = e.center_world - e.half_extents - Vec3::repeat(inflation);
+    let hi = e.center_world + e.half_extents + Vec3::repeat(inflation);
+    for i in 0..3 {
+        if a_world[i].max(b_world[i]) < lo[i] || a_world[i].min(b_world[i]) > hi[i] {
+            return false;
+        }
+    }
+    e.collider.segment_distance(a_world, b_world) < inflation
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rrtqx_common::geometry::Shape;
+
+    #[test]
+    fn segment_and_point_checks_respect_inflation() {
+        let arena = Arena { min: [0.0; 3], max: [10.0; 3] };
+        let mut s = ObstacleStore::new(arena);
+        s.insert(Obstacle::new("s", Shape::Sphere { radius: 1.0 }, Vec3::new(5.0, 5.0, 5.0)));
+        let a = Vec3::new(1.0, 6.4, 5.0);
+        let b = Vec3::new(9.0, 6.4, 5.0);
+        assert!(s.segment_free(&a, &b, 0.3));
+        assert!(!s.segment_free(&a, &b, 0.5));
+        assert!(!s.point_free(&Vec3::new(5.0, 6.2, 5.0), 0.3));
+        assert!(!s.point_free(&Vec3::new(0.1, 1.0, 1.0), 0.3));
+        s.remove("s");
+        assert!(s.segment_free(&a, &b, 0.5));
+        assert!(s.is_empty());
+    }
+}
+
+#[cfg(test)]
+mod bvh_tests {
+    use super::*;
+    use rrtqx_common::geometry::Shape;
+
+    #[test]
+    fn bvh_finds_every_obstacle_after_remove_and_reinsert() {
+        let arena = Arena { min: [0.0; 3], max: [8.0, 6.0, 3.0] };
+        let s0 = Obstacle::new("o0", Shape::Sphere { radius: 1.16 }, Vec3::new(6.1, 4.8, 1.0));
+        let s1 = Obstacle::new("o1", Shape::Sphere { radius: 0.2 }, Vec3::new(1.5, 0.5, 0.3));
+        let mut s = ObstacleStore::with_obstacles(arena, &[s0.clone(), s1]);
+        s.remove("o0");
+        let mut m = s0.clone();
+        m.center = [1.5, 2.07, 0.3];
+        s.insert(m);
+        s.insert(Obstacle::new("o2", Shape::Sphere { radius: 0.2 }, Vec3::new(1.5, 0.5, 0.3)));
+        for (p, id) in [((1.5, 2.07, 0.5), "o0"), ((1.5, 0.5, 0.35), "o1")] {
+            let p = Vec3::new(p.0, p.1, p.2);
+            assert!(s.point_hit(&p, 0.1).is_some(), "{id} not found");
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! The robot → goal path out of the tree, optional shortcutting (every
+//! shortcut segment checked against the inflated map), and read-only views
+//! of the graph (tree edges for a decimated snapshot, node states for tests).
+
+use super::graph::{INF, NONE};
+use super::rrtx::Rrtx;
+use rrtqx_common::geometry::Vec3;
+
+/// A collision-free robot → goal polyline and its length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedPath {
+    /// Robot position first, goal last (world frame).
+    pub waypoints: Vec<Vec3>,
+    /// Length of the polyline (m).
+    pub cost: f64,
+}
+
+/// Length of a polyline.
+pub fn polyline_length(waypoints: &[Vec3]) -> f64 {
+    waypoints.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// A read-only view of one node.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NodeInfo<'a> {
+    pub p_world: Vec3,
+    pub g: f64,
+    pub lmc: f64,
+    pub parent: Option<u32>,
+    pub children: &'a [u32],
+}
+
+impl Rrtx {
+    /// The best robot → goal path (shortcut when configured), or `None` when
+    /// the goal is unreachable at the moment.
+    pub fn path(&self) -> Option<PlannedPath> {
+        let mut waypoints = self.tree_path()?;
+        if self.cfg.shortcut {
+            waypoints = self.shortcut(&waypoints);
+        }
+        let cost = polyline_length(&waypoints);
+        Some(PlannedPath { waypoints, cost })
+    }
+
+    /// Robot, target, and the target's ancestors up to the goal.
+    pub fn tree_path(&self) -> Option<Vec<Vec3>> {
+        if !self.has_path() {
+            return None;
+        }
+        let mut out = vec![self.robot_world];
+        let mut v = self.robot;
+        if (self.graph.get(v).p_world - self.robot_world).norm() > 1e-9 {
+            out.push(self.graph.get(v).p_world);
+        }
+        let mut guard = self.graph.len();
+        while v != self.goal {
+            v = self.graph.get(v).parent;
+            if v == NONE || guard == 0 {
+                return None;
+            }
+            guard -= 1;
+            out.push(self.graph.get(v).p_world);
+        }
+        if out.len() == 1 {
+            out.push(self.graph.get(self.goal).p_world);
+        }
+        Some(out)
+    }
+
+    /// Greedy forward shortcutting: from each kept waypoint jump to the
+    /// farthest later one reachable by a free segment (scanning forward until
+    /// the first blocked one).
+    fn shortcut(&self, w: &[Vec3]) -> Vec<Vec3> {
+        let inflation = self.inflation();
+        let mut out = vec![w[0]];
+        let mut i = 0;
+        while i + 1 < w.len() {
+            let mut j = i + 1;
+            while j + 1 < w.len() && self.obstacles.segment_free(&w[i], &w[j + 1], inflation) {
+                j += 1;
+            }
+            out.push(w[j]);
+            i = j;
+        }
+        out
+    }
+
+    /// Tree edges (child, parent) in the world frame, for a (decimated)
+    /// snapshot: `tree_edges().step_by(k)`.
+    pub fn tree_edges(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
+        self.graph
+            .nodes
+            .iter()
+            .filter(|n| n.parent != NONE)
+            .map(|n| (n.p_world, self.graph.get(n.parent).p_world))
+    }
+
+    /// The goal node's id (the root).
+    pub fn goal_node(&self) -> u32 {
+        self.goal
+    }
+
+    /// One node's state.
+    pub fn node(&self, id: u32) -> NodeInfo<'_> {
+        let n = self.graph.get(id);
+        NodeInfo {
+            p_world: n.p_world,
+            g: n.g,
+            lmc: n.lmc,
+            parent: (n.parent != NONE).then_some(n.parent),
+            children: &n.children,
+        }
+    }
+
+    /// N+(v) with edge costs (`f64::INFINITY` while blocked).
+    pub fn out_neighbours(&self, id: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
+        let n = self.graph.get(id);
+        n.orig.iter().chain(&n.run_out).map(|e| (e.id, e.d))
+    }
+
+    /// N−(v) with edge costs.
+    pub fn in_neighbours(&self, id: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
+        let n = self.graph.get(id);
+        n.orig.iter().chain(&n.run_in).map(|e| (e.id, e.d))
+    }
+
+    /// Is v in the inconsistency queue?
+    pub fn in_queue(&self, id: u32) -> bool {
+        self.queue.contains(id)
+    }
+
+    pub fn queue_len(&self) -> usize {
+        self.queue.len()
+    }
+
+    /// Bytes held by the planner's graph, kd-tree (estimated: point, item and
+    /// a 1/3 leaf slack, plus stems), queue and scratch, for memory-per-node
+    /// figures. Capacities, not lengths.
+    pub fn memory_bytes(&self) -> usize {
+        let nodes = self.graph.nodes.capacity() * std::mem::size_of::<super::graph::Node>()
+            + self.graph.nodes.iter().map(|n| n.heap_bytes()).sum::<usize>();
+        let kd = self.graph.len() * (3 * 8 + 4) * 4 / 3 + self.graph.len() / 32 * 16;
+        // priority-queue: index map (key u32 + Key 24 B + hash/slot ~16 B) + heap u32.
+        let queue = self.queue.capacity() * (4 + 24 + 16 + 8);
+        let scratch = self.stamp.capacity() * 4 + self.region.capacity() * 4;
+        nodes + kd + queue + scratch
+    }
+
+    /// Smallest / largest finite lmc (debug aid).
+    pub fn lmc_range(&self) -> (f64, f64) {
+        self.graph
+            .nodes
+            .iter()
+            .filter(|n| n.lmc < INF)
+            .fold((INF, 0.0), |(lo, hi), n| (lo.min(n.lmc), hi.max(n.lmc)))
+    }
+}

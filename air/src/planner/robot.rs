@@ -1,0 +1,123 @@
+//! The robot in the tree: its position and its target node v_bot (the node
+//! it flies to; the path is robot → v_bot → parent → … → goal). The target
+//! follows the vehicle along the tree, and a new one is found when the
+//! robot's edge is invalidated or the target lost its path.
+
+use super::graph::{INF, NONE};
+use super::rrtx::Rrtx;
+use rrtqx_common::geometry::Vec3;
+
+impl Rrtx {
+    /// The vehicle is at `p_world`: advance the target along the tree when it
+    /// is reached, find a new one when the robot's edge is blocked or the
+    /// target has no path, and repair up to the robot's key.
+    pub fn update_robot(&mut self, p_world: Vec3) {
+        self.robot_world = p_world;
+        let inflation = self.inflation();
+        let mut moved = false;
+        while self.robot != NONE {
+            let t = self.graph.get(self.robot);
+            let parent = t.parent;
+            if parent == NONE
+                || t.lmc == INF
+                || (p_world - t.p_world).norm() > self.cfg.robot_reach
+                || !self.obstacles.segment_free(
+                    &p_world,
+                    &self.graph.get(parent).p_world,
+                    inflation,
+                )
+            {
+                break;
+            }
+            self.robot = parent;
+            moved = true;
+        }
+        if moved {
+            self.reduce_inconsistency();
+        }
+        self.refresh_robot();
+    }
+
+    /// The robot's position as last reported.
+    pub fn robot_world(&self) -> Vec3 {
+        self.robot_world
+    }
+
+    /// The robot's target node, if any.
+    pub fn robot_node(&self) -> Option<u32> {
+        (self.robot != NONE).then_some(self.robot)
+    }
+
+    /// Keep the robot's target valid: when its edge is blocked or it has no
+    /// path, pick the best reachable node near the robot.
+    pub(crate) fn refresh_robot(&mut self) {
+        let ok = self.robot != NONE
+            && self.graph.get(self.robot).lmc < INF
+            && self.obstacles.segment_free(
+                &self.robot_world,
+                &self.graph.get(self.robot).p_world,
+                self.inflation(),
+            );
+        if !ok && self.find_new_target() {
+            self.reduce_inconsistency();
+        }
+    }
+
+    /// Find a new target: the node near the robot minimising
+    /// |robot − u| + lmc(u) over free robot edges. Without one, keep a target
+    /// the robot can still reach (its cost returns when the map reopens), or
+    /// add the robot's position as a node. Returns whether the target changed.
+    fn find_new_target(&mut self) -> bool {
+        let inflation = self.inflation();
+        let p = self.robot_world;
+        let mut region = std::mem::take(&mut self.region);
+        self.within(&p, 2.0 * self.cfg.delta.max(self.r), &mut region);
+        let mut cands: Vec<(f64, u32)> = region
+            .iter()
+            .filter_map(|&u| {
+                let n = self.graph.get(u);
+                (n.lmc < INF).then(|| ((p - n.p_world).norm() + n.lmc, u))
+            })
+            .collect();
+        cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let best = cands
+            .iter()
+            .find(|(_, u)| self.obstacles.segment_free(&p, &self.graph.get(*u).p_world, inflation))
+            .map(|&(_, u)| u);
+        let old = self.robot;
+        let reachable = |s: &Self, u: u32| {
+            u != NONE && s.obstacles.segment_free(&p, &s.graph.get(u).p_world, inflation)
+        };
+        self.robot = match best {
+            Some(u) => u,
+            None if reachable(self, old) => old,
+            None => {
+                // Reuse an unconnected node the robot can reach, else add one.
+                let near =
+                    region.iter().copied().filter(|&u| reachable(self, u)).min_by(|&a, &b| {
+                        let da = (self.graph.get(a).p_world - p).norm();
+                        let db = (self.graph.get(b).p_world - p).norm();
+                        da.total_cmp(&db).then(a.cmp(&b))
+                    });
+                match near {
+                    Some(u) if (self.graph.get(u).p_world - p).norm() < 1e-6 => u,
+                    _ if self.obstacles.point_free(&p, inflation) => {
+                        let (nearest, _) = self.nearest(&p);
+                        self.r = self.ball_radius(self.graph.len());
+                        match self.insert_node(p, nearest, true) {
+                            Some(v) => {
+                                self.rewire_new(v);
+                                v
+                            }
+                            None => NONE,
+                        }
+                    }
+                    Some(u) => u,
+                    None => NONE,
+                }
+            }
+        };
+        self.region = region;
+        self.robot != old
+    }
+}

@@ -1,0 +1,171 @@
+//! Shared helpers of the planner tests: an independent brute-force collision
+//! checker (its own analytic box / sphere / cylinder distances, dense
+//! sampling) and the invariant checks of RRTˣ's graph.
+#![allow(dead_code)]
+
+use rrtqx_air::planner::Rrtx;
+use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
+
+/// Analytic distance from `p` to the obstacle (0 inside), written here
+/// independently of parry.
+pub fn distance(o: &Obstacle, p: &Vec3) -> f64 {
+    let c = Vec3::from(o.center);
+    let q = p - c;
+    match o.shape {
+        Shape::Sphere { radius } => (q.norm() - radius).max(0.0),
+        Shape::Box { half_extents } => {
+            let d = Vec3::new(
+                (q.x.abs() - half_extents[0]).max(0.0),
+                (q.y.abs() - half_extents[1]).max(0.0),
+                (q.z.abs() - half_extents[2]).max(0.0),
+            );
+            d.norm()
+        }
+        Shape::Cylinder { radius, half_height } => {
+            let radial = ((q.x * q.x + q.y * q.y).sqrt() - radius).max(0.0);
+            let axial = (q.z.abs() - half_height).max(0.0);
+            (radial * radial + axial * axial).sqrt()
+        }
+    }
+}
+
+/// Is every sample of the segment (spacing ≤ 1 cm) at least `inflation`
+/// (less a 1e-6 tolerance) from every obstacle and arena face?
+pub fn brute_segment_free(
+    arena: &Arena,
+    obstacles: &[Obstacle],
+    a: &Vec3,
+    b: &Vec3,
+    inflation: f64,
+) -> bool {
+    let n = (((b - a).norm() / 0.01).ceil() as usize).max(1);
+    (0..=n).all(|i| {
+        let p = a + (b - a) * (i as f64 / n as f64);
+        arena.clearance(&p) >= inflation - 1e-6
+            && obstacles.iter().all(|o| distance(o, &p) >= inflation - 1e-6)
+    })
+}
+
+/// Check the whole path with the brute-force checker.
+pub fn check_path(
+    planner: &Rrtx,
+    arena: &Arena,
+    obstacles: &[Obstacle],
+    goal: &Vec3,
+) -> Result<(), String> {
+    let Some(path) = planner.path() else { return Ok(()) };
+    let w = &path.waypoints;
+    if w.len() < 2 {
+        return Err(format!("path with {} waypoints", w.len()));
+    }
+    if (w[0] - planner.robot_world()).norm() > 1e-9 {
+        return Err("path does not start at the robot".into());
+    }
+    if (w[w.len() - 1] - goal).norm() > 1e-9 {
+        return Err("path does not end at the goal".into());
+    }
+    for s in w.windows(2) {
+        if !brute_segment_free(arena, obstacles, &s[0], &s[1], planner.inflation()) {
+            return Err(format!("segment {:?} -> {:?} collides", s[0], s[1]));
+        }
+    }
+    let len: f64 = w.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
+    if (len - path.cost).abs() > 1e-6 {
+        return Err(format!("cost {} but length {len}", path.cost));
+    }
+    Ok(())
+}
+
+/// RRTˣ's invariants after `settle()`: parents form a tree rooted at the goal
+/// (each child in its parent's child set, no cycles); lmc(v) is the minimum
+/// over valid out-neighbours u of d(v,u) + lmc(u) within ε and is realised by
+/// the parent; g = lmc within ε outside the queue; finite edge costs are
+/// Euclidean lengths; tree edges are collision-free by brute force.
+pub fn check_invariants(
+    planner: &Rrtx,
+    arena: &Arena,
+    obstacles: &[Obstacle],
+) -> Result<(), String> {
+    let n = planner.node_count() as u32;
+    let eps = planner.config().epsilon;
+    let tol = 1e-9;
+    let goal = planner.goal_node();
+    let root = planner.node(goal);
+    if root.parent.is_some() || root.lmc != 0.0 {
+        return Err("goal is not a root with cost 0".into());
+    }
+    for v in 0..n {
+        let nv = planner.node(v);
+        for &c in nv.children {
+            if planner.node(c).parent != Some(v) {
+                return Err(format!(
+                    "{c} in children of {v} but its parent is {:?}",
+                    planner.node(c).parent
+                ));
+            }
+        }
+        if let Some(p) = nv.parent {
+            if !planner.node(p).children.contains(&v) {
+                return Err(format!("{v} not in the children of its parent {p}"));
+            }
+        }
+        // No cycles: the parent chain reaches the root or ends.
+        let (mut u, mut steps) = (v, 0);
+        while let Some(p) = planner.node(u).parent {
+            u = p;
+            steps += 1;
+            if steps > n {
+                return Err(format!("cycle through {v}"));
+            }
+        }
+        if nv.parent.is_some() && u != goal {
+            return Err(format!("{v}'s chain ends at {u}, not the goal"));
+        }
+        if v == goal {
+            continue;
+        }
+        // lmc = min over valid out-neighbours of d + lmc (within ε).
+        let mut best = f64::INFINITY;
+        for (u, d) in planner.out_neighbours(v) {
+            if d.is_finite() {
+                let geo = (planner.node(u).p_world - nv.p_world).norm();
+                if (geo - d).abs() > 1e-9 {
+                    return Err(format!("edge {v}-{u} cost {d} but length {geo}"));
+                }
+                best = best.min(d + planner.node(u).lmc);
+            }
+        }
+        if nv.lmc.is_finite() {
+            if !(nv.lmc >= best - tol && nv.lmc <= best + eps + tol) {
+                return Err(format!("lmc({v}) = {} but min over N+ = {best}", nv.lmc));
+            }
+            let Some(p) = nv.parent else {
+                return Err(format!("{v} has finite lmc and no parent"));
+            };
+            let d = planner
+                .out_neighbours(v)
+                .find(|&(u, _)| u == p)
+                .map(|(_, d)| d)
+                .ok_or_else(|| format!("parent {p} of {v} is not an out-neighbour"))?;
+            let via = d + planner.node(p).lmc;
+            if !(nv.lmc >= via - tol && nv.lmc <= via + eps + tol) {
+                return Err(format!("lmc({v}) = {} but via parent {p}: {via}", nv.lmc));
+            }
+            let (a, b) = (nv.p_world, planner.node(p).p_world);
+            if !brute_segment_free(arena, obstacles, &a, &b, planner.inflation()) {
+                return Err(format!("tree edge {v}->{p} collides"));
+            }
+        } else if best.is_finite() {
+            return Err(format!("lmc({v}) = inf but a neighbour offers {best}"));
+        } else if nv.parent.is_some() {
+            return Err(format!("{v} has infinite lmc but a parent"));
+        }
+        if !planner.in_queue(v)
+            && (nv.g - nv.lmc).abs() > eps + tol
+            && !(nv.g.is_infinite() && nv.lmc.is_infinite())
+        {
+            return Err(format!("{v} outside the queue with g {} lmc {}", nv.g, nv.lmc));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,258 @@
+//! Scenario tests of the RRTˣ replanner: blocking the current path, walling
+//! the goal off and reopening it, margin changes, robot motion, determinism,
+//! construction errors, and the `rrtqx-air plan` command.
+
+#[path = "planner_common.rs"]
+mod common;
+
+use common::{brute_segment_free, check_invariants, check_path};
+use rrtqx_air::planner::{Iterations, PlanError, PlannerConfig, Rrtx, UntilNodes};
+use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
+
+/// A 12 × 6 × 3 m hall split by a wall at x = 6 with a door in the middle.
+fn hall() -> (Arena, Vec<Obstacle>) {
+    let arena = Arena { min: [0.0, 0.0, 0.0], max: [12.0, 6.0, 3.0] };
+    let wall = |id: &str, y0: f64, y1: f64| {
+        Obstacle::new(
+            id,
+            Shape::Box { half_extents: [0.1, 0.5 * (y1 - y0), 1.5] },
+            Vec3::new(6.0, 0.5 * (y0 + y1), 1.5),
+        )
+    };
+    (arena, vec![wall("wall-s", 0.0, 2.2), wall("wall-n", 3.8, 6.0)])
+}
+
+const START: [f64; 3] = [1.0, 1.0, 1.5];
+const GOAL: [f64; 3] = [11.0, 5.0, 1.5];
+
+fn planner(seed: u64) -> (Rrtx, Arena, Vec<Obstacle>) {
+    let (arena, obstacles) = hall();
+    let cfg = PlannerConfig { delta: 1.0, ..PlannerConfig::default() };
+    let p = Rrtx::new(cfg, arena, &obstacles, 0.2, START.into(), GOAL.into(), seed).unwrap();
+    (p, arena, obstacles)
+}
+
+fn grown(seed: u64, nodes: usize) -> (Rrtx, Arena, Vec<Obstacle>) {
+    let (mut p, a, o) = planner(seed);
+    p.step(UntilNodes { nodes, max_iterations: 50 * nodes });
+    assert!(p.has_path(), "no path after {} nodes", p.node_count());
+    (p, a, o)
+}
+
+#[test]
+fn first_path_is_valid_and_invariants_hold() {
+    let (mut p, arena, obs) = grown(1, 3000);
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    let cost = p.path().unwrap().cost;
+    let straight = (Vec3::from(GOAL) - Vec3::from(START)).norm();
+    assert!(cost >= straight - 1e-9 && cost < 1.3 * straight, "cost {cost}");
+}
+
+#[test]
+fn blocking_the_path_reroutes_and_removing_restores_the_cost() {
+    let (mut p, arena, mut obs) = grown(2, 3000);
+    let before = p.path().unwrap();
+    // A sphere on the middle of the path's longest segment.
+    let w = &before.waypoints;
+    let k = (0..w.len() - 1)
+        .max_by(|&a, &b| (w[a + 1] - w[a]).norm().total_cmp(&(w[b + 1] - w[b]).norm()));
+    let k = k.unwrap();
+    let mid = 0.5 * (w[k] + w[k + 1]);
+    let blocker = Obstacle::new("drop", Shape::Sphere { radius: 0.4 }, mid);
+    p.add_obstacle(blocker.clone()).unwrap();
+    obs.push(blocker);
+    let after = p.path().expect("a detour exists");
+    assert_ne!(after.waypoints, before.waypoints);
+    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    assert!(after.cost >= before.cost - 1e-6);
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+
+    assert!(p.remove_obstacle("drop"));
+    obs.pop();
+    let back = p.path().unwrap();
+    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    assert!(back.cost <= before.cost * 1.01, "{} vs {}", back.cost, before.cost);
+}
+
+#[test]
+fn walling_off_the_goal_gives_no_path_and_reopening_brings_it_back() {
+    let (mut p, arena, mut obs) = grown(3, 2000);
+    let before = p.path().unwrap().cost;
+    let plug = Obstacle::new(
+        "plug",
+        Shape::Box { half_extents: [0.3, 1.0, 1.6] },
+        Vec3::new(6.0, 3.0, 1.5),
+    );
+    p.add_obstacle(plug.clone()).unwrap();
+    obs.push(plug);
+    assert!(p.path().is_none());
+    assert!(!p.has_path());
+    // Growing while walled off keeps answering "no path".
+    p.step(Iterations(500));
+    assert!(p.path().is_none());
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+    let nodes = p.node_count();
+
+    assert!(p.remove_obstacle("plug"));
+    obs.pop();
+    let back = p.path().expect("path returns when the wall opens");
+    assert!(p.node_count() >= nodes, "the tree was kept");
+    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    assert!(back.cost <= before * 1.01, "{} vs {before}", back.cost);
+
+    // Moving the plug back in and out works too.
+    p.add_obstacle(Obstacle::new(
+        "plug",
+        Shape::Box { half_extents: [0.3, 1.0, 1.6] },
+        Vec3::new(9.0, 1.0, 1.5),
+    ))
+    .unwrap();
+    assert!(p.move_obstacle("plug", Vec3::new(6.0, 3.0, 1.5)));
+    assert!(p.path().is_none());
+    assert!(p.move_obstacle("plug", Vec3::new(9.0, 0.8, 1.5)));
+    assert!(p.path().is_some());
+}
+
+#[test]
+fn raising_the_margin_keeps_the_path_clear_of_the_grown_map() {
+    let (mut p, arena, obs) = grown(4, 2000);
+    p.set_margin(0.25).unwrap();
+    assert!((p.inflation() - 0.45).abs() < 1e-12);
+    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+    // Tree edges respect the grown inflation, arena faces included.
+    for (a, b) in p.tree_edges() {
+        assert!(brute_segment_free(&arena, &obs, &a, &b, 0.45));
+    }
+    p.set_margin(0.0).unwrap();
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+    assert!(p.path().is_some());
+}
+
+#[test]
+fn the_robot_follows_the_path_and_finds_a_new_target_when_cut_off() {
+    let (mut p, arena, mut obs) = grown(5, 2500);
+    // Fly along the path for a while.
+    for _ in 0..40 {
+        let path = p.path().unwrap();
+        let w = &path.waypoints;
+        let dir = w[1] - w[0];
+        let step = dir * (0.15 / dir.norm()).min(1.0);
+        p.update_robot(w[0] + step);
+        p.step(Iterations(20));
+        check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    }
+    // Block the robot's current edge right in front of it.
+    let path = p.path().unwrap();
+    let w = &path.waypoints;
+    let d = (w[1] - w[0]).normalize();
+    let c = w[0] + d * 0.8;
+    let rock = Obstacle::new("rock", Shape::Sphere { radius: 0.3 }, c);
+    p.add_obstacle(rock.clone()).unwrap();
+    obs.push(rock);
+    let _ = p.step(Iterations(200));
+    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    assert!(p.path().is_some(), "a way around the rock");
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+}
+
+#[test]
+fn same_seed_same_tree() {
+    let run = |seed| {
+        let (mut p, _, _) = planner(seed);
+        p.step(Iterations(1500));
+        p.add_obstacle(Obstacle::new("s", Shape::Sphere { radius: 0.5 }, Vec3::new(8.0, 3.0, 1.5)))
+            .unwrap();
+        p.step(Iterations(300));
+        p.remove_obstacle("s");
+        let edges: Vec<_> = p.tree_edges().collect();
+        (p.node_count(), edges, p.path().map(|q| q.cost))
+    };
+    assert_eq!(run(7), run(7));
+    assert_ne!(run(7).1, run(8).1);
+}
+
+#[test]
+fn bad_problems_are_errors_not_panics() {
+    let (arena, obs) = hall();
+    let cfg = PlannerConfig::default();
+    let outside =
+        Rrtx::new(cfg.clone(), arena, &obs, 0.2, START.into(), [13.0, 1.0, 1.0].into(), 0);
+    assert!(matches!(outside, Err(PlanError::OutsideArena { what: "goal", .. })));
+    let in_wall = Rrtx::new(cfg.clone(), arena, &obs, 0.2, [6.0, 1.0, 1.0].into(), GOAL.into(), 0);
+    assert!(matches!(in_wall, Err(PlanError::InObstacle { what: "start", .. })));
+    let near_floor =
+        Rrtx::new(cfg.clone(), arena, &obs, 0.2, [1.0, 1.0, 0.1].into(), GOAL.into(), 0);
+    assert!(matches!(near_floor, Err(PlanError::OutsideArena { .. })));
+    let bad = PlannerConfig { delta: -1.0, ..cfg };
+    assert!(matches!(
+        Rrtx::new(bad, arena, &obs, 0.2, START.into(), GOAL.into(), 0),
+        Err(PlanError::Config(_))
+    ));
+    let (mut p, _, _) = planner(0);
+    assert!(!p.remove_obstacle("nope"));
+    assert!(!p.move_obstacle("nope", Vec3::zeros()));
+    assert!(p.set_margin(f64::NAN).is_err());
+    assert!(p.is_free(&Vec3::new(3.0, 3.0, 1.5)));
+    assert!(!p.is_free(&Vec3::new(6.0, 1.0, 1.5)));
+}
+
+fn plan(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rrtqx-air"))
+        .arg("plan")
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn plan_command_prints_one_json_object_with_the_contract_keys() {
+    let (code, out, err) =
+        plan(&["scenarios/maze-3-level.toml", "--seed", "3", "--budget-ms", "300", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let mut keys: Vec<_> = v.as_object().unwrap().keys().cloned().collect();
+    keys.sort();
+    assert_eq!(
+        keys,
+        ["cost", "events", "first_cost", "first_path_ms", "nodes", "path", "scenario", "seed"]
+    );
+    assert_eq!(v["scenario"], "maze-3-level");
+    assert_eq!(v["seed"], 3);
+    let events = v["events"].as_array().unwrap();
+    assert_eq!(events.len(), 3);
+    assert_eq!(events[0]["kind"], "map-add");
+    assert!(events[0]["cost"].is_null(), "the plug walls the only hole off");
+    assert_eq!(events[0]["path"].as_array().unwrap().len(), 0);
+    assert!(events[1]["cost"].is_number());
+    for e in events {
+        let mut k: Vec<_> = e.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        assert_eq!(k, ["cost", "kind", "path", "repair_ms", "step"]);
+    }
+}
+
+#[test]
+fn plan_command_reports_bad_input_with_exit_code_2() {
+    let (code, _, err) = plan(&["scenarios/does-not-exist.toml"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("does-not-exist.toml"), "{err}");
+    let dir = std::env::temp_dir().join("rrtqx-plan-bad.toml");
+    std::fs::write(&dir, "name = \"x\"\n[arena]\nmin = [0,0,0]\nmax = [1,1,-1]\n[vehicle]\nradius = 0.1\nstart = [0,0,0]\n").unwrap();
+    let (code, _, err) = plan(&[dir.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("arena.max[2]"), "{err}");
+}
