@@ -5,5 +5,10 @@
 //! - [`control`]: the continuous-time Q-learning actor-critic and the
 //!   Mellinger conversion (pure: state, reference and time are arguments).
 
+pub mod config;
 pub mod control;
+pub mod flight;
+pub mod mapping;
+pub mod navigator;
 pub mod planner;
+pub mod vehicle;

@@ -1,1 +1,130 @@
-fn main() {}
+//! `rrtqx-ground`: the operator's side of rrtqx — goal dispatch, map
+//! editing, status, and `demo`, which flies a scenario end to end with the
+//! simulated vehicle and the airborne stack as child processes on loopback.
+//!
+//! Exit codes: 0 done, 1 the vehicle refused (reason printed) or a demo
+//! expectation failed, 2 bad input, 4 no vehicle reachable.
+
+mod commands;
+mod demo;
+mod procs;
+mod script;
+
+use clap::{Parser, Subcommand};
+use rrtqx_common::link::LinkArgs;
+use std::path::PathBuf;
+
+/// Operator CLI for the rrtqx flight stack.
+#[derive(Parser, Debug)]
+#[command(name = "rrtqx-ground", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Take off to ALT metres above the start (the air's configured default otherwise).
+    Takeoff {
+        #[arg(long, value_name = "M")]
+        alt: Option<f64>,
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Navigate to (X, Y, Z) in the ENU world frame, metres.
+    Goto {
+        #[arg(allow_negative_numbers = true)]
+        x: f64,
+        #[arg(allow_negative_numbers = true)]
+        y: f64,
+        #[arg(allow_negative_numbers = true)]
+        z: f64,
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Hold where the vehicle is.
+    Loiter {
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Descend, touch down and disarm.
+    Land {
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Cancel the current navigation (the vehicle loiters).
+    Cancel {
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Print the navigator's status once.
+    Status {
+        /// One JSON object.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Print the status as it changes, until Ctrl-C.
+    Watch {
+        /// One JSON object per line.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: commands::Common,
+    },
+    /// Edit or list the obstacle map.
+    Map {
+        #[command(subcommand)]
+        action: commands::MapAction,
+    },
+    /// Fly a scenario end to end: starts rrtqx-sim and rrtqx-air on free
+    /// loopback ports, runs its script, prints a summary, stops every child.
+    Demo {
+        /// Scenario file.
+        #[arg(default_value = "scenarios/lab-21-boxes.toml")]
+        scenario: PathBuf,
+        /// Seed of the simulated disturbances.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Air parameter file passed to rrtqx-air.
+        #[arg(long, value_name = "FILE")]
+        air_config: Option<PathBuf>,
+    },
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let code = match cli.command {
+        Command::Takeoff { alt, common } => {
+            commands::nav(&common, rrtqx_common::msg::NavRequest::Takeoff { altitude: alt })
+        }
+        Command::Goto { x, y, z, common } => {
+            commands::nav(&common, rrtqx_common::msg::NavRequest::Goto { position: [x, y, z] })
+        }
+        Command::Loiter { common } => commands::nav(&common, rrtqx_common::msg::NavRequest::Loiter),
+        Command::Land { common } => commands::nav(&common, rrtqx_common::msg::NavRequest::Land),
+        Command::Cancel { common } => commands::nav(&common, rrtqx_common::msg::NavRequest::Cancel),
+        Command::Status { json, common } => commands::status(&common, json),
+        Command::Watch { json, common } => commands::watch(&common, json),
+        Command::Map { action } => commands::map(action),
+        Command::Demo { scenario, seed, json, air_config } => {
+            demo::run(&scenario, seed, json, air_config.as_deref())
+        }
+    };
+    std::process::exit(code);
+}
+
+/// Link flags plus the reply timeout, shared by every command.
+pub fn link_args(common: &commands::Common) -> &LinkArgs {
+    &common.link
+}

@@ -1,0 +1,280 @@
+//! The flight core: navigator + tracker on every vehicle state, and the
+//! navigator's side of every operator request — the part of Algorithm 1 that
+//! runs at the state rate.
+//!
+//! Pure: states, requests, map and paths come in as arguments; set-points,
+//! vehicle commands and replies go out as values. The process wires it to
+//! the vehicle interface, the planner thread and Zenoh, and never lets it
+//! wait on the planner: a goto is split into [`FlightCore::request`] (checks,
+//! then "plan this") and [`FlightCore::commit_goto`] (the path arrived).
+
+use crate::control::{StateEstimate, Tracker, TrackerStatus};
+use crate::mapping::{ObstacleMap, PointProblem};
+use crate::navigator::{NavCommand, Navigator, Rejection, VehicleView};
+use nalgebra::{Quaternion, UnitQuaternion};
+use rrtqx_common::geometry::Vec3;
+use rrtqx_common::msg::{
+    AttitudeThrust, Health, LearningStatus, Mode, NavReply, NavRequest, NavStatus, RejectReason,
+    VehicleCommand, VehicleState,
+};
+
+/// What one vehicle state produced.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Tick {
+    pub setpoint: Option<AttitudeThrust>,
+    pub command: Option<VehicleCommand>,
+    /// The vehicle's position and the planned edge it is flying (for the
+    /// kinodynamic margin).
+    pub flown_edge: Option<(Vec3, Vec3, Vec3)>,
+    /// Navigation just ended (goal reached, cancel, land): the planner may
+    /// drop its tree.
+    pub navigation_ended: bool,
+}
+
+/// A request's first answer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RequestOutcome {
+    Reply(NavReply),
+    /// A goto passed every check but the path: plan from `start` to `goal`,
+    /// then [`FlightCore::commit_goto`].
+    Plan {
+        start: Vec3,
+        goal: Vec3,
+    },
+}
+
+pub struct FlightCore {
+    nav: Navigator,
+    tracker: Tracker,
+    latest: Option<(VehicleView, UnitQuaternion<f64>, u64)>,
+    status: Option<TrackerStatus>,
+    vehicle_lost: bool,
+    was_navigating: bool,
+    path_cost: Option<f64>,
+}
+
+fn reject(r: Rejection) -> NavReply {
+    NavReply::Rejected { reason: r.reason, detail: r.detail }
+}
+
+impl FlightCore {
+    pub fn new(nav: Navigator, tracker: Tracker) -> FlightCore {
+        FlightCore {
+            nav,
+            tracker,
+            latest: None,
+            status: None,
+            vehicle_lost: false,
+            was_navigating: false,
+            path_cost: None,
+        }
+    }
+
+    pub fn navigator(&self) -> &Navigator {
+        &self.nav
+    }
+    pub fn mode(&self) -> Mode {
+        self.nav.mode()
+    }
+    pub fn vehicle_position(&self) -> Option<Vec3> {
+        self.latest.as_ref().map(|(v, _, _)| v.p_world)
+    }
+    pub fn is_vehicle_lost(&self) -> bool {
+        self.vehicle_lost
+    }
+
+    fn view(&self) -> Option<&VehicleView> {
+        self.latest.as_ref().map(|(v, _, _)| v)
+    }
+
+    /// One navigator + tracker update.
+    pub fn on_state(&mut self, s: &VehicleState) -> Tick {
+        let [w, x, y, z] = s.q_world_from_body;
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+        let view = VehicleView {
+            t: s.stamp_s,
+            p_world: Vec3::from(s.p_world),
+            v_world: Vec3::from(s.v_world),
+            armed: s.armed,
+            landed: s.landed,
+        };
+        if self.vehicle_lost {
+            self.vehicle_lost = false;
+        }
+        self.latest = Some((view, q, s.seq));
+        let out = self.nav.on_state(&view);
+        let mut tick = Tick {
+            command: out.command.map(|c| match c {
+                NavCommand::Arm => VehicleCommand::Arm,
+                NavCommand::Disarm => VehicleCommand::Disarm,
+            }),
+            ..Default::default()
+        };
+        let navigating = self.nav.mode() == Mode::NavigateToPose;
+        tick.navigation_ended = self.was_navigating && !navigating;
+        self.was_navigating = navigating;
+        if !navigating {
+            self.path_cost = None;
+        }
+        let Some(reference) = out.reference else {
+            self.status = None;
+            return tick;
+        };
+        if out.reference_changed || self.tracker.reference().is_none() {
+            self.tracker.set_reference(reference, s.stamp_s);
+        }
+        let estimate =
+            StateEstimate { p_world: view.p_world, v_world: view.v_world, q_world_from_body: q };
+        let (cmd, status) = self.tracker.update(s.stamp_s, &estimate);
+        self.status = Some(status);
+        let qd = cmd.q_des_world_from_body.quaternion();
+        tick.setpoint = Some(AttitudeThrust {
+            seq: s.seq,
+            stamp_s: s.stamp_s,
+            q_world_from_body: [qd.w, qd.i, qd.j, qd.k],
+            thrust: cmd.thrust_normalised,
+        });
+        tick.flown_edge = self.nav.current_edge().map(|(a, b)| (view.p_world, a, b));
+        tick
+    }
+
+    /// No vehicle state for the failsafe timeout: stop commanding.
+    pub fn vehicle_lost(&mut self) {
+        if !self.vehicle_lost {
+            self.vehicle_lost = true;
+            self.nav.vehicle_lost();
+            self.tracker.reset();
+            self.was_navigating = false;
+        }
+    }
+
+    /// Handle an operator request as far as the navigator can.
+    pub fn request(&mut self, req: &NavRequest, map: &ObstacleMap) -> RequestOutcome {
+        let view = self.view().copied();
+        let result = match req {
+            NavRequest::Takeoff { altitude } => {
+                if self.vehicle_lost {
+                    Err(Rejection::new(RejectReason::VehicleNotReady, "vehicle lost"))
+                } else {
+                    self.nav.request_takeoff(
+                        *altitude,
+                        view.as_ref(),
+                        map.arena().max[2] - map.inflation_m(),
+                    )
+                }
+            }
+            NavRequest::Loiter => self.nav.request_loiter(view.as_ref(), "loiter"),
+            NavRequest::Cancel => self.nav.request_loiter(view.as_ref(), "cancel"),
+            NavRequest::Land => self.nav.request_land(view.as_ref()),
+            NavRequest::Goto { position } => {
+                let goal = Vec3::from(*position);
+                return match self.check_goto(&goal, map) {
+                    Ok(start) => RequestOutcome::Plan { start, goal },
+                    Err(r) => RequestOutcome::Reply(reject(r)),
+                };
+            }
+        };
+        RequestOutcome::Reply(match result {
+            Ok(()) => NavReply::Accepted,
+            Err(r) => reject(r),
+        })
+    }
+
+    fn check_goto(&self, goal: &Vec3, map: &ObstacleMap) -> Result<Vec3, Rejection> {
+        self.nav.check_goto_mode()?;
+        let start = self.vehicle_position().ok_or_else(|| {
+            Rejection::new(RejectReason::VehicleNotReady, "no vehicle state received")
+        })?;
+        match map.check_point(goal) {
+            Ok(()) => Ok(start),
+            Err(PointProblem::OutsideArena) => Err(Rejection::new(
+                RejectReason::GoalOutsideArena,
+                format!(
+                    "goal ({:.2}, {:.2}, {:.2}) is outside the arena (with {:.2} m clearance)",
+                    goal.x,
+                    goal.y,
+                    goal.z,
+                    map.inflation_m()
+                ),
+            )),
+            Err(PointProblem::InObstacle(id)) => Err(Rejection::new(
+                RejectReason::GoalInObstacle,
+                format!(
+                    "goal ({:.2}, {:.2}, {:.2}) is inside inflated obstacle '{id}'",
+                    goal.x, goal.y, goal.z
+                ),
+            )),
+        }
+    }
+
+    /// The planner answered a goto: start navigating, unless the mode changed
+    /// while it planned.
+    pub fn commit_goto(&mut self, goal: Vec3, path: Result<(Vec<Vec3>, f64), String>) -> NavReply {
+        if let Err(r) = self.nav.check_goto_mode() {
+            return reject(r);
+        }
+        match path {
+            Ok((waypoints, cost)) => {
+                self.nav.begin_navigation(goal, waypoints);
+                self.path_cost = Some(cost);
+                NavReply::Accepted
+            }
+            Err(why) => reject(Rejection::new(RejectReason::NoPath, why)),
+        }
+    }
+
+    /// A repaired path (or none) from the planner thread.
+    pub fn on_path(&mut self, path: Option<(Vec<Vec3>, f64)>) {
+        if self.nav.mode() != Mode::NavigateToPose {
+            return;
+        }
+        let p = self.vehicle_position().unwrap_or_default();
+        self.path_cost = path.as_ref().map(|(_, c)| *c);
+        self.nav.on_path(path.map(|(w, _)| w), p);
+    }
+
+    /// The status the operator sees.
+    pub fn status(&self, t: f64, mut health: Health) -> NavStatus {
+        let (p, v, armed) = self
+            .view()
+            .map_or(([0.0; 3], [0.0; 3], false), |v| (v.p_world.into(), v.v_world.into(), v.armed));
+        health.blocked = self.nav.is_blocked();
+        health.vehicle_lost = self.vehicle_lost;
+        health.learning_fallback = self.status.is_some_and(|s| s.fallback);
+        health.armed = armed;
+        if health.message.is_empty() {
+            health.message = self.nav.last_event().to_string();
+        }
+        NavStatus {
+            stamp_s: t,
+            mode: self.nav.mode(),
+            position: p,
+            velocity: v,
+            goal: self.nav.goal().map(Into::into),
+            waypoint_index: self.nav.path().map_or(0, |(_, i)| i as u32),
+            path_cost: self.path_cost,
+            health,
+        }
+    }
+
+    /// The learning controller's last update, for telemetry.
+    pub fn learning_status(&self) -> Option<LearningStatus> {
+        let s = self.status?;
+        Some(LearningStatus {
+            stamp_s: s.t,
+            q_hat: s.q_hat,
+            x_bar: s.xbar.into(),
+            u: s.u_world.into(),
+            w_c: s.w_c.iter().copied().collect(),
+            w_a: s
+                .w_a
+                .iter()
+                .flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>())
+                .collect(),
+            e_c1: s.e_c1,
+            e_c2: s.e_c2,
+            e_a: s.e_a.into(),
+            fallback: s.fallback,
+        })
+    }
+}

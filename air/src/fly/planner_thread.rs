@@ -1,0 +1,231 @@
+//! The planner thread: one RRTˣ tree per goal for the whole flight. It grows
+//! and rewires between events, applies map events as RRTˣ obstacle events,
+//! follows the vehicle, and reports the path only when it changed (a new
+//! goal, an event, no path / path again) — never on every rewire, so the
+//! tracker is not reset by cosmetic improvements.
+
+use rrtqx_air::config::PlannerParams;
+use rrtqx_air::mapping::{MapEvent, ObstacleMap};
+use rrtqx_air::planner::{PlannedPath, Rrtx, StepProgress};
+use rrtqx_common::geometry::{Obstacle, Vec3};
+use std::collections::BTreeMap;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A path for the navigator: waypoints (robot first) and length.
+pub type PathReply = Result<(Vec<Vec3>, f64), String>;
+
+pub enum PlannerMsg {
+    /// Plan a new tree; the reply comes within the goal budget.
+    NewGoal {
+        start: Vec3,
+        goal: Vec3,
+        reply: SyncSender<PathReply>,
+    },
+    Event(MapEvent),
+    Robot(Vec3),
+    /// Navigation ended: drop the tree.
+    Stop,
+}
+
+/// What the planner thread reports.
+pub trait PlannerSink: Send {
+    /// The path changed (`None`: no path); `replan_ms` since the event.
+    fn path_changed(&self, path: Option<&PlannedPath>, goal: Vec3, nodes: usize, replan_ms: f64);
+    /// A decimated view of the tree.
+    fn tree(&self, edges: Vec<[[f32; 3]; 2]>, nodes: usize);
+}
+
+struct Tree {
+    rrtx: Rrtx,
+    goal: Vec3,
+    /// What the tree holds, by id (to turn upserts into move or replace).
+    obstacles: BTreeMap<String, Obstacle>,
+    last_suffix: Option<Vec<Vec3>>,
+    dirty_since: Option<Instant>,
+}
+
+pub fn run(
+    params: PlannerParams,
+    map: Arc<Mutex<ObstacleMap>>,
+    rx: Receiver<PlannerMsg>,
+    sink: impl PlannerSink,
+) {
+    let mut tree: Option<Tree> = None;
+    let tree_period = Duration::from_secs_f64(1.0 / 2.0);
+    let mut last_tree = Instant::now();
+    let step = Duration::from_secs_f64(params.step_budget_ms / 1000.0);
+    loop {
+        // Work to do: drain without waiting; idle: wait for a message.
+        let growing = tree.as_ref().is_some_and(|t| t.rrtx.node_count() < params.max_nodes);
+        let msg = if growing || tree.as_ref().is_some_and(|t| t.dirty_since.is_some()) {
+            match rx.try_recv() {
+                Ok(m) => Some(m),
+                Err(std::sync::mpsc::TryRecvError::Empty) => None,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => return,
+            }
+        } else {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(m) => Some(m),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        };
+        match msg {
+            Some(PlannerMsg::NewGoal { start, goal, reply }) => {
+                let (new_tree, answer) = plan_new(&params, &map, start, goal);
+                if let Some(t) = new_tree {
+                    tree = Some(t);
+                }
+                let _ = reply.send(answer);
+                continue;
+            }
+            Some(PlannerMsg::Event(ev)) => {
+                if let Some(t) = tree.as_mut() {
+                    apply(t, ev);
+                    t.dirty_since.get_or_insert_with(Instant::now);
+                }
+                continue; // apply every queued event before repairing
+            }
+            Some(PlannerMsg::Robot(p)) => {
+                if let Some(t) = tree.as_mut() {
+                    t.rrtx.update_robot(p);
+                }
+                continue;
+            }
+            Some(PlannerMsg::Stop) => {
+                tree = None;
+                continue;
+            }
+            None => {}
+        }
+        let Some(t) = tree.as_mut() else { continue };
+        let deadline = Instant::now() + step;
+        let max_nodes = params.max_nodes;
+        if t.dirty_since.is_some() {
+            // Repair first: just ReduceInconsistency (no new samples) until a
+            // path is known or the step budget ends.
+            t.rrtx.settle();
+        }
+        if t.rrtx.node_count() < max_nodes {
+            t.rrtx.step(|p: &StepProgress| p.nodes >= max_nodes || Instant::now() >= deadline);
+        }
+        if let Some(since) = t.dirty_since {
+            let path = t.rrtx.path();
+            let suffix = path.as_ref().map(|p| p.waypoints[1..].to_vec());
+            let changed = match (&suffix, &t.last_suffix) {
+                (Some(new), Some(old)) => !is_suffix(new, old),
+                (None, None) => false,
+                _ => true,
+            };
+            // A path: report it now. No path: keep repairing for a while
+            // before saying "blocked" (growth may find a way round).
+            if path.is_some() || since.elapsed() > Duration::from_millis(100) {
+                if changed {
+                    let ms = since.elapsed().as_secs_f64() * 1e3;
+                    sink.path_changed(path.as_ref(), t.goal, t.rrtx.node_count(), ms);
+                    t.last_suffix = suffix;
+                }
+                t.dirty_since = None;
+            }
+        }
+        if last_tree.elapsed() >= tree_period {
+            last_tree = Instant::now();
+            let n = t.rrtx.node_count();
+            let stride = (n / params.tree_snapshot_edges.max(1)).max(1);
+            let edges = t
+                .rrtx
+                .tree_edges()
+                .step_by(stride)
+                .map(|(a, b)| [a.map(|x| x as f32).into(), b.map(|x| x as f32).into()])
+                .collect();
+            sink.tree(edges, n);
+        }
+    }
+}
+
+/// Is `new` the tail of `old` (the robot passed some nodes)?
+fn is_suffix(new: &[Vec3], old: &[Vec3]) -> bool {
+    new.len() <= old.len()
+        && new.iter().zip(&old[old.len() - new.len()..]).all(|(a, b)| (a - b).norm() < 1e-6)
+}
+
+fn plan_new(
+    params: &PlannerParams,
+    map: &Mutex<ObstacleMap>,
+    start: Vec3,
+    goal: Vec3,
+) -> (Option<Tree>, PathReply) {
+    let began = Instant::now();
+    let (arena, obstacles, radius, margin) = {
+        let m = map.lock().unwrap_or_else(|p| p.into_inner());
+        (m.arena(), m.planner_obstacles(), m.vehicle_radius_m(), m.margin_m())
+    };
+    let mut rrtx =
+        match Rrtx::new(params.rrtx.clone(), arena, &obstacles, radius, start, goal, params.seed) {
+            Ok(r) => r,
+            Err(e) => return (None, Err(e.to_string())),
+        };
+    if let Err(e) = rrtx.set_margin(margin) {
+        return (None, Err(e.to_string()));
+    }
+    let budget = Duration::from_secs_f64(params.goal_budget_ms / 1000.0);
+    let deadline = began + budget;
+    // Grow until a first path, then up to 200 ms more to improve it.
+    let mut improve_until: Option<Instant> = None;
+    while Instant::now() < deadline {
+        let until = improve_until.unwrap_or(deadline).min(deadline);
+        rrtx.step(|p: &StepProgress| {
+            let now = Instant::now();
+            now >= until || (improve_until.is_none() && p.has_path)
+        });
+        if rrtx.has_path() && improve_until.is_none() {
+            improve_until = Some(Instant::now() + Duration::from_millis(200));
+        } else if improve_until.is_some_and(|t| Instant::now() >= t) {
+            break;
+        }
+    }
+    match rrtx.path() {
+        Some(path) => {
+            let answer = Ok((path.waypoints.clone(), path.cost));
+            let last_suffix = Some(path.waypoints[1..].to_vec());
+            let obstacles = obstacles.into_iter().map(|o| (o.id.clone(), o)).collect();
+            (Some(Tree { rrtx, goal, obstacles, last_suffix, dirty_since: None }), answer)
+        }
+        None => (None, Err(format!("no path within {:.0} ms", params.goal_budget_ms))),
+    }
+}
+
+fn apply(t: &mut Tree, ev: MapEvent) {
+    match ev {
+        MapEvent::Upsert(o) => {
+            match t.obstacles.get(&o.id) {
+                Some(old) if old.shape == o.shape => {
+                    t.rrtx.move_obstacle(&o.id, o.center_world());
+                }
+                Some(_) => {
+                    t.rrtx.remove_obstacle(&o.id);
+                    add(t, &o);
+                }
+                None => add(t, &o),
+            }
+            t.obstacles.insert(o.id.clone(), o);
+        }
+        MapEvent::Remove(id) => {
+            t.rrtx.remove_obstacle(&id);
+            t.obstacles.remove(&id);
+        }
+        MapEvent::SetMargin(m) => {
+            if let Err(e) = t.rrtx.set_margin(m) {
+                tracing::warn!(error = %e, "kinodynamic margin refused by the planner");
+            }
+        }
+    }
+}
+
+fn add(t: &mut Tree, o: &Obstacle) {
+    if let Err(e) = t.rrtx.add_obstacle(o.clone()) {
+        tracing::warn!(id = %o.id, error = %e, "obstacle refused by the planner");
+    }
+}

@@ -1,0 +1,300 @@
+//! The obstacle map the planner plans against: static obstacles from the
+//! map file, operator edits (`map/edit`), tracked obstacles (`map/tracked`)
+//! and the inflation (vehicle radius + a kinodynamic margin that grows with
+//! the largest measured deviation of the flown path from its planned edge —
+//! RRT-Q^X's augmentation).
+//!
+//! Pure: every change comes in as a call with its time and goes out as a
+//! list of [`MapEvent`]s for the planner.
+
+mod params;
+
+pub use params::MapParams;
+
+use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
+use rrtqx_common::msg::{MapEdit, MapSnapshot, TrackedObstacles};
+use std::collections::BTreeMap;
+
+/// A change the planner must apply (as RRTˣ obstacle events).
+#[derive(Clone, Debug, PartialEq)]
+pub enum MapEvent {
+    /// Add this obstacle, or replace the one with its id.
+    Upsert(Obstacle),
+    Remove(String),
+    /// The kinodynamic margin (m) on top of the vehicle radius.
+    SetMargin(f64),
+}
+
+/// Where an obstacle came from: the source decides who may change it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Source {
+    Static,
+    Operator,
+    Tracked,
+}
+
+#[derive(Clone, Debug)]
+struct Entry {
+    obstacle: Obstacle,
+    source: Source,
+    last_seen_s: f64,
+    /// The shape last handed to the planner (moving ones are swept).
+    planned: Obstacle,
+}
+
+/// The map.
+#[derive(Clone, Debug)]
+pub struct ObstacleMap {
+    params: MapParams,
+    arena: Arena,
+    vehicle_radius_m: f64,
+    margin_m: f64,
+    max_deviation_m: f64,
+    entries: BTreeMap<String, Entry>,
+}
+
+impl ObstacleMap {
+    pub fn new(
+        params: MapParams,
+        arena: Arena,
+        vehicle_radius_m: f64,
+        obstacles: &[Obstacle],
+    ) -> Self {
+        let mut map = ObstacleMap {
+            margin_m: params.initial_margin_m,
+            params,
+            arena,
+            vehicle_radius_m,
+            max_deviation_m: 0.0,
+            entries: BTreeMap::new(),
+        };
+        for o in obstacles {
+            let source = if o.is_moving() { Source::Tracked } else { Source::Static };
+            map.insert(o.clone(), source, 0.0);
+        }
+        map
+    }
+
+    pub fn arena(&self) -> Arena {
+        self.arena
+    }
+    pub fn vehicle_radius_m(&self) -> f64 {
+        self.vehicle_radius_m
+    }
+    pub fn margin_m(&self) -> f64 {
+        self.margin_m
+    }
+    /// Vehicle radius + kinodynamic margin.
+    pub fn inflation_m(&self) -> f64 {
+        self.vehicle_radius_m + self.margin_m
+    }
+    pub fn max_deviation_m(&self) -> f64 {
+        self.max_deviation_m
+    }
+
+    /// The obstacles as the planner must see them.
+    pub fn planner_obstacles(&self) -> Vec<Obstacle> {
+        self.entries.values().map(|e| e.planned.clone()).collect()
+    }
+
+    fn swept(&self, o: &Obstacle) -> Obstacle {
+        let grow = o.velocity_world().norm() * self.params.moving_lookahead_s;
+        if grow <= 0.0 {
+            return o.clone();
+        }
+        let shape = match o.shape {
+            Shape::Box { half_extents } => {
+                Shape::Box { half_extents: half_extents.map(|h| h + grow) }
+            }
+            Shape::Sphere { radius } => Shape::Sphere { radius: radius + grow },
+            Shape::Cylinder { radius, half_height } => {
+                Shape::Cylinder { radius: radius + grow, half_height: half_height + grow }
+            }
+        };
+        Obstacle { shape, ..o.clone() }
+    }
+
+    fn insert(&mut self, o: Obstacle, source: Source, t: f64) -> MapEvent {
+        let planned = self.swept(&o);
+        self.entries.insert(
+            o.id.clone(),
+            Entry { obstacle: o, source, last_seen_s: t, planned: planned.clone() },
+        );
+        MapEvent::Upsert(planned)
+    }
+
+    /// Is `p_world` a valid goal: inside the arena and clear of every
+    /// inflated obstacle?
+    pub fn check_point(&self, p_world: &Vec3) -> Result<(), PointProblem> {
+        let inflation = self.inflation_m();
+        if !self.arena.contains(p_world, inflation) {
+            return Err(PointProblem::OutsideArena);
+        }
+        for e in self.entries.values() {
+            if e.planned.collider().point_distance(p_world) <= inflation {
+                return Err(PointProblem::InObstacle(e.obstacle.id.clone()));
+            }
+        }
+        Ok(())
+    }
+
+    /// An operator edit. Static and tracked obstacles are not the operator's
+    /// to change: editing one is refused with the reason.
+    pub fn apply_edit(&mut self, edit: &MapEdit, t: f64) -> Result<Vec<MapEvent>, String> {
+        match edit {
+            MapEdit::Upsert(o) => {
+                if let Some(e) = self.entries.get(&o.id) {
+                    if e.source == Source::Tracked {
+                        return Err(format!(
+                            "'{}' is a tracked obstacle: the tracker owns it",
+                            o.id
+                        ));
+                    }
+                }
+                if !self.arena.contains(&o.center_world(), 0.0) {
+                    return Err(format!("'{}' is outside the arena", o.id));
+                }
+                // Moving a static obstacle keeps it static (clear leaves it).
+                let source = self.entries.get(&o.id).map_or(Source::Operator, |e| e.source);
+                Ok(vec![self.insert(o.clone(), source, t)])
+            }
+            MapEdit::Remove { id } => match self.entries.get(id) {
+                None => Err(format!("no obstacle '{id}'")),
+                Some(e) if e.source == Source::Tracked => {
+                    Err(format!("'{id}' is a tracked obstacle: the tracker owns it"))
+                }
+                Some(_) => {
+                    self.entries.remove(id);
+                    Ok(vec![MapEvent::Remove(id.clone())])
+                }
+            },
+            MapEdit::Clear => {
+                let ids: Vec<String> = self
+                    .entries
+                    .iter()
+                    .filter(|(_, e)| e.source == Source::Operator)
+                    .map(|(id, _)| id.clone())
+                    .collect();
+                Ok(ids
+                    .into_iter()
+                    .map(|id| {
+                        self.entries.remove(&id);
+                        MapEvent::Remove(id)
+                    })
+                    .collect())
+            }
+            MapEdit::Snapshot(all) => {
+                let mut events = self.apply_edit(&MapEdit::Clear, t)?;
+                for o in all {
+                    events.extend(self.apply_edit(&MapEdit::Upsert(o.clone()), t)?);
+                }
+                Ok(events)
+            }
+        }
+    }
+
+    /// Tracked obstacles seen at `t`: moved ones become events when they
+    /// moved more than the threshold since they were last handed over.
+    pub fn on_tracked(&mut self, tracked: &TrackedObstacles, t: f64) -> Vec<MapEvent> {
+        let mut events = Vec::new();
+        for o in &tracked.obstacles {
+            match self.entries.get_mut(&o.id) {
+                Some(e) if e.source != Source::Tracked => {
+                    // An id collision with a static/operator obstacle: keep ours.
+                    continue;
+                }
+                Some(e) => {
+                    e.last_seen_s = t;
+                    let moved = (o.center_world() - e.planned.center_world()).norm();
+                    let speed_change = (o.velocity_world() - e.obstacle.velocity_world()).norm();
+                    e.obstacle = o.clone();
+                    if moved > self.params.move_threshold_m || speed_change > 0.1 {
+                        let planned = self.swept(o);
+                        if let Some(e) = self.entries.get_mut(&o.id) {
+                            e.planned = planned.clone();
+                        }
+                        events.push(MapEvent::Upsert(planned));
+                    }
+                }
+                None => events.push(self.insert(o.clone(), Source::Tracked, t)),
+            }
+        }
+        events
+    }
+
+    /// Tracked obstacles not seen for the timeout are dropped.
+    pub fn expire_tracked(&mut self, t: f64) -> Vec<MapEvent> {
+        let timeout = self.params.tracked_timeout_s;
+        let stale: Vec<String> = self
+            .entries
+            .iter()
+            .filter(|(_, e)| {
+                e.source == Source::Tracked && t - e.last_seen_s > timeout && e.last_seen_s > 0.0
+            })
+            .map(|(id, _)| id.clone())
+            .collect();
+        stale
+            .into_iter()
+            .map(|id| {
+                self.entries.remove(&id);
+                MapEvent::Remove(id)
+            })
+            .collect()
+    }
+
+    /// The vehicle flew at `p_world` while tracking the edge `a → b`: grow
+    /// the margin to the largest deviation seen (capped), as an event when
+    /// it grew by more than the step.
+    pub fn observe_deviation(&mut self, p_world: &Vec3, a: &Vec3, b: &Vec3) -> Option<MapEvent> {
+        let d = point_segment_distance(p_world, a, b);
+        if !d.is_finite() {
+            return None;
+        }
+        self.max_deviation_m = self.max_deviation_m.max(d);
+        let wanted =
+            self.max_deviation_m.clamp(self.params.initial_margin_m, self.params.max_margin_m);
+        if wanted > self.margin_m + self.params.margin_step_m {
+            self.margin_m = wanted;
+            Some(MapEvent::SetMargin(wanted))
+        } else {
+            None
+        }
+    }
+
+    pub fn snapshot(&self, t: f64) -> MapSnapshot {
+        let (mut obstacles, mut tracked) = (Vec::new(), Vec::new());
+        for e in self.entries.values() {
+            if e.source == Source::Tracked {
+                tracked.push(e.obstacle.clone());
+            } else {
+                obstacles.push(e.obstacle.clone());
+            }
+        }
+        MapSnapshot {
+            stamp_s: t,
+            arena: self.arena,
+            vehicle_radius_m: self.vehicle_radius_m,
+            inflation_m: self.inflation_m(),
+            obstacles,
+            tracked,
+        }
+    }
+}
+
+/// Why a point is not a valid goal.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PointProblem {
+    OutsideArena,
+    InObstacle(String),
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+pub fn point_segment_distance(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let s = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (p - (a + ab * s)).norm()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,62 @@
+//! Mapping parameters: the kinodynamic margin and tracked-obstacle handling.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapParams {
+    /// Kinodynamic margin on top of the vehicle radius before any deviation
+    /// is measured (m).
+    pub initial_margin_m: f64,
+    /// The margin never grows past this (m): in a narrow corridor a larger
+    /// one would wall the goal off.
+    pub max_margin_m: f64,
+    /// The margin is re-sent to the planner when it grew by more than this (m).
+    pub margin_step_m: f64,
+    /// Moving obstacles are swept by their speed times this (s).
+    pub moving_lookahead_s: f64,
+    /// A tracked obstacle is re-sent when it moved more than this (m).
+    pub move_threshold_m: f64,
+    /// A tracked obstacle not seen for this long is dropped (s).
+    pub tracked_timeout_s: f64,
+}
+
+impl Default for MapParams {
+    fn default() -> Self {
+        MapParams {
+            initial_margin_m: 0.03,
+            max_margin_m: 0.08,
+            margin_step_m: 0.01,
+            moving_lookahead_s: 0.5,
+            move_threshold_m: 0.05,
+            tracked_timeout_s: 2.0,
+        }
+    }
+}
+
+impl MapParams {
+    pub fn validate(&self) -> Result<(), String> {
+        let non_negative = [
+            ("initial_margin_m", self.initial_margin_m),
+            ("max_margin_m", self.max_margin_m),
+            ("margin_step_m", self.margin_step_m),
+            ("moving_lookahead_s", self.moving_lookahead_s),
+            ("move_threshold_m", self.move_threshold_m),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("mapping.{name} must be non-negative, got {v}"));
+            }
+        }
+        if self.max_margin_m < self.initial_margin_m {
+            return Err("mapping.max_margin_m must be at least mapping.initial_margin_m".into());
+        }
+        if !(self.tracked_timeout_s.is_finite() && self.tracked_timeout_s > 0.0) {
+            return Err(format!(
+                "mapping.tracked_timeout_s must be positive, got {}",
+                self.tracked_timeout_s
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,110 @@
+//! The map alone: edits and their events, ownership, tracked motion,
+//! margin growth from measured deviation, goal checks.
+
+use super::*;
+
+fn arena() -> Arena {
+    Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] }
+}
+
+fn sphere(id: &str, c: [f64; 3], r: f64) -> Obstacle {
+    Obstacle::new(id, Shape::Sphere { radius: r }, Vec3::from(c))
+}
+
+fn map() -> ObstacleMap {
+    ObstacleMap::new(MapParams::default(), arena(), 0.2, &[sphere("s", [5.0, 5.0, 1.0], 1.0)])
+}
+
+#[test]
+fn goal_checks_use_the_inflated_map() {
+    let m = map();
+    let infl = m.inflation_m();
+    assert!((infl - 0.23).abs() < 1e-12);
+    assert_eq!(
+        m.check_point(&Vec3::new(5.0, 5.0 + 1.0 + infl - 0.01, 1.0)),
+        Err(PointProblem::InObstacle("s".into()))
+    );
+    assert!(m.check_point(&Vec3::new(5.0, 5.0 + 1.0 + infl + 0.01, 1.0)).is_ok());
+    assert_eq!(m.check_point(&Vec3::new(5.0, 5.0, 2.9)), Err(PointProblem::OutsideArena));
+    assert_eq!(m.check_point(&Vec3::new(-1.0, 5.0, 1.0)), Err(PointProblem::OutsideArena));
+}
+
+#[test]
+fn operator_edits_become_events_and_static_ones_are_protected() {
+    let mut m = map();
+    let drop = sphere("drop", [2.0, 2.0, 1.0], 0.5);
+    assert_eq!(
+        m.apply_edit(&MapEdit::Upsert(drop.clone()), 1.0).unwrap(),
+        vec![MapEvent::Upsert(drop.clone())]
+    );
+    assert_eq!(
+        m.apply_edit(&MapEdit::Remove { id: "drop".into() }, 2.0).unwrap(),
+        vec![MapEvent::Remove("drop".into())]
+    );
+    assert!(m
+        .apply_edit(&MapEdit::Remove { id: "drop".into() }, 2.0)
+        .unwrap_err()
+        .contains("no obstacle"));
+    // A static obstacle can be moved by the operator (upsert) ...
+    let moved = sphere("s", [6.0, 5.0, 1.0], 1.0);
+    assert_eq!(
+        m.apply_edit(&MapEdit::Upsert(moved.clone()), 3.0).unwrap(),
+        vec![MapEvent::Upsert(moved)]
+    );
+    // ... but clear only removes the operator's own.
+    m.apply_edit(&MapEdit::Upsert(drop), 4.0).unwrap();
+    assert_eq!(m.apply_edit(&MapEdit::Clear, 5.0).unwrap(), vec![MapEvent::Remove("drop".into())]);
+    assert_eq!(m.planner_obstacles().len(), 1);
+    let outside = sphere("far", [20.0, 2.0, 1.0], 0.5);
+    assert!(m.apply_edit(&MapEdit::Upsert(outside), 6.0).is_err());
+}
+
+#[test]
+fn tracked_obstacles_move_sweep_and_expire() {
+    let mut m = map();
+    let mut o = sphere("walker", [1.0, 5.0, 1.0], 0.3);
+    o.velocity = [0.4, 0.0, 0.0];
+    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.0, obstacles: vec![o.clone()] }, 0.1);
+    let MapEvent::Upsert(planned) = &ev[0] else { panic!("{ev:?}") };
+    // Swept by speed × lookahead: 0.3 + 0.4 × 0.5.
+    assert_eq!(planned.shape, Shape::Sphere { radius: 0.5 });
+    // Small motion: no event; past the threshold: one.
+    o.center = [1.03, 5.0, 1.0];
+    assert!(m
+        .on_tracked(&TrackedObstacles { stamp_s: 0.1, obstacles: vec![o.clone()] }, 0.2)
+        .is_empty());
+    o.center = [1.1, 5.0, 1.0];
+    assert_eq!(
+        m.on_tracked(&TrackedObstacles { stamp_s: 0.2, obstacles: vec![o.clone()] }, 0.3).len(),
+        1
+    );
+    // The operator cannot remove it; silence removes it.
+    assert!(m.apply_edit(&MapEdit::Remove { id: "walker".into() }, 0.4).is_err());
+    assert!(m.expire_tracked(1.0).is_empty());
+    assert_eq!(m.expire_tracked(2.5), vec![MapEvent::Remove("walker".into())]);
+}
+
+#[test]
+fn margin_grows_with_measured_deviation_and_is_capped() {
+    let mut m = map();
+    let (a, b) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(4.0, 0.0, 1.0));
+    assert_eq!(m.observe_deviation(&Vec3::new(2.0, 0.02, 1.0), &a, &b), None);
+    let ev = m.observe_deviation(&Vec3::new(2.0, 0.05, 1.0), &a, &b);
+    assert_eq!(ev, Some(MapEvent::SetMargin(0.05)));
+    assert!((m.inflation_m() - 0.25).abs() < 1e-12);
+    // Far off: capped at max_margin_m.
+    assert_eq!(
+        m.observe_deviation(&Vec3::new(2.0, 1.0, 1.0), &a, &b),
+        Some(MapEvent::SetMargin(0.08))
+    );
+    assert_eq!(m.observe_deviation(&Vec3::new(2.0, 2.0, 1.0), &a, &b), None);
+    assert!((m.max_deviation_m() - 2.0).abs() < 1e-12);
+}
+
+#[test]
+fn point_segment_distance_is_exact() {
+    let (a, b) = (Vec3::zeros(), Vec3::new(2.0, 0.0, 0.0));
+    assert!((point_segment_distance(&Vec3::new(1.0, 1.0, 0.0), &a, &b) - 1.0).abs() < 1e-12);
+    assert!((point_segment_distance(&Vec3::new(3.0, 0.0, 0.0), &a, &b) - 1.0).abs() < 1e-12);
+    assert!((point_segment_distance(&Vec3::new(-1.0, 0.0, 0.0), &a, &a) - 1.0).abs() < 1e-12);
+}

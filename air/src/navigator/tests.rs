@@ -1,0 +1,142 @@
+//! The mode machine alone: transitions, rejections that change nothing,
+//! Algorithm 1's waypoint sequencing, blocked hold and resume, landing.
+
+use super::*;
+
+fn at(t: f64, p: Vec3, armed: bool, landed: bool) -> VehicleView {
+    VehicleView { t, p_world: p, v_world: Vec3::zeros(), armed, landed }
+}
+
+fn airborne_at(p: Vec3) -> Navigator {
+    let mut n = Navigator::new(NavParams::default());
+    let ground = at(0.0, Vec3::new(p.x, p.y, 0.0), false, true);
+    n.request_takeoff(Some(p.z), Some(&ground), 10.0).unwrap();
+    n.on_state(&at(0.1, Vec3::new(p.x, p.y, 0.0), true, true));
+    n.on_state(&at(2.0, p, true, false));
+    assert_eq!(n.mode(), Mode::Loiter);
+    n
+}
+
+#[test]
+fn takeoff_arms_then_loiters_at_altitude() {
+    let mut n = Navigator::new(NavParams::default());
+    let ground = at(0.0, Vec3::new(1.0, 2.0, 0.0), false, true);
+    n.request_takeoff(None, Some(&ground), 3.0).unwrap();
+    assert_eq!(n.mode(), Mode::Takeoff);
+    let out = n.on_state(&ground);
+    assert_eq!(out.command, Some(NavCommand::Arm));
+    assert_eq!(out.reference, Some(Vec3::new(1.0, 2.0, 1.0)));
+    assert!(out.reference_changed);
+    // Not re-sent before the retry period, re-sent after it.
+    assert_eq!(n.on_state(&at(0.2, ground.p_world, false, true)).command, None);
+    assert_eq!(n.on_state(&at(0.6, ground.p_world, false, true)).command, Some(NavCommand::Arm));
+    // Climbing: still takeoff; within 0.1 m and slow: loiter there.
+    n.on_state(&at(1.0, Vec3::new(1.0, 2.0, 0.5), true, false));
+    assert_eq!(n.mode(), Mode::Takeoff);
+    n.on_state(&at(2.0, Vec3::new(1.0, 2.05, 0.95), true, false));
+    assert_eq!(n.mode(), Mode::Loiter);
+}
+
+#[test]
+fn rejections_change_nothing() {
+    let mut n = Navigator::new(NavParams::default());
+    assert_eq!(n.check_goto_mode().unwrap_err().reason, RejectReason::WrongMode);
+    assert_eq!(n.request_land(None).unwrap_err().reason, RejectReason::WrongMode);
+    assert_eq!(n.request_loiter(None, "loiter").unwrap_err().reason, RejectReason::WrongMode);
+    assert_eq!(
+        n.request_takeoff(None, None, 3.0).unwrap_err().reason,
+        RejectReason::VehicleNotReady
+    );
+    let ground = at(0.0, Vec3::zeros(), false, true);
+    let e = n.request_takeoff(Some(5.0), Some(&ground), 3.0).unwrap_err();
+    assert_eq!(e.reason, RejectReason::GoalOutsideArena);
+    assert_eq!(n.mode(), Mode::Idle);
+    assert_eq!(n.on_state(&ground).reference, None);
+
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    let e = n.request_takeoff(None, Some(&ground), 3.0).unwrap_err();
+    assert_eq!(e.reason, RejectReason::WrongMode);
+    assert_eq!(n.mode(), Mode::Loiter);
+}
+
+#[test]
+fn algorithm_1_sequences_waypoints_and_loiters_at_the_goal() {
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    n.check_goto_mode().unwrap();
+    let path = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(1.0, 1.0, 1.0)];
+    n.begin_navigation(path[2], path.clone());
+    assert_eq!(n.mode(), Mode::NavigateToPose);
+    // At the first waypoint already: the reference moves on at once.
+    let out = n.on_state(&at(3.0, Vec3::new(0.0, 0.0, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[1]));
+    assert_eq!(n.current_edge(), Some((path[0], path[1])));
+    // Halfway: unchanged.
+    let out = n.on_state(&at(4.0, Vec3::new(0.5, 0.0, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[1]));
+    assert!(!out.reference_changed);
+    // Reached waypoint 1 (within 0.1 m): on to the goal.
+    let out = n.on_state(&at(5.0, Vec3::new(0.95, 0.02, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[2]));
+    assert!(out.reference_changed);
+    // At the goal but too fast: keep navigating.
+    let mut fast = at(6.0, Vec3::new(1.0, 0.97, 1.0), true, false);
+    fast.v_world = Vec3::new(0.0, 0.3, 0.0);
+    n.on_state(&fast);
+    assert_eq!(n.mode(), Mode::NavigateToPose);
+    n.on_state(&at(7.0, Vec3::new(1.0, 0.97, 1.0), true, false));
+    assert_eq!(n.mode(), Mode::Loiter);
+    assert_eq!(
+        n.on_state(&at(7.1, Vec3::new(1.0, 0.97, 1.0), true, false)).reference,
+        Some(path[2])
+    );
+}
+
+#[test]
+fn blocked_holds_position_and_resumes_with_a_new_path() {
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    let goal = Vec3::new(2.0, 0.0, 1.0);
+    n.begin_navigation(goal, vec![Vec3::new(0.0, 0.0, 1.0), goal]);
+    n.on_state(&at(3.0, Vec3::new(0.5, 0.0, 1.0), true, false));
+    let here = Vec3::new(0.6, 0.0, 1.0);
+    n.on_path(None, here);
+    assert!(n.is_blocked());
+    assert_eq!(n.mode(), Mode::NavigateToPose);
+    assert_eq!(n.on_state(&at(3.1, here, true, false)).reference, Some(here));
+    assert_eq!(n.goal(), Some(goal));
+    // A path appears: resume by itself.
+    let detour = vec![here, Vec3::new(1.0, 1.0, 1.0), goal];
+    n.on_path(Some(detour.clone()), here);
+    assert!(!n.is_blocked());
+    assert_eq!(n.on_state(&at(3.2, here, true, false)).reference, Some(detour[1]));
+}
+
+#[test]
+fn land_touches_down_disarms_and_idles() {
+    let mut n = airborne_at(Vec3::new(1.0, 1.0, 1.0));
+    n.request_land(Some(&at(3.0, Vec3::new(1.1, 1.0, 1.0), true, false))).unwrap();
+    assert_eq!(n.mode(), Mode::Land);
+    let out = n.on_state(&at(3.1, Vec3::new(1.1, 1.0, 0.9), true, false));
+    let r = out.reference.unwrap();
+    assert!(r.z < 0.0 && (r.x - 1.1).abs() < 1e-12);
+    n.on_state(&at(5.0, Vec3::new(1.1, 1.0, 0.0), true, true));
+    assert_eq!(n.mode(), Mode::Land);
+    let out = n.on_state(&at(5.6, Vec3::new(1.1, 1.0, 0.0), true, true));
+    assert_eq!(out.command, Some(NavCommand::Disarm));
+    assert_eq!(n.mode(), Mode::Idle);
+    assert_eq!(out.reference, None);
+}
+
+#[test]
+fn cancel_and_new_goal_while_navigating() {
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    let goal = Vec3::new(2.0, 0.0, 1.0);
+    n.begin_navigation(goal, vec![Vec3::new(0.0, 0.0, 1.0), goal]);
+    n.check_goto_mode().unwrap();
+    let other = Vec3::new(0.0, 2.0, 1.0);
+    n.begin_navigation(other, vec![Vec3::new(0.0, 0.0, 1.0), other]);
+    assert_eq!(n.goal(), Some(other));
+    let here = Vec3::new(0.0, 0.4, 1.0);
+    n.request_loiter(Some(&at(4.0, here, true, false)), "cancel").unwrap();
+    assert_eq!(n.mode(), Mode::Loiter);
+    assert_eq!(n.on_state(&at(4.1, here, true, false)).reference, Some(here));
+}

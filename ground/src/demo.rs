@@ -1,0 +1,201 @@
+//! `rrtqx-ground demo [SCENARIO]`: sim + air as child processes on free
+//! loopback ports, the scenario's script flown through them, a summary, and
+//! every child stopped cleanly — also on Ctrl-C. Exit 0 when the scenario's
+//! `[expect]` holds, 1 when it does not, 2 on bad input.
+
+use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
+use crate::procs::{free_port, sibling, Proc};
+use crate::script::{self, Monitor};
+use anyhow::{Context, Result};
+use rrtqx_common::keys::Role;
+use rrtqx_common::link::{loopback, Link, LinkArgs};
+use rrtqx_common::scenario::{Outcome, Scenario};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+pub fn run(scenario_path: &Path, seed: u64, json: bool, air_config: Option<&Path>) -> i32 {
+    let scenario = match Scenario::load(scenario_path) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("rrtqx-ground demo: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    match fly(&scenario, scenario_path, seed, json, air_config) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("rrtqx-ground demo: {e:#}");
+            EXIT_REFUSED
+        }
+    }
+}
+
+fn fly(
+    scenario: &Scenario,
+    path: &Path,
+    seed: u64,
+    json: bool,
+    air_config: Option<&Path>,
+) -> Result<i32> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+        .context("installing the Ctrl-C handler")?;
+
+    let sim_bin = sibling("rrtqx-sim")?;
+    let air_bin = sibling("rrtqx-air")?;
+    let (sim_port, air_port) = (free_port()?, free_port()?);
+    let work = std::env::temp_dir().join(format!("rrtqx-demo-{}-{sim_port}", std::process::id()));
+    std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let summary_path = work.join("sim-summary.json");
+    let scenario_arg = path.display().to_string();
+
+    let mut sim_args = vec![
+        "--scenario".to_string(),
+        scenario_arg.clone(),
+        "--seed".into(),
+        seed.to_string(),
+        "--summary-json".into(),
+        summary_path.display().to_string(),
+        "--listen".into(),
+        loopback(sim_port),
+    ];
+    let mut air_args = vec![
+        "--scenario".to_string(),
+        scenario_arg,
+        "--listen".into(),
+        loopback(air_port),
+        "--connect".into(),
+        loopback(sim_port),
+    ];
+    if let Some(c) = air_config {
+        air_args.extend(["--config".into(), c.display().to_string()]);
+    }
+    let vid = "uav1";
+    sim_args.extend(["--vehicle-id".into(), vid.into()]);
+    air_args.extend(["--vehicle-id".into(), vid.into()]);
+    let mut sim = Proc::spawn("rrtqx-sim", &sim_bin, &sim_args, Some(&work.join("sim.log")))?;
+    let mut air = Proc::spawn("rrtqx-air", &air_bin, &air_args, Some(&work.join("air.log")))?;
+
+    let link = Link::open(&LinkArgs {
+        connect: vec![loopback(air_port), loopback(sim_port)],
+        vehicle_id: vid.into(),
+        ..Default::default()
+    })
+    .context("opening the ground's Zenoh session")?;
+    let _alive = link.declare_alive(Role::Ground)?;
+    let monitor = Monitor::new(&link)?;
+
+    let ready = Instant::now();
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            anyhow::bail!("interrupted");
+        }
+        if monitor.status().is_some_and(|s| s.health.vehicle_link) {
+            break;
+        }
+        for p in [&mut sim, &mut air] {
+            if let Some(status) = p.exited() {
+                anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
+            }
+        }
+        if ready.elapsed() > Duration::from_secs(30) {
+            anyhow::bail!(
+                "air did not report a vehicle link within 30 s; logs in {}",
+                work.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
+    if !json {
+        eprintln!(
+            "flying {} ({}): sim on {}, air on {}",
+            scenario.name(),
+            path.display(),
+            loopback(sim_port),
+            loopback(air_port)
+        );
+    }
+    let result = script::run(&link, &monitor, scenario, within_s, &stop);
+    if !json {
+        for e in &result.events {
+            eprintln!("  {e}");
+        }
+    }
+    drop(monitor);
+    let _ = link.close();
+    air.stop(Duration::from_secs(5));
+    sim.stop(Duration::from_secs(5));
+    let summary: serde_json::Value = std::fs::read_to_string(&summary_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .context("the sim wrote no summary")?;
+    let collisions = summary["collisions"].as_u64().unwrap_or(u64::MAX);
+    let boundary = summary["boundary_violations"].as_u64().unwrap_or(u64::MAX);
+
+    let (pass, why) = match &scenario.file.expect {
+        None => {
+            (result.outcome != "aborted" && result.outcome != "error", "no [expect]".to_string())
+        }
+        Some(e) => {
+            let outcome_ok =
+                scenario.expect_outcome.is_some_and(|o| outcome_name(o) == result.outcome);
+            let time_ok = result.sim_time_s <= e.within_s;
+            let hits_ok = collisions + boundary <= e.max_collisions as u64;
+            (
+                outcome_ok && time_ok && hits_ok,
+                format!(
+                    "expect outcome {} within {} s with at most {} collisions",
+                    e.outcome, e.within_s, e.max_collisions
+                ),
+            )
+        }
+    };
+    let report = serde_json::json!({
+        "scenario": scenario.name(),
+        "outcome": result.outcome,
+        "pass": pass,
+        "sim_time_s": result.sim_time_s,
+        "flight_time_s": result.flight_time_s,
+        "path_length_m": result.path_length_m,
+        "min_clearance_m": summary["min_clearance_m"],
+        "collisions": collisions,
+        "boundary_violations": boundary,
+        "setpoints_received": summary["setpoints_received"],
+        "setpoints_rejected": summary["setpoints_rejected"],
+        "offboard_loss_events": summary["offboard_loss_events"],
+        "logs": work.display().to_string(),
+    });
+    if json {
+        println!("{report}");
+    } else {
+        println!("scenario       {}", scenario.name());
+        println!("outcome        {}", result.outcome);
+        println!(
+            "flight time    {}",
+            result.flight_time_s.map_or("-".into(), |t| format!("{t:.1} s"))
+        );
+        println!("path length    {:.2} m", result.path_length_m);
+        println!("min clearance  {:.3} m", summary["min_clearance_m"].as_f64().unwrap_or(f64::NAN));
+        println!("collisions     {collisions} (boundary {boundary})");
+        println!(
+            "set-points     {} received, {} rejected",
+            summary["setpoints_received"], summary["setpoints_rejected"]
+        );
+        println!("{}            {why}", if pass { "PASS" } else { "FAIL" });
+        println!("logs           {}", work.display());
+    }
+    Ok(if pass { 0 } else { EXIT_REFUSED })
+}
+
+fn outcome_name(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Reached => "reached",
+        Outcome::Rejected => "rejected",
+        Outcome::Blocked => "blocked",
+        Outcome::Landed => "landed",
+    }
+}

@@ -1,0 +1,112 @@
+//! Child processes of `demo`: the sibling binaries, free loopback ports,
+//! and children that are stopped (SIGTERM, then kill) whatever happens.
+
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A TCP port on 127.0.0.1 that was free a moment ago.
+pub fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("binding 127.0.0.1:0")?;
+    Ok(l.local_addr()?.port())
+}
+
+/// The directory holding this binary (and its siblings rrtqx-sim, rrtqx-air).
+fn bin_dir() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating rrtqx-ground")?;
+    Ok(exe.parent().context("rrtqx-ground has no directory")?.to_path_buf())
+}
+
+/// Path of a sibling binary. Under `cargo run` (CARGO is set) the siblings
+/// are built first, in the same profile, so the demo never runs stale ones.
+pub fn sibling(name: &str) -> Result<PathBuf> {
+    let dir = bin_dir()?;
+    if let Ok(cargo) = std::env::var("CARGO") {
+        let release = dir.file_name().is_some_and(|d| d == "release");
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "--quiet", "-p", "rrtqx-sim", "-p", "rrtqx-air", "--bins"]);
+        if release {
+            cmd.arg("--release");
+        }
+        if let Ok(manifest) = std::env::var("CARGO_MANIFEST_DIR") {
+            cmd.current_dir(Path::new(&manifest).join(".."));
+        }
+        let status = cmd.status().context("building rrtqx-sim and rrtqx-air")?;
+        if !status.success() {
+            bail!("building rrtqx-sim and rrtqx-air failed");
+        }
+    }
+    let path = dir.join(name);
+    if !path.exists() {
+        bail!(
+            "{} not found next to rrtqx-ground (build the workspace: cargo build --workspace)",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// A child that is stopped when dropped.
+pub struct Proc {
+    pub name: &'static str,
+    child: Option<Child>,
+}
+
+extern "C" {
+    fn kill(pid: i32, sig: i32) -> i32;
+}
+
+impl Proc {
+    pub fn spawn(
+        name: &'static str,
+        path: &Path,
+        args: &[String],
+        log: Option<&Path>,
+    ) -> Result<Proc> {
+        let stderr = match log {
+            Some(p) => Stdio::from(
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+            ),
+            None => Stdio::null(),
+        };
+        let child = Command::new(path)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(stderr)
+            .spawn()
+            .with_context(|| format!("starting {}", path.display()))?;
+        Ok(Proc { name, child: Some(child) })
+    }
+
+    /// Has it exited by itself?
+    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.child.as_mut().and_then(|c| c.try_wait().ok().flatten())
+    }
+
+    /// SIGTERM, wait up to `grace`, then kill.
+    pub fn stop(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
+        let mut child = self.child.take()?;
+        if let Ok(Some(s)) = child.try_wait() {
+            return Some(s);
+        }
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { kill(child.id() as i32, 15) };
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline {
+            if let Ok(Some(s)) = child.try_wait() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = child.kill();
+        child.wait().ok()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.stop(Duration::from_secs(3));
+    }
+}

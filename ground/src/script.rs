@@ -1,0 +1,271 @@
+//! Runs a scenario's script against a live vehicle: steps in order (each
+//! when the previous completes), `at_s` steps at their sim time, and the
+//! run's outcome, flight time and flown path length.
+//!
+//! Completion rules (DESIGN.md §5): takeoff when Loiter is entered, goto when
+//! the goal is reached (or rejected), land at touchdown (Idle), a map step
+//! at once, wait after its sim-time seconds.
+
+use crate::commands::ask;
+use rrtqx_common::geometry::{Obstacle, Vec3};
+use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
+use rrtqx_common::msg::{MapEdit, Mode, NavReply, NavRequest, NavStatus, VehicleState};
+use rrtqx_common::scenario::{Command, Scenario, Step};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// What the vehicle and the navigator last said, and the flown distance.
+#[derive(Default)]
+pub struct Observed {
+    pub status: Option<NavStatus>,
+    pub state: Option<VehicleState>,
+    pub path_length_m: f64,
+    pub max_speed_mps: f64,
+}
+
+pub struct Monitor {
+    pub observed: Arc<Mutex<Observed>>,
+    _subs: (Subscription, Subscription),
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Monitor {
+    pub fn new(link: &Link) -> Result<Monitor, LinkError> {
+        let observed = Arc::new(Mutex::new(Observed::default()));
+        let o = observed.clone();
+        let status = link
+            .subscribe::<NavStatus, _>(&link.keys().status(), move |s| lock(&o).status = Some(s))?;
+        let o = observed.clone();
+        let state = link.subscribe::<VehicleState, _>(&link.keys().vehicle_state(), move |s| {
+            let mut o = lock(&o);
+            if let Some(prev) = &o.state {
+                if s.armed && !s.landed {
+                    let d = (Vec3::from(s.p_world) - Vec3::from(prev.p_world)).norm();
+                    o.path_length_m += d;
+                }
+            }
+            o.max_speed_mps = o.max_speed_mps.max(Vec3::from(s.v_world).norm());
+            o.state = Some(s);
+        })?;
+        Ok(Monitor { observed, _subs: (status, state) })
+    }
+    pub fn sim_time(&self) -> Option<f64> {
+        lock(&self.observed).state.as_ref().map(|s| s.stamp_s)
+    }
+    pub fn status(&self) -> Option<NavStatus> {
+        lock(&self.observed).status.clone()
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// reached | rejected | blocked | landed | timeout | aborted | lost
+    pub outcome: String,
+    pub sim_time_s: f64,
+    pub flight_time_s: Option<f64>,
+    pub path_length_m: f64,
+    pub events: Vec<String>,
+}
+
+enum Progress {
+    Start,
+    Waiting { since_sim: f64 },
+}
+
+/// Run the script until it ends, `within_s` of sim time passes (plus a
+/// margin), or `stop` is raised.
+pub fn run(
+    link: &Link,
+    monitor: &Monitor,
+    scenario: &Scenario,
+    within_s: f64,
+    stop: &AtomicBool,
+) -> RunResult {
+    let edits: Publisher<MapEdit> = match link.publisher(&link.keys().map_edit(), Qos::Command) {
+        Ok(p) => p,
+        Err(e) => return failed(format!("map edit publisher: {e}")),
+    };
+    let mut known: BTreeMap<String, Obstacle> =
+        scenario.obstacles.iter().map(|o| (o.id.clone(), o.clone())).collect();
+    let (timed, ordered): (Vec<&Step>, Vec<&Step>) =
+        scenario.steps.iter().partition(|s| s.at_s.is_some());
+    let mut timed_done = vec![false; timed.len()];
+    let mut events = Vec::new();
+    let mut outcome: Option<String> = None;
+    let mut flight_start: Option<f64> = None;
+    let mut flight_end: Option<f64> = None;
+    let t0 = monitor.sim_time().unwrap_or(0.0);
+    let mut index = 0;
+    let mut progress = Progress::Start;
+    let wall_limit = Instant::now() + Duration::from_secs_f64(within_s * 3.0 + 30.0);
+    let mut blocked_since: Option<f64> = None;
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            outcome = Some("aborted".into());
+            break;
+        }
+        let now = monitor.sim_time().unwrap_or(t0);
+        let elapsed = now - t0;
+        if elapsed > within_s + 5.0 || Instant::now() > wall_limit {
+            if outcome.is_none() || index < ordered.len() {
+                outcome = Some(if blocked_since.is_some() { "blocked" } else { "timeout" }.into());
+            }
+            break;
+        }
+        let status = monitor.status();
+        if status.as_ref().is_some_and(|s| s.health.vehicle_lost) {
+            outcome = Some("lost".into());
+            break;
+        }
+        blocked_since = match (status.as_ref().is_some_and(|s| s.health.blocked), blocked_since) {
+            (true, None) => Some(now),
+            (true, b) => b,
+            (false, _) => None,
+        };
+        for (i, step) in timed.iter().enumerate() {
+            if !timed_done[i] && elapsed >= step.at_s.unwrap_or(0.0) {
+                timed_done[i] = true;
+                events.push(format!(
+                    "{elapsed:7.2} s  {} (at {:.1} s)",
+                    step.command.name(),
+                    step.at_s.unwrap_or(0.0)
+                ));
+                if let Err(e) = fire(link, &edits, &mut known, &step.command) {
+                    events.push(format!("{elapsed:7.2} s  {} failed: {e}", step.command.name()));
+                }
+            }
+        }
+        if index >= ordered.len() {
+            break;
+        }
+        let command = &ordered[index].command;
+        match progress {
+            Progress::Start => {
+                events.push(format!("{elapsed:7.2} s  {}", describe(command)));
+                match fire(link, &edits, &mut known, command) {
+                    Ok(Some(NavReply::Rejected { reason, detail })) => {
+                        events.push(format!(
+                            "{elapsed:7.2} s  rejected: {}: {detail}",
+                            reason.as_str()
+                        ));
+                        outcome = Some("rejected".into());
+                        index += 1;
+                        continue;
+                    }
+                    Ok(_) => {
+                        if matches!(command, Command::Takeoff { .. }) {
+                            flight_start.get_or_insert(now);
+                        }
+                        progress = Progress::Waiting { since_sim: now };
+                    }
+                    Err(e) => {
+                        events.push(format!("{elapsed:7.2} s  failed: {e}"));
+                        outcome = Some("error".into());
+                        break;
+                    }
+                }
+            }
+            Progress::Waiting { since_sim } => {
+                let mode = status.as_ref().map(|s| s.mode);
+                let done = match command {
+                    Command::Takeoff { .. } => mode == Some(Mode::Loiter),
+                    Command::Goto { position } => {
+                        let at_goal = status.as_ref().is_some_and(|s| {
+                            (Vec3::from(s.position) - position).norm() < 0.15 && s.goal.is_none()
+                        });
+                        mode == Some(Mode::Loiter) && at_goal
+                    }
+                    Command::Land => mode == Some(Mode::Idle),
+                    Command::Wait { seconds } => now - since_sim >= *seconds,
+                    _ => true,
+                };
+                if done {
+                    match command {
+                        Command::Goto { .. } => outcome = Some("reached".into()),
+                        Command::Land => {
+                            outcome = Some("landed".into());
+                            flight_end = Some(now);
+                        }
+                        _ => {}
+                    }
+                    events.push(format!("{elapsed:7.2} s  {} done", command.name()));
+                    index += 1;
+                    progress = Progress::Start;
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let end = monitor.sim_time().unwrap_or(t0);
+    let o = lock(&monitor.observed);
+    RunResult {
+        outcome: outcome.unwrap_or_else(|| "done".into()),
+        sim_time_s: end - t0,
+        flight_time_s: flight_start.map(|s| flight_end.unwrap_or(end) - s),
+        path_length_m: o.path_length_m,
+        events,
+    }
+}
+
+fn failed(why: String) -> RunResult {
+    RunResult {
+        outcome: "error".into(),
+        sim_time_s: 0.0,
+        flight_time_s: None,
+        path_length_m: 0.0,
+        events: vec![why],
+    }
+}
+
+fn describe(c: &Command) -> String {
+    match c {
+        Command::Takeoff { altitude } => format!("takeoff to {altitude:.2} m"),
+        Command::Goto { position: p } => format!("goto ({:.2}, {:.2}, {:.2})", p.x, p.y, p.z),
+        Command::MapAdd { obstacle } => {
+            format!("map-add {} ({})", obstacle.id, obstacle.shape.kind())
+        }
+        Command::MapRemove { id } => format!("map-remove {id}"),
+        Command::MapMove { id, center: c } => {
+            format!("map-move {id} to ({:.2}, {:.2}, {:.2})", c.x, c.y, c.z)
+        }
+        Command::Wait { seconds } => format!("wait {seconds:.1} s"),
+        other => other.name().to_string(),
+    }
+}
+
+/// Send one command: nav requests get their reply, map edits none.
+fn fire(
+    link: &Link,
+    edits: &Publisher<MapEdit>,
+    known: &mut BTreeMap<String, Obstacle>,
+    command: &Command,
+) -> Result<Option<NavReply>, String> {
+    let timeout = Duration::from_secs(5);
+    let nav = |req: NavRequest| ask(link, &req, timeout).map(Some).map_err(|e| e.to_string());
+    match command {
+        Command::Takeoff { altitude } => nav(NavRequest::Takeoff { altitude: Some(*altitude) }),
+        Command::Goto { position } => nav(NavRequest::Goto { position: (*position).into() }),
+        Command::Loiter => nav(NavRequest::Loiter),
+        Command::Land => nav(NavRequest::Land),
+        Command::Wait { .. } => Ok(None),
+        Command::MapAdd { obstacle } => {
+            known.insert(obstacle.id.clone(), obstacle.clone());
+            edits.put(&MapEdit::Upsert(obstacle.clone())).map(|_| None).map_err(|e| e.to_string())
+        }
+        Command::MapRemove { id } => {
+            known.remove(id);
+            edits.put(&MapEdit::Remove { id: id.clone() }).map(|_| None).map_err(|e| e.to_string())
+        }
+        Command::MapMove { id, center } => {
+            let o = known.get_mut(id).ok_or_else(|| format!("no obstacle '{id}' to move"))?;
+            o.center = (*center).into();
+            edits.put(&MapEdit::Upsert(o.clone())).map(|_| None).map_err(|e| e.to_string())
+        }
+    }
+}
