@@ -49,6 +49,9 @@ pub struct PlannerParams {
     pub tree_snapshot_edges: usize,
     /// RNG seed of the tree (same seed + same events → same tree).
     pub seed: u64,
+    /// A still-free path being flown is replaced only by one shorter by this
+    /// fraction of what remains of it (no dithering between near-equal routes).
+    pub switch_improvement: f64,
     /// RRTˣ tuning.
     pub rrtx: PlannerConfig,
 }
@@ -61,6 +64,7 @@ impl Default for PlannerParams {
             max_nodes: 20_000,
             tree_snapshot_edges: 2_000,
             seed: 1,
+            switch_improvement: 0.1,
             rrtx: PlannerConfig::default(),
         }
     }
@@ -136,6 +140,12 @@ impl AirConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be positive, got {v}"));
             }
+        }
+        if !(0.0..1.0).contains(&p.switch_improvement) {
+            return Err(format!(
+                "planner.switch_improvement must be in [0, 1), got {}",
+                p.switch_improvement
+            ));
         }
         if p.max_nodes < 2 {
             return Err(format!("planner.max_nodes must be at least 2, got {}", p.max_nodes));

@@ -11,4 +11,5 @@ pub mod flight;
 pub mod mapping;
 pub mod navigator;
 pub mod planner;
+pub mod replan;
 pub mod vehicle;

@@ -2,7 +2,6 @@
 //! the goal off and reopening it, margin changes, robot motion, determinism,
 //! construction errors, and the `rrtqx-air plan` command.
 
-#[path = "planner_common.rs"]
 mod common;
 
 use common::{brute_segment_free, check_invariants, check_path};

@@ -2,7 +2,6 @@
 //! sequences: after every operation (and `settle()`), the graph invariants
 //! hold and the path is collision-free by an independent brute-force check.
 
-#[path = "planner_common.rs"]
 mod common;
 
 use common::{check_invariants, check_path};

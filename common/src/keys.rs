@@ -80,6 +80,10 @@ impl Keys {
     pub fn learning(&self) -> String {
         self.key("learning")
     }
+    /// Every key of this vehicle (`rrtqx/<id>/**`), for traffic accounting.
+    pub fn all(&self) -> String {
+        self.key("**")
+    }
     pub fn alive(&self, role: Role) -> String {
         self.key(&format!("alive/{}", role.as_str()))
     }

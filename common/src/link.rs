@@ -238,6 +238,25 @@ impl Link {
         Ok(Subscription { _inner: inner })
     }
 
+    /// Every sample on `key_expr` (wildcards allowed) as (key, payload size):
+    /// traffic accounting without decoding.
+    pub fn subscribe_sizes<F>(
+        &self,
+        key_expr: &str,
+        on_sample: F,
+    ) -> Result<Subscription, LinkError>
+    where
+        F: Fn(&str, usize) + Send + Sync + 'static,
+    {
+        let inner = self
+            .session
+            .declare_subscriber(key_expr.to_string())
+            .callback(move |sample| on_sample(sample.key_expr().as_str(), sample.payload().len()))
+            .wait()
+            .map_err(zerr)?;
+        Ok(Subscription { _inner: inner })
+    }
+
     /// Serve `key`: each query's payload is decoded as a `Req` and answered
     /// with `handler`'s `Rep`. A request that does not decode is counted and
     /// answered with `on_bad(error)` so the asker learns why.

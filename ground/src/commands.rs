@@ -217,6 +217,9 @@ pub fn watch(common: &Common, json: bool) -> i32 {
         Ok(l) => l,
         Err(code) => return code,
     };
+    // A watching operator is the ground's presence: air's ground failsafe
+    // sees this token go when the watch ends or dies.
+    let _alive = link.declare_alive(Role::Ground);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));

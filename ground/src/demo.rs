@@ -125,8 +125,6 @@ fn fly(
             eprintln!("  {e}");
         }
     }
-    drop(monitor);
-    let _ = link.close();
     air.stop(Duration::from_secs(5));
     sim.stop(Duration::from_secs(5));
     let summary: serde_json::Value = std::fs::read_to_string(&summary_path)
@@ -154,6 +152,7 @@ fn fly(
             )
         }
     };
+    let link_figures = link_figures(&monitor, result.sim_time_s);
     let report = serde_json::json!({
         "scenario": scenario.name(),
         "outcome": result.outcome,
@@ -161,12 +160,14 @@ fn fly(
         "sim_time_s": result.sim_time_s,
         "flight_time_s": result.flight_time_s,
         "path_length_m": result.path_length_m,
+        "goal_error_m": result.goal_error_m,
         "min_clearance_m": summary["min_clearance_m"],
         "collisions": collisions,
         "boundary_violations": boundary,
         "setpoints_received": summary["setpoints_received"],
         "setpoints_rejected": summary["setpoints_rejected"],
         "offboard_loss_events": summary["offboard_loss_events"],
+        "link": link_figures,
         "logs": work.display().to_string(),
     });
     if json {
@@ -179,6 +180,9 @@ fn fly(
             result.flight_time_s.map_or("-".into(), |t| format!("{t:.1} s"))
         );
         println!("path length    {:.2} m", result.path_length_m);
+        if let Some(e) = result.goal_error_m {
+            println!("goal error     {e:.3} m");
+        }
         println!("min clearance  {:.3} m", summary["min_clearance_m"].as_f64().unwrap_or(f64::NAN));
         println!("collisions     {collisions} (boundary {boundary})");
         println!(
@@ -186,9 +190,42 @@ fn fly(
             summary["setpoints_received"], summary["setpoints_rejected"]
         );
         println!("{}            {why}", if pass { "PASS" } else { "FAIL" });
+        println!(
+            "repairs        {} in flight (p50 {} ms)",
+            link_figures["repairs"],
+            link_figures["repair_ms_p50"].as_f64().map_or("-".into(), |v| format!("{v:.2}"))
+        );
+        println!("link           {} B/s on rrtqx/{vid}/**", link_figures["bytes_per_s"]);
         println!("logs           {}", work.display());
     }
+    drop(monitor);
+    let _ = link.close();
     Ok(if pass { 0 } else { EXIT_REFUSED })
+}
+
+/// Repairs in flight (air's `replan_ms` of every path after a goal's first)
+/// and the traffic on this vehicle's keys over the run, for BENCHMARKS.md.
+fn link_figures(monitor: &Monitor, sim_time_s: f64) -> serde_json::Value {
+    let o = monitor.observed.lock().unwrap_or_else(|p| p.into_inner());
+    let mut repairs = o.repairs_ms.clone();
+    repairs.sort_by(f64::total_cmp);
+    let pick = |q: f64| {
+        (!repairs.is_empty()).then(|| repairs[((repairs.len() - 1) as f64 * q).round() as usize])
+    };
+    let seconds = sim_time_s.max(1e-9);
+    let total: u64 = o.bytes_by_key.values().sum();
+    let per_key: serde_json::Map<String, serde_json::Value> = o
+        .bytes_by_key
+        .iter()
+        .map(|(k, b)| (k.clone(), serde_json::json!((*b as f64 / seconds).round())))
+        .collect();
+    serde_json::json!({
+        "repairs": repairs.len(),
+        "repair_ms_p50": pick(0.5),
+        "repair_ms_max": pick(1.0),
+        "bytes_per_s": (total as f64 / seconds).round(),
+        "bytes_per_s_by_key": per_key,
+    })
 }
 
 fn outcome_name(o: Outcome) -> &'static str {

@@ -11,7 +11,6 @@ mod procs;
 mod script;
 
 use clap::{Parser, Subcommand};
-use rrtqx_common::link::LinkArgs;
 use std::path::PathBuf;
 
 /// Operator CLI for the rrtqx flight stack.
@@ -122,9 +121,4 @@ fn main() {
         }
     };
     std::process::exit(code);
-}
-
-/// Link flags plus the reply timeout, shared by every command.
-pub fn link_args(common: &commands::Common) -> &LinkArgs {
-    &common.link
 }

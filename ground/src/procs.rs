@@ -19,10 +19,13 @@ fn bin_dir() -> Result<PathBuf> {
 }
 
 /// Path of a sibling binary. Under `cargo run` (CARGO is set) the siblings
-/// are built first, in the same profile, so the demo never runs stale ones.
+/// are built first, in the same profile, so the demo never runs stale ones;
+/// `RRTQX_NO_BUILD=1` (the end-to-end tests, which cargo already built)
+/// skips that.
 pub fn sibling(name: &str) -> Result<PathBuf> {
     let dir = bin_dir()?;
-    if let Ok(cargo) = std::env::var("CARGO") {
+    let no_build = std::env::var_os("RRTQX_NO_BUILD").is_some_and(|v| !v.is_empty() && v != "0");
+    if let (Ok(cargo), false) = (std::env::var("CARGO"), no_build) {
         let release = dir.file_name().is_some_and(|d| d == "release");
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "--quiet", "-p", "rrtqx-sim", "-p", "rrtqx-air", "--bins"]);

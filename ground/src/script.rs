@@ -9,7 +9,7 @@
 use crate::commands::ask;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
-use rrtqx_common::msg::{MapEdit, Mode, NavReply, NavRequest, NavStatus, VehicleState};
+use rrtqx_common::msg::{MapEdit, Mode, NavReply, NavRequest, NavStatus, Plan, VehicleState};
 use rrtqx_common::scenario::{Command, Scenario, Step};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,11 +23,16 @@ pub struct Observed {
     pub state: Option<VehicleState>,
     pub path_length_m: f64,
     pub max_speed_mps: f64,
+    /// `replan_ms` of every plan after the first of each goal: repairs in
+    /// flight, as air measured them.
+    pub repairs_ms: Vec<f64>,
+    /// Payload bytes seen on this vehicle's keys, by key.
+    pub bytes_by_key: BTreeMap<String, u64>,
 }
 
 pub struct Monitor {
     pub observed: Arc<Mutex<Observed>>,
-    _subs: (Subscription, Subscription),
+    _subs: [Subscription; 4],
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -52,7 +57,20 @@ impl Monitor {
             o.max_speed_mps = o.max_speed_mps.max(Vec3::from(s.v_world).norm());
             o.state = Some(s);
         })?;
-        Ok(Monitor { observed, _subs: (status, state) })
+        let o = observed.clone();
+        let last_goal = Mutex::new(None::<[f64; 3]>);
+        let plan = link.subscribe::<Plan, _>(&link.keys().plan(), move |p| {
+            let mut goal = lock(&last_goal);
+            if *goal == Some(p.goal) {
+                lock(&o).repairs_ms.push(p.replan_ms);
+            }
+            *goal = Some(p.goal);
+        })?;
+        let o = observed.clone();
+        let traffic = link.subscribe_sizes(&link.keys().all(), move |key, bytes| {
+            *lock(&o).bytes_by_key.entry(key.to_string()).or_default() += bytes as u64;
+        })?;
+        Ok(Monitor { observed, _subs: [status, state, plan, traffic] })
     }
     pub fn sim_time(&self) -> Option<f64> {
         lock(&self.observed).state.as_ref().map(|s| s.stamp_s)
@@ -70,6 +88,8 @@ pub struct RunResult {
     pub sim_time_s: f64,
     pub flight_time_s: Option<f64>,
     pub path_length_m: f64,
+    /// Distance to the goal when the last goto counted as reached.
+    pub goal_error_m: Option<f64>,
     pub events: Vec<String>,
 }
 
@@ -105,6 +125,7 @@ pub fn run(
     let mut progress = Progress::Start;
     let wall_limit = Instant::now() + Duration::from_secs_f64(within_s * 3.0 + 30.0);
     let mut blocked_since: Option<f64> = None;
+    let mut goal_error_m: Option<f64> = None;
     loop {
         if stop.load(Ordering::SeqCst) {
             outcome = Some("aborted".into());
@@ -187,7 +208,11 @@ pub fn run(
                 };
                 if done {
                     match command {
-                        Command::Goto { .. } => outcome = Some("reached".into()),
+                        Command::Goto { position } => {
+                            outcome = Some("reached".into());
+                            goal_error_m =
+                                status.as_ref().map(|s| (Vec3::from(s.position) - position).norm());
+                        }
                         Command::Land => {
                             outcome = Some("landed".into());
                             flight_end = Some(now);
@@ -209,6 +234,7 @@ pub fn run(
         sim_time_s: end - t0,
         flight_time_s: flight_start.map(|s| flight_end.unwrap_or(end) - s),
         path_length_m: o.path_length_m,
+        goal_error_m,
         events,
     }
 }
@@ -219,6 +245,7 @@ fn failed(why: String) -> RunResult {
         sim_time_s: 0.0,
         flight_time_s: None,
         path_length_m: 0.0,
+        goal_error_m: None,
         events: vec![why],
     }
 }

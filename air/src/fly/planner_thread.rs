@@ -1,12 +1,14 @@
 //! The planner thread: one RRTˣ tree per goal for the whole flight. It grows
 //! and rewires between events, applies map events as RRTˣ obstacle events,
-//! follows the vehicle, and reports the path only when it changed (a new
-//! goal, an event, no path / path again) — never on every rewire, so the
-//! tracker is not reset by cosmetic improvements.
+//! follows the vehicle, and hands the navigator a new path only when the one
+//! it flies is blocked, there was none, or the new one is clearly shorter
+//! ([`rrtqx_air::replan`]) — never on every rewire, so the vehicle neither
+//! dithers between near-equal routes nor has its tracker reset needlessly.
 
 use rrtqx_air::config::PlannerParams;
 use rrtqx_air::mapping::{MapEvent, ObstacleMap};
 use rrtqx_air::planner::{PlannedPath, Rrtx, StepProgress};
+use rrtqx_air::replan::{decide, Switch};
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use std::collections::BTreeMap;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
@@ -42,7 +44,8 @@ struct Tree {
     goal: Vec3,
     /// What the tree holds, by id (to turn upserts into move or replace).
     obstacles: BTreeMap<String, Obstacle>,
-    last_suffix: Option<Vec<Vec3>>,
+    /// The path the navigator flies (last reported), robot first.
+    flown: Option<Vec<Vec3>>,
     dirty_since: Option<Instant>,
 }
 
@@ -113,19 +116,35 @@ pub fn run(
         }
         if let Some(since) = t.dirty_since {
             let path = t.rrtx.path();
-            let suffix = path.as_ref().map(|p| p.waypoints[1..].to_vec());
-            let changed = match (&suffix, &t.last_suffix) {
-                (Some(new), Some(old)) => !is_suffix(new, old),
-                (None, None) => false,
-                _ => true,
-            };
-            // A path: report it now. No path: keep repairing for a while
-            // before saying "blocked" (growth may find a way round).
+            let rrtx = &t.rrtx;
+            let decision = decide(
+                t.flown.as_deref(),
+                &rrtx.robot_world(),
+                path.as_ref().map(|p| (p.waypoints.as_slice(), p.cost)),
+                params.switch_improvement,
+                |a, b| {
+                    if *a == rrtx.robot_world() {
+                        rrtx.is_robot_edge_free(b)
+                    } else {
+                        rrtx.is_segment_free(a, b)
+                    }
+                },
+            );
+            tracing::debug!(
+                has_path = path.is_some(),
+                ?decision,
+                robot = ?rrtx.robot_node(),
+                robot_world = ?rrtx.robot_world(),
+                nodes = rrtx.node_count(),
+                "repaired"
+            );
+            // A path: act now. No path: keep repairing for a while before
+            // saying "blocked" (growth may find a way round).
             if path.is_some() || since.elapsed() > Duration::from_millis(100) {
-                if changed {
+                if decision != Switch::Keep {
                     let ms = since.elapsed().as_secs_f64() * 1e3;
                     sink.path_changed(path.as_ref(), t.goal, t.rrtx.node_count(), ms);
-                    t.last_suffix = suffix;
+                    t.flown = path.map(|p| p.waypoints);
                 }
                 t.dirty_since = None;
             }
@@ -143,12 +162,6 @@ pub fn run(
             sink.tree(edges, n);
         }
     }
-}
-
-/// Is `new` the tail of `old` (the robot passed some nodes)?
-fn is_suffix(new: &[Vec3], old: &[Vec3]) -> bool {
-    new.len() <= old.len()
-        && new.iter().zip(&old[old.len() - new.len()..]).all(|(a, b)| (a - b).norm() < 1e-6)
 }
 
 fn plan_new(
@@ -189,9 +202,9 @@ fn plan_new(
     match rrtx.path() {
         Some(path) => {
             let answer = Ok((path.waypoints.clone(), path.cost));
-            let last_suffix = Some(path.waypoints[1..].to_vec());
+            let flown = Some(path.waypoints.clone());
             let obstacles = obstacles.into_iter().map(|o| (o.id.clone(), o)).collect();
-            (Some(Tree { rrtx, goal, obstacles, last_suffix, dirty_since: None }), answer)
+            (Some(Tree { rrtx, goal, obstacles, flown, dirty_since: None }), answer)
         }
         None => (None, Err(format!("no path within {:.0} ms", params.goal_budget_ms))),
     }

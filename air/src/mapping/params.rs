@@ -25,7 +25,7 @@ impl Default for MapParams {
     fn default() -> Self {
         MapParams {
             initial_margin_m: 0.03,
-            max_margin_m: 0.08,
+            max_margin_m: 0.06,
             margin_step_m: 0.01,
             moving_lookahead_s: 0.5,
             move_threshold_m: 0.05,

@@ -89,13 +89,13 @@ fn margin_grows_with_measured_deviation_and_is_capped() {
     let mut m = map();
     let (a, b) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(4.0, 0.0, 1.0));
     assert_eq!(m.observe_deviation(&Vec3::new(2.0, 0.02, 1.0), &a, &b), None);
-    let ev = m.observe_deviation(&Vec3::new(2.0, 0.05, 1.0), &a, &b);
-    assert_eq!(ev, Some(MapEvent::SetMargin(0.05)));
-    assert!((m.inflation_m() - 0.25).abs() < 1e-12);
+    let ev = m.observe_deviation(&Vec3::new(2.0, 0.045, 1.0), &a, &b);
+    assert_eq!(ev, Some(MapEvent::SetMargin(0.045)));
+    assert!((m.inflation_m() - 0.245).abs() < 1e-12);
     // Far off: capped at max_margin_m.
     assert_eq!(
         m.observe_deviation(&Vec3::new(2.0, 1.0, 1.0), &a, &b),
-        Some(MapEvent::SetMargin(0.08))
+        Some(MapEvent::SetMargin(MapParams::default().max_margin_m))
     );
     assert_eq!(m.observe_deviation(&Vec3::new(2.0, 2.0, 1.0), &a, &b), None);
     assert!((m.max_deviation_m() - 2.0).abs() < 1e-12);

@@ -228,7 +228,8 @@ impl Navigator {
     /// Start Algorithm 1 on `path` (robot → goal waypoints).
     pub fn begin_navigation(&mut self, goal: Vec3, path: Vec<Vec3>) {
         self.event = format!("navigating to ({:.2}, {:.2}, {:.2})", goal.x, goal.y, goal.z);
-        self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
+        let index = first_waypoint(&path);
+        self.state = State::Navigate { goal, path, index, blocked_at: None };
         self.advance_to_current_waypoint();
     }
 
@@ -238,7 +239,8 @@ impl Navigator {
         match path {
             Some(path) if !path.is_empty() => {
                 let was_blocked = self.is_blocked();
-                self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
+                let index = first_waypoint(&path);
+                self.state = State::Navigate { goal, path, index, blocked_at: None };
                 self.advance_to_current_waypoint();
                 if was_blocked {
                     self.event = "path found again: resuming".into();
@@ -350,6 +352,7 @@ impl Navigator {
                     // Skip every waypoint already reached (Algorithm 1, l. 18-20).
                     while *index < last
                         && (v.p_world - path[*index]).norm() < p.waypoint_tolerance_m
+                        && speed < p.waypoint_speed_tolerance_mps
                     {
                         *index += 1;
                     }
@@ -387,6 +390,13 @@ impl Navigator {
             command: self.pending_command.take(),
         }
     }
+}
+
+/// The planner's paths start at the vehicle's position when planned: the
+/// first waypoint to fly to is the next one (flying back to where the
+/// vehicle was when a repair came in would stall it on every repair).
+fn first_waypoint(path: &[Vec3]) -> usize {
+    usize::from(path.len() > 1)
 }
 
 #[cfg(test)]

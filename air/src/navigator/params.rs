@@ -12,6 +12,10 @@ pub struct NavParams {
     pub takeoff_speed_tolerance_mps: f64,
     /// An intermediate waypoint counts as reached within this distance (m).
     pub waypoint_tolerance_m: f64,
+    /// ... and below this speed (m/s): the seed's "reached x_r" (x_r has zero
+    /// velocity). Each segment then starts near rest, so the tracker flies it
+    /// nearly straight instead of cutting the corner towards an obstacle.
+    pub waypoint_speed_tolerance_mps: f64,
     /// The goal counts as reached within this distance (m) and speed (m/s).
     pub goal_tolerance_m: f64,
     pub goal_speed_tolerance_mps: f64,
@@ -33,6 +37,7 @@ impl Default for NavParams {
             takeoff_tolerance_m: 0.1,
             takeoff_speed_tolerance_mps: 0.3,
             waypoint_tolerance_m: 0.1,
+            waypoint_speed_tolerance_mps: 0.3,
             goal_tolerance_m: 0.1,
             goal_speed_tolerance_mps: 0.1,
             land_push_m: 0.3,
@@ -52,6 +57,7 @@ impl NavParams {
             ("takeoff_tolerance_m", self.takeoff_tolerance_m),
             ("takeoff_speed_tolerance_mps", self.takeoff_speed_tolerance_mps),
             ("waypoint_tolerance_m", self.waypoint_tolerance_m),
+            ("waypoint_speed_tolerance_mps", self.waypoint_speed_tolerance_mps),
             ("goal_tolerance_m", self.goal_tolerance_m),
             ("goal_speed_tolerance_mps", self.goal_speed_tolerance_mps),
             ("land_push_m", self.land_push_m),

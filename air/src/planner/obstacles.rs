@@ -164,6 +164,31 @@ impl ObstacleStore {
         });
         !blocked
     }
+
+    /// Is leaving `from_world` — which may already be inside the inflated
+    /// map — along the segment to `to_world` free? Each obstacle (and the
+    /// arena) is held to the full `inflation`, except one `from_world` is
+    /// already closer to than that: it is held to 90 % of that clearance. So
+    /// a vehicle that deviated into the margin may fly out, but never closer
+    /// to what it is near, and never into the margin of anything else.
+    pub fn escape_free(&self, from_world: &Vec3, to_world: &Vec3, inflation: f64) -> bool {
+        let arena_clearance = self.arena.clearance(from_world).max(0.0);
+        let arena_req = if arena_clearance < inflation { 0.9 * arena_clearance } else { inflation };
+        if !(self.in_arena(from_world, arena_req) && self.in_arena(to_world, arena_req)) {
+            return false;
+        }
+        let r = Vec3::repeat(inflation);
+        let q = to_aabb(&(from_world.inf(to_world) - r), &(from_world.sup(to_world) + r));
+        let slots = &self.slots;
+        let blocked = self.bvh.intersect_aabb(&q).any(|s| {
+            slots[s as usize].as_ref().is_some_and(|e| {
+                let c = e.collider.point_distance(from_world);
+                let req = if c < inflation { 0.9 * c } else { inflation };
+                segment_hits(e, from_world, to_world, req)
+            })
+        });
+        !blocked
+    }
 }
 
 /// Does the segment pass within `inflation` of this obstacle (exact)?

@@ -38,6 +38,18 @@ impl Rrtx {
         self.refresh_robot();
     }
 
+    /// Is the straight flight from the robot to `p_world` free? The robot's
+    /// own edge is checked with [`ObstacleStore::escape_free`]: when the
+    /// vehicle is already inside the kinodynamic margin (it deviated, or the
+    /// margin just grew) it may fly out — never closer to what it is near —
+    /// instead of holding "no path" for ever. Every other edge keeps the full
+    /// inflation.
+    ///
+    /// [`ObstacleStore::escape_free`]: super::obstacles::ObstacleStore::escape_free
+    pub fn is_robot_edge_free(&self, p_world: &Vec3) -> bool {
+        self.obstacles.escape_free(&self.robot_world, p_world, self.inflation())
+    }
+
     /// The robot's position as last reported.
     pub fn robot_world(&self) -> Vec3 {
         self.robot_world
@@ -53,11 +65,7 @@ impl Rrtx {
     pub(crate) fn refresh_robot(&mut self) {
         let ok = self.robot != NONE
             && self.graph.get(self.robot).lmc < INF
-            && self.obstacles.segment_free(
-                &self.robot_world,
-                &self.graph.get(self.robot).p_world,
-                self.inflation(),
-            );
+            && self.is_robot_edge_free(&self.graph.get(self.robot).p_world);
         if !ok && self.find_new_target() {
             self.reduce_inconsistency();
         }
@@ -69,6 +77,7 @@ impl Rrtx {
     /// add the robot's position as a node. Returns whether the target changed.
     fn find_new_target(&mut self) -> bool {
         let inflation = self.inflation();
+        let inside_margin = !self.obstacles.point_free(&self.robot_world, inflation);
         let p = self.robot_world;
         let mut region = std::mem::take(&mut self.region);
         self.within(&p, 2.0 * self.cfg.delta.max(self.r), &mut region);
@@ -82,12 +91,11 @@ impl Rrtx {
         cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let best = cands
             .iter()
-            .find(|(_, u)| self.obstacles.segment_free(&p, &self.graph.get(*u).p_world, inflation))
+            .find(|(_, u)| self.is_robot_edge_free(&self.graph.get(*u).p_world))
             .map(|&(_, u)| u);
         let old = self.robot;
-        let reachable = |s: &Self, u: u32| {
-            u != NONE && s.obstacles.segment_free(&p, &s.graph.get(u).p_world, inflation)
-        };
+        let reachable =
+            |s: &Self, u: u32| u != NONE && s.is_robot_edge_free(&s.graph.get(u).p_world);
         self.robot = match best {
             Some(u) => u,
             None if reachable(self, old) => old,
@@ -101,7 +109,8 @@ impl Rrtx {
                     });
                 match near {
                     Some(u) if (self.graph.get(u).p_world - p).norm() < 1e-6 => u,
-                    _ if self.obstacles.point_free(&p, inflation) => {
+                    // A node inside the margin could never connect: no insert.
+                    _ if !inside_margin => {
                         let (nearest, _) = self.nearest(&p);
                         self.r = self.ball_radius(self.graph.len());
                         match self.insert_node(p, nearest, true) {

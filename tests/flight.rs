@@ -1,0 +1,334 @@
+//! End to end: ground → Zenoh → air → sim, real processes on loopback.
+//!
+//! - the lab flown by `rrtqx-ground demo` (takeoff → goto → land, no contact);
+//! - a sphere dropped by `rrtqx-ground map add` on the current path
+//!   mid-flight: repaired, flown around, no contact;
+//! - a tracked sphere crossing the corridors (`scenarios/lab-crossing.toml`);
+//! - rejections with their reasons, nothing changed;
+//! - ground killed mid-flight → the vehicle finishes and loiters; sim killed
+//!   → air reports "vehicle lost" and stops commanding.
+//!
+//! The flights run one at a time (real-time sims on a 2-core machine).
+
+mod support;
+
+use rrtqx_common::geometry::Vec3;
+use rrtqx_common::link::Link;
+use rrtqx_common::msg::{AttitudeThrust, NavStatus, Plan};
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use support::{bin, free_port, link_flags, repo_path, test_link, wait_bounded, ChildGuard};
+
+const GOAL: [f64; 3] = [4.0, 4.6, 1.0];
+
+/// One flight at a time.
+fn serial() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// sim + air on fresh loopback ports, and a test peer connected to both.
+struct Stack {
+    sim: Option<ChildGuard>,
+    _air: ChildGuard,
+    ports: [u16; 2],
+    summary: PathBuf,
+    _link: Link,
+    status: Arc<Mutex<Option<NavStatus>>>,
+    plans: Arc<Mutex<Vec<(Instant, Plan)>>>,
+    setpoints: Arc<Mutex<Option<Instant>>>,
+    _subs: Vec<rrtqx_common::link::Subscription>,
+}
+
+impl Stack {
+    fn start(scenario: &str) -> Stack {
+        let (sim_port, air_port) = (free_port(), free_port());
+        let summary = std::env::temp_dir()
+            .join(format!("rrtqx-flight-{}-{sim_port}.json", std::process::id()));
+        let scenario = repo_path(scenario).display().to_string();
+        let mut sim_args = vec!["--scenario".into(), scenario.clone()];
+        sim_args.extend(["--summary-json".into(), summary.display().to_string()]);
+        sim_args.extend(link_flags(Some(sim_port), &[]));
+        let sim = ChildGuard::spawn("rrtqx-sim", &sim_args);
+        let mut air_args = vec!["--scenario".into(), scenario];
+        air_args.extend(link_flags(Some(air_port), &[sim_port]));
+        let air = ChildGuard::spawn("rrtqx-air", &air_args);
+        let link = test_link(None, &[air_port, sim_port]);
+        let keys = link.keys().clone();
+        let status = Arc::new(Mutex::new(None));
+        let plans = Arc::new(Mutex::new(Vec::new()));
+        let setpoints = Arc::new(Mutex::new(None));
+        let (s, p, q) = (status.clone(), plans.clone(), setpoints.clone());
+        let subs = vec![
+            link.subscribe::<NavStatus, _>(&keys.status(), move |m| *lock(&s) = Some(m)).unwrap(),
+            link.subscribe::<Plan, _>(&keys.plan(), move |m| lock(&p).push((Instant::now(), m)))
+                .unwrap(),
+            link.subscribe::<AttitudeThrust, _>(&keys.vehicle_setpoint(), move |_| {
+                *lock(&q) = Some(Instant::now())
+            })
+            .unwrap(),
+        ];
+        let stack = Stack {
+            sim: Some(sim),
+            _air: air,
+            ports: [air_port, sim_port],
+            summary,
+            _link: link,
+            status,
+            plans,
+            setpoints,
+            _subs: subs,
+        };
+        assert!(
+            stack.wait(Duration::from_secs(30), |s| s.health.vehicle_link),
+            "air never reported a vehicle link"
+        );
+        stack
+    }
+
+    fn status(&self) -> Option<NavStatus> {
+        lock(&self.status).clone()
+    }
+
+    fn wait(&self, within: Duration, cond: impl Fn(&NavStatus) -> bool) -> bool {
+        support::wait_until(within, || self.status().is_some_and(|s| cond(&s)))
+    }
+
+    /// `rrtqx-ground ARGS` against this stack.
+    fn ground(&self, args: &[&str]) -> Output {
+        let mut all: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        all.extend(link_flags(None, &self.ports));
+        ground_cmd(&all, Duration::from_secs(30))
+    }
+
+    /// Stop the sim (SIGTERM) and read its judge's summary.
+    fn sim_summary(&mut self) -> serde_json::Value {
+        let sim = self.sim.take().expect("sim running");
+        let (status, _) = sim.terminate(Duration::from_secs(10));
+        assert!(status.success(), "sim exit {status}");
+        let text = std::fs::read_to_string(&self.summary).expect("sim summary");
+        let _ = std::fs::remove_file(&self.summary);
+        serde_json::from_str(&text).expect("summary JSON")
+    }
+
+    fn takeoff(&self) {
+        let o = self.ground(&["takeoff"]);
+        assert!(o.status.success(), "takeoff: {}", text(&o.stderr));
+        assert!(
+            self.wait(Duration::from_secs(20), |s| s.mode.as_str() == "loiter"),
+            "takeoff did not end in loiter: {:?}",
+            self.status()
+        );
+    }
+}
+
+fn ground_cmd(args: &[String], limit: Duration) -> Output {
+    let mut child = Command::new(bin("rrtqx-ground"))
+        .args(args)
+        .env("RRTQX_NO_BUILD", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn rrtqx-ground");
+    if wait_bounded(&mut child, limit).is_none() {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("rrtqx-ground {args:?} ran longer than {limit:?}");
+    }
+    child.wait_with_output().expect("output")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Everything a command printed.
+fn said(o: &Output) -> String {
+    format!("{}{}", text(&o.stdout), text(&o.stderr))
+}
+
+fn demo_json(scenario: &str) -> serde_json::Value {
+    let args = vec!["demo".to_string(), repo_path(scenario).display().to_string(), "--json".into()];
+    let o = ground_cmd(&args, Duration::from_secs(300));
+    let out = text(&o.stdout);
+    let line = out.lines().last().unwrap_or_else(|| panic!("no demo output: {}", text(&o.stderr)));
+    let v: serde_json::Value = serde_json::from_str(line).expect("demo JSON");
+    assert_eq!(o.status.code(), Some(if v["pass"] == true { 0 } else { 1 }), "{v}");
+    v
+}
+
+fn distance_to_segment(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t - p).norm()
+}
+
+#[test]
+fn lab_demo_takes_off_reaches_the_goal_and_lands_without_contact() {
+    let _one = serial();
+    let v = demo_json("scenarios/lab-21-boxes.toml");
+    assert_eq!(v["outcome"], "landed", "{v}");
+    assert_eq!(v["pass"], true, "{v}");
+    assert!(v["goal_error_m"].as_f64().unwrap() <= 0.1, "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
+    assert_eq!(v["boundary_violations"], 0, "{v}");
+    // every set-point the sim received was finite, unit and in range
+    assert_eq!(v["setpoints_rejected"], 0, "{v}");
+    assert!(v["setpoints_received"].as_u64().unwrap() > 1000, "{v}");
+    assert!(v["min_clearance_m"].as_f64().unwrap() > 0.0, "{v}");
+}
+
+#[test]
+fn a_tracked_sphere_crossing_the_corridors_is_avoided() {
+    let _one = serial();
+    let v = demo_json("scenarios/lab-crossing.toml");
+    assert_eq!(v["outcome"], "landed", "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
+    assert_eq!(v["boundary_violations"], 0, "{v}");
+}
+
+#[test]
+fn a_sphere_dropped_on_the_path_is_flown_around() {
+    let _one = serial();
+    let mut stack = Stack::start("scenarios/lab-21-boxes.toml");
+    stack.takeoff();
+    let o = stack.ground(&["goto", "4", "4.6", "1"]);
+    assert!(o.status.success(), "goto: {}", text(&o.stderr));
+    // Let the vehicle get going, then drop a sphere on the middle of the
+    // first edge of the current path that starts ≥ 1 m ahead of it.
+    std::thread::sleep(Duration::from_secs(4));
+    let s = stack.status().expect("status");
+    let p_vehicle = Vec3::from(s.position);
+    let plan = lock(&stack.plans).last().expect("a plan").1.clone();
+    let wps: Vec<Vec3> = plan.waypoints.iter().map(|w| Vec3::from(*w)).collect();
+    let drop = wps
+        .windows(2)
+        .map(|w| (w[0] + w[1]) * 0.5)
+        .find(|m| (m - p_vehicle).norm() > 1.0 && (m - Vec3::from(GOAL)).norm() > 0.8)
+        .expect("an edge ahead of the vehicle");
+    let radius = 0.12;
+    let dropped_at = Instant::now();
+    let (x, y, z) = (drop.x.to_string(), drop.y.to_string(), drop.z.to_string());
+    let r = radius.to_string();
+    let o = stack.ground(&[
+        "map", "add", "dropped", "--kind", "sphere", "--center", &x, &y, &z, "--radius", &r,
+    ]);
+    assert!(o.status.success(), "map add: {}", text(&o.stderr));
+    // The repaired path (published after the drop) keeps clear of it.
+    let clear = 0.2 + radius;
+    assert!(
+        support::wait_until(Duration::from_secs(10), || {
+            lock(&stack.plans).iter().any(|(at, p)| *at > dropped_at && p.cost.is_some())
+        }),
+        "no repaired path after the drop"
+    );
+    let repaired = lock(&stack.plans).iter().find(|(at, _)| *at > dropped_at).unwrap().1.clone();
+    let wps: Vec<Vec3> = repaired.waypoints.iter().map(|w| Vec3::from(*w)).collect();
+    for w in wps.windows(2) {
+        let d = distance_to_segment(&drop, &w[0], &w[1]);
+        assert!(d >= clear - 1e-6, "repaired edge {w:?} passes {d:.3} m from the sphere");
+    }
+    assert!(
+        stack.wait(Duration::from_secs(120), |s| {
+            s.mode.as_str() == "loiter" && (Vec3::from(s.position) - Vec3::from(GOAL)).norm() <= 0.1
+        }),
+        "goal not reached after the repair: {:?}",
+        stack.status()
+    );
+    let summary = stack.sim_summary();
+    assert_eq!(summary["collisions"], 0, "{summary}");
+    assert_eq!(summary["setpoints_rejected"], 0, "{summary}");
+}
+
+#[test]
+fn rejections_give_their_reason_and_change_nothing() {
+    let _one = serial();
+    let stack = Stack::start("scenarios/lab-21-boxes.toml");
+    let o = stack.ground(&["goto", "4", "4.6", "1"]);
+    assert_eq!(o.status.code(), Some(1), "goto while idle: {}", said(&o));
+    assert!(said(&o).contains("wrong mode"), "{}", said(&o));
+    assert_eq!(stack.status().unwrap().mode.as_str(), "idle");
+
+    stack.takeoff();
+    let before = stack.status().unwrap();
+    // inside box (0, 2): centre (0, 1.2192, 0.489)
+    let o = stack.ground(&["goto", "0", "1.2192", "0.6"]);
+    assert_eq!(o.status.code(), Some(1), "{}", said(&o));
+    assert!(said(&o).contains("goal inside an inflated obstacle"), "{}", said(&o));
+    let o = stack.ground(&["goto", "10", "10", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", said(&o));
+    assert!(said(&o).contains("goal outside the arena"), "{}", said(&o));
+
+    let o = stack.ground(&["status", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(text(&o.stdout).trim()).expect("status JSON");
+    assert_eq!(v["mode"], "loiter", "{v}");
+    assert!(v["goal"].is_null(), "{v}");
+    for key in ["vehicle_id", "position", "velocity", "waypoint_index", "path_cost", "health"] {
+        assert!(v.get(key).is_some(), "status --json lacks {key}: {v}");
+    }
+    let after = stack.status().unwrap();
+    assert_eq!(after.mode, before.mode);
+    assert!((Vec3::from(after.position) - Vec3::from(before.position)).norm() < 0.1);
+}
+
+#[test]
+fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
+    let _one = serial();
+    let stack = Stack::start("scenarios/lab-21-boxes.toml");
+    // A watching operator is the ground's presence.
+    let mut watch_args = vec!["watch".to_string(), "--json".into()];
+    watch_args.extend(link_flags(None, &stack.ports));
+    let mut watch = Command::new(bin("rrtqx-ground"))
+        .args(&watch_args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn watch");
+    assert!(stack.wait(Duration::from_secs(10), |s| s.health.ground_link), "ground link not seen");
+    stack.takeoff();
+    let o = stack.ground(&["goto", "4", "4.6", "1"]);
+    assert!(o.status.success(), "goto: {}", text(&o.stderr));
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(stack.wait(Duration::from_secs(5), |s| s.mode.as_str() == "navigate-to-pose"));
+    let _ = watch.kill();
+    let _ = watch.wait();
+    assert!(
+        stack.wait(Duration::from_secs(10), |s| !s.health.ground_link),
+        "air did not notice the ground going"
+    );
+    assert!(
+        stack.wait(Duration::from_secs(120), |s| {
+            s.mode.as_str() == "loiter" && (Vec3::from(s.position) - Vec3::from(GOAL)).norm() <= 0.1
+        }),
+        "without ground the mission did not finish in loiter: {:?}",
+        stack.status()
+    );
+
+    // The sim dies: air reports vehicle lost and sends no more set-points.
+    let mut stack = stack;
+    let mut sim = stack.sim.take().unwrap();
+    let _ = sim.child.as_mut().unwrap().kill();
+    drop(sim);
+    assert!(
+        stack.wait(Duration::from_secs(10), |s| s.health.vehicle_lost),
+        "air did not report the vehicle lost: {:?}",
+        stack.status()
+    );
+    let lost_at = Instant::now();
+    std::thread::sleep(Duration::from_millis(1500));
+    let last = lock(&stack.setpoints).expect("set-points were seen");
+    assert!(last < lost_at, "air kept commanding after the vehicle was lost");
+}
