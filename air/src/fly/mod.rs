@@ -142,9 +142,10 @@ pub fn run(args: FlyArgs) -> Result<()> {
     };
     let planner_params = config.planner.clone();
     let planner_map = map.clone();
-    let planner = std::thread::Builder::new()
-        .name("planner".into())
-        .spawn(move || planner_thread::run(planner_params, planner_map, planner_rx, telemetry))?;
+    let tree_hz = config.rates.tree_hz;
+    let planner = std::thread::Builder::new().name("planner".into()).spawn(move || {
+        planner_thread::run(planner_params, tree_hz, planner_map, planner_rx, telemetry)
+    })?;
 
     // Map inputs.
     let map_version = Arc::new(AtomicU64::new(1));

@@ -51,12 +51,13 @@ struct Tree {
 
 pub fn run(
     params: PlannerParams,
+    tree_hz: f64,
     map: Arc<Mutex<ObstacleMap>>,
     rx: Receiver<PlannerMsg>,
     sink: impl PlannerSink,
 ) {
     let mut tree: Option<Tree> = None;
-    let tree_period = Duration::from_secs_f64(1.0 / 2.0);
+    let tree_period = Duration::from_secs_f64(1.0 / tree_hz);
     let mut last_tree = Instant::now();
     let step = Duration::from_secs_f64(params.step_budget_ms / 1000.0);
     loop {
@@ -92,10 +93,11 @@ pub fn run(
                 continue; // apply every queued event before repairing
             }
             Some(PlannerMsg::Robot(p)) => {
+                // No `continue`: robot updates come every 40 ms and must not
+                // starve growth, repairs and the tree snapshots below.
                 if let Some(t) = tree.as_mut() {
                     t.rrtx.update_robot(p);
                 }
-                continue;
             }
             Some(PlannerMsg::Stop) => {
                 tree = None;
