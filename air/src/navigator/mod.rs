@@ -228,8 +228,7 @@ impl Navigator {
     /// Start Algorithm 1 on `path` (robot → goal waypoints).
     pub fn begin_navigation(&mut self, goal: Vec3, path: Vec<Vec3>) {
         self.event = format!("navigating to ({:.2}, {:.2}, {:.2})", goal.x, goal.y, goal.z);
-        let index = first_waypoint(&path);
-        self.state = State::Navigate { goal, path, index, blocked_at: None };
+        self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
         self.advance_to_current_waypoint();
     }
 
@@ -239,8 +238,11 @@ impl Navigator {
         match path {
             Some(path) if !path.is_empty() => {
                 let was_blocked = self.is_blocked();
-                let index = first_waypoint(&path);
-                self.state = State::Navigate { goal, path, index, blocked_at: None };
+                // path[0] is where the vehicle was when the planner repaired:
+                // it is reached (0.1 m, 0.3 m/s) before the new route is
+                // flown, so a repair arriving at speed never makes the
+                // vehicle cut from its old heading across a corner.
+                self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
                 self.advance_to_current_waypoint();
                 if was_blocked {
                     self.event = "path found again: resuming".into();
@@ -390,13 +392,6 @@ impl Navigator {
             command: self.pending_command.take(),
         }
     }
-}
-
-/// The planner's paths start at the vehicle's position when planned: the
-/// first waypoint to fly to is the next one (flying back to where the
-/// vehicle was when a repair came in would stall it on every repair).
-fn first_waypoint(path: &[Vec3]) -> usize {
-    usize::from(path.len() > 1)
 }
 
 #[cfg(test)]
