@@ -195,7 +195,10 @@ fn fly(
             link_figures["repairs"],
             link_figures["repair_ms_p50"].as_f64().map_or("-".into(), |v| format!("{v:.2}"))
         );
-        println!("link           {} B/s on rrtqx/{vid}/**", link_figures["bytes_per_s"]);
+        println!(
+            "link           {:.0} B/s on rrtqx/{vid}/**",
+            link_figures["bytes_per_s"].as_f64().unwrap_or(0.0)
+        );
         println!("logs           {}", work.display());
     }
     drop(monitor);
