@@ -54,14 +54,13 @@ fn weights(p: &LearningParams) -> Weights {
     }
 }
 
-/// P(t) on the grid t_i = i·DT, i = 0..=N, from RK4 backwards (step DT/SUB).
-fn riccati(plant: &Plant, w: &Weights, horizon: f64) -> Vec<Matrix2<f64>> {
-    let n = (horizon / DT).round() as usize;
-    let a = plant.a();
-    let b = plant.bvec();
-    let m = Matrix2::new(w.m[0], 0.0, 0.0, w.m[1]);
-    // dP/ds with s = T − t: dP/ds = PA + AᵀP + M − P B R⁻¹ Bᵀ P
-    let rhs = |p: &Matrix2<f64>| p * a + a.transpose() * p + m - p * b * b.transpose() * p / w.r;
+/// Integrate dP/ds = rhs(P), s = T − t, backwards from P(T) with RK4 (step
+/// DT/SUB); P on the grid t_i = i·DT, i = 0..=n.
+fn backwards_from_terminal(
+    w: &Weights,
+    n: usize,
+    rhs: impl Fn(&Matrix2<f64>) -> Matrix2<f64>,
+) -> Vec<Matrix2<f64>> {
     let mut p = Matrix2::new(w.pt[0], 0.0, 0.0, w.pt[1]);
     let mut out = vec![Matrix2::zeros(); n + 1];
     out[n] = p;
@@ -77,6 +76,17 @@ fn riccati(plant: &Plant, w: &Weights, horizon: f64) -> Vec<Matrix2<f64>> {
         out[i] = p;
     }
     out
+}
+
+/// P(t) on the grid t_i = i·DT, i = 0..=N, from RK4 backwards (step DT/SUB).
+fn riccati(plant: &Plant, w: &Weights, horizon: f64) -> Vec<Matrix2<f64>> {
+    let n = (horizon / DT).round() as usize;
+    let a = plant.a();
+    let b = plant.bvec();
+    let m = Matrix2::new(w.m[0], 0.0, 0.0, w.m[1]);
+    // dP/ds with s = T − t: dP/ds = PA + AᵀP + M − P B R⁻¹ Bᵀ P
+    let rhs = |p: &Matrix2<f64>| p * a + a.transpose() * p + m - p * b * b.transpose() * p / w.r;
+    backwards_from_terminal(w, n, rhs)
 }
 
 /// Optimal gain u = K(t) x̄ on the 6-state (3 decoupled axes).
@@ -302,21 +312,7 @@ fn policy_value(plant: &Plant, w: &Weights, k: [f64; 2], horizon: f64) -> Vec<Ma
     let acl = plant.a() - plant.bvec() * kk;
     let m = Matrix2::new(w.m[0], 0.0, 0.0, w.m[1]) + kk.transpose() * kk * w.r;
     let rhs = |p: &Matrix2<f64>| p * acl + acl.transpose() * p + m;
-    let mut p = Matrix2::new(w.pt[0], 0.0, 0.0, w.pt[1]);
-    let mut out = vec![Matrix2::zeros(); n + 1];
-    out[n] = p;
-    let h = DT / SUB as f64;
-    for i in (0..n).rev() {
-        for _ in 0..SUB {
-            let k1 = rhs(&p);
-            let k2 = rhs(&(p + k1 * (h / 2.0)));
-            let k3 = rhs(&(p + k2 * (h / 2.0)));
-            let k4 = rhs(&(p + k3 * h));
-            p += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        }
-        out[i] = p;
-    }
-    out
+    backwards_from_terminal(w, n, rhs)
 }
 
 /// Critic weights ½svec(Q̄_π(τ_j)) of the law u = −k x at the nodes.

@@ -56,10 +56,6 @@ pub struct Proc {
     child: Option<Child>,
 }
 
-extern "C" {
-    fn kill(pid: i32, sig: i32) -> i32;
-}
-
 impl Proc {
     pub fn spawn(
         name: &'static str,
@@ -95,7 +91,7 @@ impl Proc {
             return Some(s);
         }
         // SAFETY: kill(2) on our own child's pid.
-        unsafe { kill(child.id() as i32, 15) };
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
         let deadline = Instant::now() + grace;
         while Instant::now() < deadline {
             if let Ok(Some(s)) = child.try_wait() {

@@ -57,7 +57,7 @@ impl ChildGuard {
         let mut child = self.child.take().expect("child");
         let pid = child.id() as i32;
         // SAFETY: plain kill(2) on our own child's pid.
-        unsafe { libc_kill(pid, 15) };
+        unsafe { libc::kill(pid, libc::SIGTERM) };
         let status = wait_bounded(&mut child, within)
             .unwrap_or_else(|| panic!("{} did not exit within {within:?} of SIGTERM", self.name));
         let mut out = String::new();
@@ -76,11 +76,6 @@ impl Drop for ChildGuard {
             let _ = c.wait();
         }
     }
-}
-
-extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
 }
 
 pub fn wait_bounded(child: &mut Child, within: Duration) -> Option<std::process::ExitStatus> {
