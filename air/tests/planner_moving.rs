@@ -5,9 +5,9 @@
 
 mod common;
 
-use common::{brute_segment_free, check_path, distance};
+use common::check_path;
 use rrtqx_air::planner::{PlannerConfig, Rrtx, UntilNodes};
-use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
+use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
 use rrtqx_common::scenario::Scenario;
 use std::path::Path;
 
@@ -38,40 +38,10 @@ fn a_path_returns_once_a_crossing_sphere_has_passed_the_robot() {
         assert!(rrtx.move_obstacle("crosser", Vec3::new(2.1, y, 1.0)));
         rrtx.update_robot(robot);
         *obstacles.last_mut().unwrap() = sphere(y);
-        check_escaping_path(&rrtx, &arena, &obstacles, &goal);
+        check_path(&rrtx, &arena, &obstacles, &goal).unwrap();
         let passed = (y - robot.y) > 0.22 + rrtx.inflation() + 0.1;
         if passed {
             assert!(rrtx.has_path(), "no path with the sphere at y = {y:.2}, past the robot");
         }
-    }
-}
-
-/// Every edge clear of the inflated map, except that the robot's own first
-/// edge, when the robot is already inside the margin of an obstacle, must
-/// keep 90 % of its current clearance from that one (the escape rule).
-fn check_escaping_path(rrtx: &Rrtx, arena: &Arena, obstacles: &[Obstacle], goal: &Vec3) {
-    let inflation = rrtx.inflation();
-    let robot = rrtx.robot_world();
-    let inside = obstacles.iter().any(|o| distance(o, &robot) < inflation);
-    if !inside {
-        check_path(rrtx, arena, obstacles, goal).unwrap();
-        return;
-    }
-    let Some(path) = rrtx.path() else { return };
-    let w = &path.waypoints;
-    for s in w[1..].windows(2) {
-        assert!(brute_segment_free(arena, obstacles, &s[0], &s[1], inflation), "edge {s:?}");
-    }
-    let unbounded = Arena { min: [-1e3; 3], max: [1e3; 3] };
-    for o in obstacles {
-        let c = distance(o, &robot);
-        let req = if c < inflation { 0.9 * c } else { inflation };
-        assert!(
-            brute_segment_free(&unbounded, std::slice::from_ref(o), &w[0], &w[1], req - 1e-6),
-            "the escape edge {:?} -> {:?} cuts into {}",
-            w[0],
-            w[1],
-            o.id
-        );
     }
 }

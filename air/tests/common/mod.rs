@@ -38,15 +38,46 @@ pub fn brute_segment_free(
     b: &Vec3,
     inflation: f64,
 ) -> bool {
+    brute_clear(arena, obstacles, a, b, |_| inflation, |_| inflation)
+}
+
+/// The escape rule for the robot's own edge from `a`: every obstacle and the
+/// arena are held to `inflation`, except one `a` is already closer to than
+/// that, which is held to 90 % of that clearance.
+pub fn brute_escape_free(
+    arena: &Arena,
+    obstacles: &[Obstacle],
+    a: &Vec3,
+    b: &Vec3,
+    inflation: f64,
+) -> bool {
+    let rule = |c: f64| if c < inflation { 0.9 * c } else { inflation };
+    let arena_req = rule(arena.clearance(a).max(0.0));
+    brute_clear(arena, obstacles, a, b, |_| arena_req, |o| rule(distance(o, a)))
+}
+
+/// Dense sampling of the segment against per-face and per-obstacle
+/// clearance requirements.
+fn brute_clear(
+    arena: &Arena,
+    obstacles: &[Obstacle],
+    a: &Vec3,
+    b: &Vec3,
+    arena_req: impl Fn(&Arena) -> f64,
+    obstacle_req: impl Fn(&Obstacle) -> f64,
+) -> bool {
+    let reqs: Vec<f64> = obstacles.iter().map(&obstacle_req).collect();
+    let arena_req = arena_req(arena);
     let n = (((b - a).norm() / 0.01).ceil() as usize).max(1);
     (0..=n).all(|i| {
         let p = a + (b - a) * (i as f64 / n as f64);
-        arena.clearance(&p) >= inflation - 1e-6
-            && obstacles.iter().all(|o| distance(o, &p) >= inflation - 1e-6)
+        arena.clearance(&p) >= arena_req - 1e-6
+            && obstacles.iter().zip(&reqs).all(|(o, r)| distance(o, &p) >= r - 1e-6)
     })
 }
 
-/// Check the whole path with the brute-force checker.
+/// Check the whole path with the brute-force checker: the robot's edge by
+/// the escape rule, every other edge clear of the inflated map.
 pub fn check_path(
     planner: &Rrtx,
     arena: &Arena,
@@ -64,7 +95,12 @@ pub fn check_path(
     if (w[w.len() - 1] - goal).norm() > 1e-9 {
         return Err("path does not end at the goal".into());
     }
-    for s in w.windows(2) {
+    // The robot's own edge may start inside the margin (it deviated, or an
+    // obstacle moved onto it): it is held to the escape rule.
+    if !brute_escape_free(arena, obstacles, &w[0], &w[1], planner.inflation()) {
+        return Err(format!("escape edge {:?} -> {:?} cuts closer in", w[0], w[1]));
+    }
+    for s in w[1..].windows(2) {
         if !brute_segment_free(arena, obstacles, &s[0], &s[1], planner.inflation()) {
             return Err(format!("segment {:?} -> {:?} collides", s[0], s[1]));
         }
