@@ -45,6 +45,14 @@ impl Arena {
     }
 }
 
+/// Distance from `p` to the segment `a`–`b`.
+pub fn point_segment_distance(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let s = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (p - (a + ab * s)).norm()
+}
+
 /// An obstacle shape, centred on its obstacle's `center`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Shape {
@@ -78,6 +86,14 @@ impl Shape {
             Shape::Box { half_extents } => Vec3::from(half_extents),
             Shape::Sphere { radius } => Vec3::repeat(radius),
             Shape::Cylinder { radius, half_height } => Vec3::new(radius, radius, half_height),
+        }
+    }
+
+    /// Radius of the smallest sphere about the centre that holds the shape.
+    pub fn bounding_radius(&self) -> f64 {
+        match *self {
+            Shape::Sphere { radius } => radius,
+            Shape::Box { .. } | Shape::Cylinder { .. } => self.half_extents().norm(),
         }
     }
 
@@ -151,17 +167,21 @@ impl Obstacle {
     }
 }
 
-/// A parry shape at its world pose, for exact distance queries.
+/// A parry shape at its world pose, for exact distance queries, with the
+/// plain shape it came from (for the closed-form filters of
+/// [`segment_within`](Collider::segment_within)).
 #[derive(Clone)]
 pub struct Collider {
     pub shape: SharedShape,
     pub world_from_shape: Pose,
+    pub kind: Shape,
+    pub center_world: Vec3,
 }
 
 impl Collider {
     pub fn new(shape: &Shape, center_world: &Vec3) -> Self {
-        let (shape, world_from_shape) = shape.to_parry(center_world);
-        Collider { shape, world_from_shape }
+        let (parry_shape, world_from_shape) = shape.to_parry(center_world);
+        Collider { shape: parry_shape, world_from_shape, kind: *shape, center_world: *center_world }
     }
 
     /// Distance from `p_world` to the shape's surface (0 inside).

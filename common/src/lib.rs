@@ -2,6 +2,9 @@
 //!
 //! - [`geometry`]: the arena and obstacle shapes in the ENU world frame, with
 //!   exact clearance queries (parry3d-f64).
+//! - [`clearance`]: the fast "does this segment pass within r of the
+//!   shape?" test that collision checking uses, exact, with parry's GJK
+//!   only where the closed-form bounds cannot decide.
 //! - [`scenario`]: the scenario file contract (`scenarios/*.toml`) and its
 //!   validation.
 //! - [`msg`]: the message catalogue, postcard behind a format-version byte.
@@ -9,6 +12,7 @@
 //! - [`link`]: opening a Zenoh session from flags, and typed publishers and
 //!   subscribers that encode and decode through [`msg`].
 
+pub mod clearance;
 pub mod geometry;
 pub mod keys;
 pub mod link;

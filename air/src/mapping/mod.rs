@@ -288,13 +288,7 @@ pub enum PointProblem {
     InObstacle(String),
 }
 
-/// Distance from `p` to the segment `a`–`b`.
-pub fn point_segment_distance(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let s = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
-    (p - (a + ab * s)).norm()
-}
+pub use rrtqx_common::geometry::point_segment_distance;
 
 #[cfg(test)]
 mod tests;

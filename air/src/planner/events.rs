@@ -5,7 +5,7 @@
 //! the events for every obstacle and for the arena faces).
 
 use super::error::PlanError;
-use super::graph::{INF, NONE};
+use super::graph::{Cost, INF, NONE};
 use super::obstacles::{segment_hits, Entry};
 use super::rrtx::Rrtx;
 use rrtqx_common::geometry::{Obstacle, Vec3};
@@ -92,9 +92,9 @@ impl Rrtx {
             self.block_walls();
         }
         for &v in &changed {
-            if !self.graph.get(v).orphan && v != self.goal {
+            if !self.graph.cost(v).orphan && v != self.goal {
                 self.update_lmc(v);
-                let n = self.graph.get(v);
+                let n = self.graph.cost(v);
                 if n.g - n.lmc > self.cfg.epsilon {
                     self.verify_queue(v);
                 }
@@ -117,12 +117,13 @@ impl Rrtx {
         region
     }
 
-    /// Edges {v, u} (each once) incident to `region` for which `pick` holds.
+    /// Edges {v, u} (each once) incident to `region` for which `pick` holds,
+    /// as (v, slot of u in v's list).
     fn region_edges(
         &mut self,
         region: &[u32],
         mut pick: impl FnMut(&Vec3, &Vec3, f64) -> bool,
-    ) -> Vec<(u32, u32)> {
+    ) -> Vec<(u32, usize)> {
         let epoch = self.new_epoch();
         for &v in region {
             self.stamp[v as usize] = epoch;
@@ -130,13 +131,13 @@ impl Rrtx {
         let mut out = Vec::new();
         for &v in region {
             let n = self.graph.get(v);
-            for e in n.orig.iter().chain(&n.run_in) {
+            for (slot, e) in n.nbrs.iter().enumerate() {
                 // An edge inside the region is handled from its smaller end.
                 if self.stamp[e.id as usize] == epoch && e.id < v {
                     continue;
                 }
                 if pick(&n.p_world, &self.graph.get(e.id).p_world, e.d) {
-                    out.push((v, e.id));
+                    out.push((v, slot));
                 }
             }
         }
@@ -150,17 +151,24 @@ impl Rrtx {
         let hits =
             self.region_edges(&region, |a, b, d| d < INF && segment_hits(e, a, b, inflation));
         self.region = region;
-        for (v, u) in hits {
-            self.block_edge(v, u);
+        for (v, slot) in hits {
+            let u = self.graph.set_edge_cost_at(v, slot, INF);
+            self.orphan_if_parent_edge(v, u);
         }
     }
 
     fn block_edge(&mut self, v: u32, u: u32) {
         self.graph.set_edge_cost(v, u, INF);
-        if self.graph.get(v).parent == u {
+        self.orphan_if_parent_edge(v, u);
+    }
+
+    /// VerrifyOrphan for whichever end of the just-blocked edge {v, u} had
+    /// it as its parent edge.
+    fn orphan_if_parent_edge(&mut self, v: u32, u: u32) {
+        if self.graph.cost(v).parent == u {
             self.verify_orphan(v);
         }
-        if self.graph.get(u).parent == v {
+        if self.graph.cost(u).parent == v {
             self.verify_orphan(u);
         }
     }
@@ -174,8 +182,7 @@ impl Rrtx {
                 continue;
             }
             let n = self.graph.get(v);
-            let ids: Vec<u32> =
-                n.orig.iter().chain(&n.run_in).filter(|e| e.d < INF).map(|e| e.id).collect();
+            let ids: Vec<u32> = n.nbrs.iter().filter(|e| e.d < INF).map(|e| e.id).collect();
             for u in ids {
                 self.block_edge(v, u);
             }
@@ -190,10 +197,11 @@ impl Rrtx {
         let hits =
             self.region_edges(&region, |a, b, d| d == INF && segment_hits(e, a, b, inflation));
         self.region = region;
-        for (v, u) in hits {
+        for (v, slot) in hits {
+            let u = self.graph.get(v).nbrs[slot].id;
             let (a, b) = (self.graph.get(v).p_world, self.graph.get(u).p_world);
             if self.obstacles.segment_free(&a, &b, now) {
-                self.graph.set_edge_cost(v, u, (a - b).norm());
+                self.graph.set_edge_cost_at(v, slot, (a - b).norm());
                 changed.push(v);
                 changed.push(u);
             }
@@ -209,8 +217,7 @@ impl Rrtx {
                 continue;
             }
             let n = self.graph.get(v);
-            let ids: Vec<u32> =
-                n.orig.iter().chain(&n.run_in).filter(|e| e.d == INF).map(|e| e.id).collect();
+            let ids: Vec<u32> = n.nbrs.iter().filter(|e| e.d == INF).map(|e| e.id).collect();
             for u in ids {
                 let (a, b) = (self.graph.get(v).p_world, self.graph.get(u).p_world);
                 if self.obstacles.segment_free(&a, &b, now) {
@@ -246,16 +253,24 @@ impl Rrtx {
     /// VerrifyOrphan: take v out of the queue and into the orphan set.
     pub(crate) fn verify_orphan(&mut self, v: u32) {
         self.queue.remove(v);
-        let n = self.graph.get_mut(v);
+        let n = self.graph.cost_mut(v);
         if !n.orphan {
             n.orphan = true;
             self.orphans.push(v);
         }
     }
 
-    /// PropagateDescendants: orphan every descendant of an orphan, make the
-    /// orphans' non-orphan out-neighbours (and parents) re-propagate
-    /// (g ← ∞, queued), then reset the orphans (g = lmc = ∞, no parent).
+    /// PropagateDescendants: orphan every descendant of an orphan, reset the
+    /// orphans (g = lmc = ∞, no parent), then give each orphan the best of
+    /// its non-orphan out-neighbours as parent and queue it (g = ∞).
+    ///
+    /// The paper instead queues every non-orphan out-neighbour of an orphan
+    /// with g ← ∞, so that when popped it offers itself to the orphans
+    /// around it. Pulling from the orphan's side reaches the same lmc over
+    /// N+ — the non-orphans' costs are untouched by the event, and every
+    /// later fall reaches the orphans by a rewire — without queueing and
+    /// popping the ring of non-orphans around the orphaned region, which was
+    /// half the repair's work.
     pub(crate) fn propagate_descendants(&mut self) {
         if self.orphans.is_empty() {
             return;
@@ -266,34 +281,39 @@ impl Rrtx {
             let v = orphans[i];
             for k in 0..self.graph.get(v).children.len() {
                 let c = self.graph.get(v).children[k];
-                if !self.graph.get(c).orphan {
-                    self.graph.get_mut(c).orphan = true;
+                if !self.graph.cost(c).orphan {
+                    self.graph.cost_mut(c).orphan = true;
                     self.queue.remove(c);
                     orphans.push(c);
                 }
             }
             i += 1;
         }
-        let mut touch = std::mem::take(&mut self.nbr_scratch);
+        // Reset. An orphan's parent is an orphan too unless v is where the
+        // tree was cut, so only there is v taken out of a child set; the
+        // orphans' own child sets are emptied whole.
         for &v in &orphans {
-            touch.clear();
-            let n = self.graph.get(v);
-            touch.extend(n.orig.iter().chain(&n.run_out).copied());
-            let parent = n.parent;
-            for u in touch.iter().map(|e| e.id).chain((parent != NONE).then_some(parent)) {
-                if !self.graph.get(u).orphan {
-                    self.graph.get_mut(u).g = INF;
-                    self.verify_queue(u);
-                }
+            let parent = self.graph.cost(v).parent;
+            if parent != NONE && !self.graph.cost(parent).orphan {
+                self.graph.clear_parent(v);
             }
+            *self.graph.cost_mut(v) = Cost { orphan: true, ..Cost::default() };
         }
-        self.nbr_scratch = touch;
         for &v in &orphans {
-            self.graph.clear_parent(v);
-            let n = self.graph.get_mut(v);
+            self.graph.get_mut(v).children.clear();
+        }
+        // The orphan marks stay up while the orphans pull (UpdateLMC skips
+        // orphans), so no orphan pulls from another.
+        for &v in &orphans {
+            self.update_lmc(v);
+        }
+        for &v in &orphans {
+            let n = self.graph.cost_mut(v);
             n.orphan = false;
-            n.g = INF;
-            n.lmc = INF;
+            if n.lmc < INF {
+                n.pulled = true;
+                self.verify_queue(v);
+            }
         }
         orphans.clear();
         self.orphans = orphans;

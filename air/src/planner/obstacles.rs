@@ -32,7 +32,7 @@ impl Entry {
     }
     /// Radius of the bounding sphere around the centre.
     pub fn bounding_radius(&self) -> f64 {
-        self.half_extents.norm()
+        self.obstacle.shape.bounding_radius()
     }
     fn aabb(&self) -> Aabb {
         to_aabb(&(self.center_world - self.half_extents), &(self.center_world + self.half_extents))
@@ -201,7 +201,7 @@ pub fn segment_hits(e: &Entry, a_world: &Vec3, b_world: &Vec3, inflation: f64) -
             return false;
         }
     }
-    e.collider.segment_distance(a_world, b_world) < inflation
+    e.collider.segment_within(a_world, b_world, inflation)
 }
 
 #[cfg(test)]

@@ -54,7 +54,7 @@ impl Rrtx {
         }
         let mut guard = self.graph.len();
         while v != self.goal {
-            v = self.graph.get(v).parent;
+            v = self.graph.cost(v).parent;
             if v == NONE || guard == 0 {
                 return None;
             }
@@ -88,11 +88,12 @@ impl Rrtx {
     /// Tree edges (child, parent) in the world frame, for a (decimated)
     /// snapshot: `tree_edges().step_by(k)`.
     pub fn tree_edges(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
-        self.graph
-            .nodes
+        let g = &self.graph;
+        g.nodes
             .iter()
-            .filter(|n| n.parent != NONE)
-            .map(|n| (n.p_world, self.graph.get(n.parent).p_world))
+            .zip(&g.costs)
+            .filter(|(_, c)| c.parent != NONE)
+            .map(|(n, c)| (n.p_world, g.get(c.parent).p_world))
     }
 
     /// The goal node's id (the root).
@@ -102,12 +103,12 @@ impl Rrtx {
 
     /// One node's state.
     pub fn node(&self, id: u32) -> NodeInfo<'_> {
-        let n = self.graph.get(id);
+        let (n, c) = (self.graph.get(id), self.graph.cost(id));
         NodeInfo {
             p_world: n.p_world,
-            g: n.g,
-            lmc: n.lmc,
-            parent: (n.parent != NONE).then_some(n.parent),
+            g: c.g,
+            lmc: c.lmc,
+            parent: (c.parent != NONE).then_some(c.parent),
             children: &n.children,
         }
     }
@@ -115,13 +116,13 @@ impl Rrtx {
     /// N+(v) with edge costs (`f64::INFINITY` while blocked).
     pub fn out_neighbours(&self, id: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
         let n = self.graph.get(id);
-        n.orig.iter().chain(&n.run_out).map(|e| (e.id, e.d))
+        n.out().map(|e| (e.id, e.d))
     }
 
     /// N−(v) with edge costs.
     pub fn in_neighbours(&self, id: u32) -> impl Iterator<Item = (u32, f64)> + '_ {
         let n = self.graph.get(id);
-        n.orig.iter().chain(&n.run_in).map(|e| (e.id, e.d))
+        n.nbrs.iter().map(|e| (e.id, e.d))
     }
 
     /// Is v in the inconsistency queue?
@@ -137,8 +138,7 @@ impl Rrtx {
     /// a 1/3 leaf slack, plus stems), queue and scratch, for memory-per-node
     /// figures. Capacities, not lengths.
     pub fn memory_bytes(&self) -> usize {
-        let nodes = self.graph.nodes.capacity() * std::mem::size_of::<super::graph::Node>()
-            + self.graph.nodes.iter().map(|n| n.heap_bytes()).sum::<usize>();
+        let nodes = self.graph.heap_bytes();
         let kd = self.graph.len() * (3 * 8 + 4) * 4 / 3 + self.graph.len() / 32 * 16;
         // priority-queue: index map (key u32 + Key 24 B + hash/slot ~16 B) + heap u32.
         let queue = self.queue.capacity() * (4 + 24 + 16 + 8);
@@ -149,9 +149,9 @@ impl Rrtx {
     /// Smallest / largest finite lmc (debug aid).
     pub fn lmc_range(&self) -> (f64, f64) {
         self.graph
-            .nodes
+            .costs
             .iter()
-            .filter(|n| n.lmc < INF)
-            .fold((INF, 0.0), |(lo, hi), n| (lo.min(n.lmc), hi.max(n.lmc)))
+            .filter(|c| c.lmc < INF)
+            .fold((INF, 0.0), |(lo, hi), c| (lo.min(c.lmc), hi.max(c.lmc)))
     }
 }

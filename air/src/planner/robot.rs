@@ -17,9 +17,9 @@ impl Rrtx {
         let mut moved = false;
         while self.robot != NONE {
             let t = self.graph.get(self.robot);
-            let parent = t.parent;
+            let parent = self.graph.cost(self.robot).parent;
             if parent == NONE
-                || t.lmc == INF
+                || self.graph.cost(self.robot).lmc == INF
                 || (p_world - t.p_world).norm() > self.cfg.robot_reach
                 || !self.obstacles.segment_free(
                     &p_world,
@@ -64,7 +64,7 @@ impl Rrtx {
     /// path, pick the best reachable node near the robot.
     pub(crate) fn refresh_robot(&mut self) {
         let ok = self.robot != NONE
-            && self.graph.get(self.robot).lmc < INF
+            && self.graph.cost(self.robot).lmc < INF
             && self.is_robot_edge_free(&self.graph.get(self.robot).p_world);
         if !ok && self.find_new_target() {
             self.reduce_inconsistency();
@@ -84,8 +84,8 @@ impl Rrtx {
         let mut cands: Vec<(f64, u32)> = region
             .iter()
             .filter_map(|&u| {
-                let n = self.graph.get(u);
-                (n.lmc < INF).then(|| ((p - n.p_world).norm() + n.lmc, u))
+                let lmc = self.graph.cost(u).lmc;
+                (lmc < INF).then(|| ((p - self.graph.get(u).p_world).norm() + lmc, u))
             })
             .collect();
         cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));

@@ -7,7 +7,7 @@
 
 use super::config::{Budget, PlannerConfig, StepProgress, StepReport};
 use super::error::PlanError;
-use super::graph::{Graph, Nbr, Node, INF, NONE};
+use super::graph::{Cost, Graph, Nbr, INF, NONE, ORIG};
 use super::obstacles::ObstacleStore;
 use super::queue::{InconsistencyQueue, Key};
 use kiddo::{MutableKdTree, SquaredEuclidean};
@@ -46,7 +46,6 @@ pub struct Rrtx {
     pub(crate) pending: VecDeque<Vec3>,
     // Scratch buffers, reused so the hot loops do not allocate.
     pub(crate) near: Vec<Nbr>,
-    pub(crate) nbr_scratch: Vec<Nbr>,
     pub(crate) orphans: Vec<u32>,
     pub(crate) region: Vec<u32>,
     pub(crate) stamp: Vec<u32>,
@@ -133,16 +132,15 @@ impl Rrtx {
             max_edge: 0.0,
             pending: VecDeque::new(),
             near: Vec::new(),
-            nbr_scratch: Vec::new(),
             orphans: Vec::new(),
             region: Vec::new(),
             stamp: Vec::new(),
             epoch: 0,
         };
-        let mut goal = Node::new(goal_world);
-        goal.g = 0.0;
-        goal.lmc = 0.0;
-        planner.graph.nodes.push(goal);
+        let goal = planner.graph.push(goal_world);
+        let root = planner.graph.cost_mut(goal);
+        root.g = 0.0;
+        root.lmc = 0.0;
         planner.kd_add(0);
         planner.robot = if (start_world - goal_world).norm() < 1e-9 {
             0
@@ -183,14 +181,14 @@ impl Rrtx {
 
     /// Is a robot → goal path known?
     pub fn has_path(&self) -> bool {
-        self.robot != NONE && self.graph.get(self.robot).lmc < INF
+        self.robot != NONE && self.graph.cost(self.robot).lmc < INF
     }
 
     /// Tree cost of the best robot → goal path (before shortcutting).
     pub fn cost(&self) -> Option<f64> {
         self.has_path().then(|| {
             let t = self.graph.get(self.robot);
-            (self.robot_world - t.p_world).norm() + t.lmc
+            (self.robot_world - t.p_world).norm() + self.graph.cost(self.robot).lmc
         })
     }
 
@@ -321,11 +319,11 @@ impl Rrtx {
                 .query(&kd_query)
                 .within::<SquaredEuclidean<f64>>(self.r * self.r)
                 .unsorted()
-                .visit(|it| near.push(Nbr { id: it.item, d: 0.0 }));
+                .visit(|it| near.push(Nbr::new(it.item, ORIG, 0, 0.0)));
         }
         let nearest_far = (self.graph.get(nearest).p_world - p_world).norm();
         if nearest_far <= self.cfg.delta + 1e-9 && !near.iter().any(|e| e.id == nearest) {
-            near.push(Nbr { id: nearest, d: 0.0 });
+            near.push(Nbr::new(nearest, ORIG, 0, 0.0));
         }
         // FindParent, with the collision check of every edge.
         let (mut best, mut parent) = (INF, NONE);
@@ -334,7 +332,7 @@ impl Rrtx {
             let len = (q - p_world).norm();
             self.max_edge = self.max_edge.max(len);
             e.d = if self.obstacles.segment_free(&p_world, &q, inflation) { len } else { INF };
-            let c = e.d + self.graph.get(e.id).lmc;
+            let c = e.d + self.graph.cost(e.id).lmc;
             if c < best {
                 best = c;
                 parent = e.id;
@@ -344,17 +342,12 @@ impl Rrtx {
             self.near = near;
             return None;
         }
-        let id = self.graph.len() as u32;
-        let mut node = Node::new(p_world);
-        node.orig.extend_from_slice(&near);
-        self.graph.nodes.push(node);
+        let id = self.graph.push(p_world);
         for e in &near {
-            let u = self.graph.get_mut(e.id);
-            u.run_out.push(Nbr { id, d: e.d });
-            u.run_in.push(Nbr { id, d: e.d });
+            self.graph.link(id, e.id, e.d);
         }
         if parent != NONE {
-            self.graph.get_mut(id).lmc = best;
+            self.graph.cost_mut(id).lmc = best;
             self.graph.make_parent_of(parent, id);
         }
         self.kd_add(id);
@@ -363,45 +356,44 @@ impl Rrtx {
     }
 
     /// CullNeighbors: drop running out-neighbours farther than r (never the
-    /// parent). Their mirror entries are original in-neighbours of the other
-    /// end, which the paper never culls.
+    /// parent) from N+(v). Their Nr− entries stay: the paper never culls the
+    /// original in-neighbours they mirror.
     pub(crate) fn cull_neighbors(&mut self, v: u32) {
         let r = self.r;
-        let n = self.graph.get_mut(v);
-        let parent = n.parent;
-        n.run_out.retain(|e| !(r < e.d && e.id != parent));
+        let parent = self.graph.cost(v).parent;
+        for e in self.graph.get_mut(v).nbrs.iter_mut() {
+            e.cull(r, parent);
+        }
     }
 
     /// UpdateLMC: the best parent among valid out-neighbours that are neither
-    /// orphans nor v's children.
+    /// orphans nor v's children (CullNeighbors in the same pass).
     pub(crate) fn update_lmc(&mut self, v: u32) {
-        self.cull_neighbors(v);
-        let n = self.graph.get(v);
-        let (mut best, mut parent) = (n.lmc, NONE);
-        for e in n.orig.iter().chain(&n.run_out) {
-            if e.d == INF {
-                continue;
-            }
-            let u = self.graph.get(e.id);
-            if u.orphan || u.parent == v {
-                continue;
-            }
-            let c = e.d + u.lmc;
-            if c < best {
-                best = c;
-                parent = e.id;
-            }
+        let r = self.r;
+        let Graph { nodes, costs } = &mut self.graph;
+        let Cost { lmc: mut best, parent: old_parent, .. } = costs[v as usize];
+        let mut parent = NONE;
+        // Branch-free over the list: the tests are data-dependent and would
+        // mispredict on most entries.
+        for e in nodes[v as usize].nbrs.iter_mut() {
+            e.cull(r, old_parent);
+            let u = &costs[e.id as usize];
+            let ok = e.is_out() & !u.orphan & (u.parent != v);
+            let c = if ok { e.d + u.lmc } else { INF };
+            let better = c < best;
+            best = if better { c } else { best };
+            parent = if better { e.id } else { parent };
         }
         if parent != NONE {
             self.graph.make_parent_of(parent, v);
-            self.graph.get_mut(v).lmc = best;
+            self.graph.cost_mut(v).lmc = best;
         }
     }
 
     /// A new node offers itself to its neighbours and is then consistent.
     pub(crate) fn rewire_new(&mut self, v: u32) {
         self.rewire_neighbors(v);
-        let n = self.graph.get_mut(v);
+        let n = self.graph.cost_mut(v);
         n.g = n.lmc;
     }
 
@@ -409,53 +401,52 @@ impl Rrtx {
     /// fell by more than ε.
     pub(crate) fn rewire_neighbors(&mut self, v: u32) {
         let eps = self.cfg.epsilon;
-        let (g, lmc) = (self.graph.get(v).g, self.graph.get(v).lmc);
+        let Cost { g, lmc, parent: parent_v, .. } = *self.graph.cost(v);
         // g − lmc is NaN when both are infinite: no rewiring then either.
         if (g - lmc).partial_cmp(&eps) != Some(std::cmp::Ordering::Greater) {
             return;
         }
         self.cull_neighbors(v);
-        let mut nbrs = std::mem::take(&mut self.nbr_scratch);
-        nbrs.clear();
-        {
-            let n = self.graph.get(v);
-            nbrs.extend(n.orig.iter().chain(&n.run_in).copied());
-        }
-        let parent_v = self.graph.get(v).parent;
-        for e in &nbrs {
+        // N−(v) is the whole list, walked by index (no copy). An entry
+        // tagged ORIG means u is older and holds v in its Nr+, from which
+        // CullNeighbors may have dropped it; otherwise v is in u's N0+.
+        let count = self.graph.get(v).nbrs.len();
+        for i in 0..count {
+            let e = self.graph.get(v).nbrs[i];
             if e.id == parent_v || e.d == INF || e.id == self.goal {
                 continue;
             }
             let cand = e.d + lmc;
-            let u = self.graph.get(e.id);
-            if u.lmc > cand {
-                self.graph.get_mut(e.id).lmc = cand;
+            if self.graph.cost(e.id).lmc > cand {
                 self.graph.make_parent_of(v, e.id);
-                if !self.graph.is_out_neighbour(e.id, v) {
-                    self.graph.get_mut(e.id).run_out.push(Nbr { id: v, d: e.d });
-                }
-                let u = self.graph.get(e.id);
+                self.graph.cost_mut(e.id).lmc = cand;
+                self.graph.restore_out(&e);
+                let u = self.graph.cost(e.id);
                 if u.g - u.lmc > eps {
                     self.verify_queue(e.id);
                 }
             }
         }
-        self.nbr_scratch = nbrs;
     }
 
     /// VerrifyQueue: insert v, or update its key.
     pub(crate) fn verify_queue(&mut self, v: u32) {
-        let n = self.graph.get(v);
+        let n = self.graph.cost(v);
         self.queue.push(v, n.g, n.lmc);
     }
 
     fn process_popped(&mut self, v: u32) {
-        let n = self.graph.get(v);
+        let n = *self.graph.cost(v);
         if n.g - n.lmc > self.cfg.epsilon {
-            self.update_lmc(v);
+            // A pulled orphan's lmc is the best over its out-neighbours
+            // already, and any fall since reached it by a rewire.
+            if !n.pulled {
+                self.update_lmc(v);
+            }
             self.rewire_neighbors(v);
         }
-        let n = self.graph.get_mut(v);
+        let n = self.graph.cost_mut(v);
+        n.pulled = false;
         n.g = n.lmc;
     }
 
@@ -465,7 +456,7 @@ impl Rrtx {
         while let Some(top) = self.queue.peek() {
             let rb = self.robot;
             let go_on = rb == NONE || {
-                let n = self.graph.get(rb);
+                let n = self.graph.cost(rb);
                 top.less(&Key::new(n.g, n.lmc, rb))
                     || n.lmc != n.g
                     || n.g == INF
