@@ -5,11 +5,12 @@
 //! - `grow_20k/<scene>`: growth from scratch to 20 000 nodes (throughput in
 //!   nodes/s);
 //! - `repair/<scene>/<n>`: repair (+ path extraction) after a sphere is dropped
-//!   on the middle of the current path of an n-node tree (the sphere is
-//!   removed again, untimed, between iterations);
-//! - printed, not criterion: the median repair time over 51 drops, the cost
-//!   after 200 ms relative to the best cost within 10 s (set
-//!   `RRTQX_BENCH_LONG_S` to change the 10 s), and memory per node
+//!   on the middle of the current path of an n-node tree (untimed between
+//!   iterations: the sphere is removed again and the tree settled);
+//! - printed, not criterion: the first-path median over 41 seeds, the
+//!   median repair time over 51 drops, the cost after 200 ms relative to the
+//!   best cost within 10 s (set `RRTQX_BENCH_LONG_S` to change the 10 s),
+//!   and memory per node
 //!   (`Rrtx::memory_bytes() / node_count()`: capacities of the node store,
 //!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
 
@@ -63,6 +64,13 @@ fn until_path(p: &StepProgress) -> bool {
     p.has_path || p.iterations >= 2_000_000
 }
 
+/// Construction + growth until a first path exists; its cost.
+fn first_path(s: &Scene, seed: u64) -> Option<f64> {
+    let mut p = planner(s, seed);
+    p.step(until_path);
+    black_box(p.cost())
+}
+
 fn grown(s: &Scene, seed: u64, nodes: usize) -> Rrtx {
     let mut p = planner(s, seed);
     p.step(UntilNodes { nodes, max_iterations: 100 * nodes });
@@ -86,8 +94,12 @@ fn path_middle(p: &Rrtx) -> Vec3 {
 }
 
 /// Drop a sphere on the middle of the path, repair, read the path; returns
-/// the repair time. The sphere is removed again afterwards (untimed).
+/// the repair time. Untimed around it: the tree is settled first (every
+/// node consistent, so each drop starts from the same kind of tree and its
+/// time is its own repair, not work left queued by the previous removal),
+/// and the sphere is removed again afterwards.
 fn drop_and_repair(p: &mut Rrtx, radius: f64) -> Duration {
+    p.settle();
     let c = path_middle(p);
     let o = Obstacle::new("drop", Shape::Sphere { radius }, c);
     let t = Instant::now();
@@ -109,11 +121,7 @@ fn bench_first_path(c: &mut Criterion) {
                     seed += 1;
                     seed
                 },
-                |seed| {
-                    let mut p = planner(&s, seed);
-                    p.step(until_path);
-                    black_box(p.cost())
-                },
+                |seed| first_path(&s, seed),
                 BatchSize::SmallInput,
             )
         });
@@ -160,6 +168,20 @@ fn report(_c: &mut Criterion) {
         std::env::var("RRTQX_BENCH_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(10.0);
     println!("\n== printed planner figures ==");
     for s in scenes() {
+        // First path over 41 seeds: the distribution is heavy-tailed where
+        // corridors are narrow, so its median says more than a mean.
+        let mut t: Vec<f64> = (100..141u64)
+            .map(|seed| {
+                let t0 = Instant::now();
+                first_path(&s, seed);
+                t0.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        println!(
+            "{:14} first path over 41 seeds: median {:.3} ms, p90 {:.3} ms, max {:.3} ms",
+            s.name, t[20], t[36], t[40]
+        );
         for n in [5_000usize, 20_000] {
             let mut p = grown(&s, 3, n);
             let mut t: Vec<f64> = (0..51)

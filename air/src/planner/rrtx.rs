@@ -355,19 +355,11 @@ impl Rrtx {
         Some(id)
     }
 
-    /// CullNeighbors: drop running out-neighbours farther than r (never the
-    /// parent) from N+(v). Their Nr− entries stay: the paper never culls the
-    /// original in-neighbours they mirror.
-    pub(crate) fn cull_neighbors(&mut self, v: u32) {
-        let r = self.r;
-        let parent = self.graph.cost(v).parent;
-        for e in self.graph.get_mut(v).nbrs.iter_mut() {
-            e.cull(r, parent);
-        }
-    }
-
     /// UpdateLMC: the best parent among valid out-neighbours that are neither
-    /// orphans nor v's children (CullNeighbors in the same pass).
+    /// orphans nor v's children. CullNeighbors (drop running out-neighbours
+    /// farther than r, never the parent, from N+(v); their Nr− entries stay,
+    /// as the paper never culls the original in-neighbours they mirror) runs
+    /// in the same pass, here and in RewireNeighbors.
     pub(crate) fn update_lmc(&mut self, v: u32) {
         let r = self.r;
         let Graph { nodes, costs } = &mut self.graph;
@@ -406,13 +398,17 @@ impl Rrtx {
         if (g - lmc).partial_cmp(&eps) != Some(std::cmp::Ordering::Greater) {
             return;
         }
-        self.cull_neighbors(v);
-        // N−(v) is the whole list, walked by index (no copy). An entry
-        // tagged ORIG means u is older and holds v in its Nr+, from which
-        // CullNeighbors may have dropped it; otherwise v is in u's N0+.
-        let count = self.graph.get(v).nbrs.len();
+        // N−(v) is the whole list, walked by index (no copy), culled in the
+        // same pass. An entry tagged ORIG means u is older and holds v in
+        // its Nr+, from which CullNeighbors may have dropped it; otherwise v
+        // is in u's N0+.
+        let (r, count) = (self.r, self.graph.get(v).nbrs.len());
         for i in 0..count {
-            let e = self.graph.get(v).nbrs[i];
+            let e = {
+                let e = &mut self.graph.get_mut(v).nbrs[i];
+                e.cull(r, parent_v);
+                *e
+            };
             if e.id == parent_v || e.d == INF || e.id == self.goal {
                 continue;
             }
