@@ -238,10 +238,22 @@ impl Rrtx {
     /// One iteration: sample, saturate, extend, rewire, reduce.
     pub(crate) fn iterate(&mut self) {
         self.r = self.ball_radius(self.graph.len());
-        let sample = self.sample();
-        let (nearest, d2) = self.nearest(&sample);
+        let (sample, toward_robot) = self.sample();
+        // Before the first path the robot's own node is unconnected: a
+        // sample at the robot grows the tree from its nearest other node.
+        let unconnected_robot = (self.robot != NONE && !self.has_path()).then_some(self.robot);
+        let nearest = match unconnected_robot {
+            Some(robot) if toward_robot => self.nearest_other(&sample, robot),
+            _ => Some(self.nearest(&sample)),
+        };
+        let Some((nearest, d2)) = nearest else { return };
         let dn = d2.sqrt();
         if dn < 1e-9 {
+            return;
+        }
+        if toward_robot && dn <= self.cfg.delta && unconnected_robot.is_some() {
+            // The tree is within δ of the robot: target it directly.
+            self.refresh_robot();
             return;
         }
         let np = self.graph.get(nearest).p_world;
@@ -253,17 +265,24 @@ impl Rrtx {
         if let Some(v) = self.insert_node(p, nearest, false) {
             self.rewire_new(v);
             self.reduce_inconsistency();
+            // A new node within reach of a robot without a path may be its
+            // target (the robot edge need not be a tree edge).
+            let reach = 2.0 * self.cfg.delta.max(self.r);
+            if !self.has_path() && (p - self.robot_world).norm() <= reach {
+                self.refresh_robot();
+            }
         }
     }
 
-    fn sample(&mut self) -> Vec3 {
+    /// The next sample, and whether it is the robot's position (goal bias).
+    fn sample(&mut self) -> (Vec3, bool) {
         if let Some(p) = self.pending.pop_front() {
-            return p;
+            return (p, false);
         }
         if self.cfg.goal_bias > 0.0 && self.rng.random::<f64>() < self.cfg.goal_bias {
-            return self.robot_world;
+            return (self.robot_world, true);
         }
-        self.uniform_sample()
+        (self.uniform_sample(), false)
     }
 
     pub(crate) fn uniform_sample(&mut self) -> Vec3 {
@@ -288,6 +307,13 @@ impl Rrtx {
     pub(crate) fn nearest(&self, p_world: &Vec3) -> (u32, f64) {
         let r = self.kd.query(&arr(p_world)).nearest_one::<SquaredEuclidean<f64>>().execute();
         (r.item, r.distance)
+    }
+
+    /// Nearest node other than `skip`, and its squared distance.
+    fn nearest_other(&self, p_world: &Vec3, skip: u32) -> Option<(u32, f64)> {
+        let two = std::num::NonZeroUsize::new(2).expect("2 is not zero");
+        let found = self.kd.query(&arr(p_world)).nearest_n::<SquaredEuclidean<f64>>(two).execute();
+        found.into_iter().find(|n| n.item != skip).map(|n| (n.item, n.distance))
     }
 
     /// Fill `out` with the nodes within `radius` of `p_world`.
