@@ -310,11 +310,14 @@ impl Rrtx {
         for &v in &orphans {
             let n = self.graph.cost_mut(v);
             n.orphan = false;
-            if n.lmc < INF {
-                n.pulled = true;
-                self.verify_queue(v);
-            }
+            n.pulled = n.lmc < INF;
         }
+        // Queued at once: one heap build instead of a sift per orphan.
+        let costs = &self.graph.costs;
+        self.queue.extend(orphans.iter().filter_map(|&v| {
+            let c = &costs[v as usize];
+            c.pulled.then_some((v, c.g, c.lmc))
+        }));
         orphans.clear();
         self.orphans = orphans;
     }

@@ -80,6 +80,11 @@ impl InconsistencyQueue {
     pub fn push(&mut self, id: u32, g: f64, lmc: f64) {
         self.pq.push(id, Key::new(g, lmc, id));
     }
+    /// [`push`](Self::push) each `(id, g, lmc)`; the crate rebuilds the
+    /// heap once when that is cheaper than sifting each in.
+    pub fn extend(&mut self, items: impl IntoIterator<Item = (u32, f64, f64)>) {
+        self.pq.extend(items.into_iter().map(|(id, g, lmc)| (id, Key::new(g, lmc, id))));
+    }
     pub fn remove(&mut self, id: u32) {
         self.pq.remove(&id);
     }

@@ -52,6 +52,21 @@ pub struct Rrtx {
     pub(crate) epoch: u32,
 }
 
+/// `if cond { a } else { b }` without a branch (the compiler keeps a branch
+/// for the plain `if`, which mispredicts on data-dependent tests).
+#[inline]
+fn select(cond: bool, a: f64, b: f64) -> f64 {
+    let mask = u64::from(cond).wrapping_neg();
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
+/// [`select`] for node ids.
+#[inline]
+fn select_u32(cond: bool, a: u32, b: u32) -> u32 {
+    let mask = u32::from(cond).wrapping_neg();
+    (a & mask) | (b & !mask)
+}
+
 fn arr(p: &Vec3) -> [f64; 3] {
     [p.x, p.y, p.z]
 }
@@ -397,10 +412,10 @@ impl Rrtx {
             e.cull(r, old_parent);
             let u = &costs[e.id as usize];
             let ok = e.is_out() & !u.orphan & (u.parent != v);
-            let c = if ok { e.d + u.lmc } else { INF };
+            let c = select(ok, e.d + u.lmc, INF);
             let better = c < best;
-            best = if better { c } else { best };
-            parent = if better { e.id } else { parent };
+            best = select(better, c, best);
+            parent = select_u32(better, e.id, parent);
         }
         if parent != NONE {
             self.graph.make_parent_of(parent, v);
