@@ -5,8 +5,10 @@
 mod common;
 
 use common::{brute_segment_free, check_invariants, check_path};
-use rrtqx_air::planner::{Iterations, PlanError, PlannerConfig, Rrtx, UntilNodes};
+use rrtqx_air::planner::{Iterations, PlanError, PlannerConfig, Rrtx, StepProgress, UntilNodes};
 use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
+use rrtqx_common::scenario::Scenario;
+use std::path::Path;
 
 /// A 12 × 6 × 3 m hall split by a wall at x = 6 with a door in the middle.
 fn hall() -> (Arena, Vec<Obstacle>) {
@@ -254,4 +256,35 @@ fn plan_command_reports_bad_input_with_exit_code_2() {
     let (code, _, err) = plan(&[dir.to_str().unwrap()]);
     assert_eq!(code, 2);
     assert!(err.contains("arena.max[2]"), "{err}");
+}
+
+/// The lab's winding corridor: a first path must exist as soon as the tree
+/// reaches the robot, not when a node happens to land in the robot's
+/// shrinking ball (seeds 0–11 took 1 200 to over 3 000 iterations that way,
+/// 500–1 300 now). Iterations, not time: deterministic.
+#[test]
+fn the_lab_first_path_comes_as_soon_as_the_tree_reaches_the_robot() {
+    let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
+    let lab = Scenario::load(&lab).expect("lab scenario");
+    let arena = lab.arena();
+    let start = lab.start() + Vec3::new(0.0, 0.0, 1.0);
+    let goal = lab.first_goal().expect("a goto");
+    for seed in 0..12 {
+        let mut p = Rrtx::new(
+            PlannerConfig::for_arena(&arena),
+            arena,
+            &lab.obstacles,
+            lab.vehicle_radius(),
+            start,
+            goal,
+            seed,
+        )
+        .unwrap();
+        // The budget ends the step early only when a path exists mid-growth
+        // (`step` looks for a robot target once more at its end anyway).
+        let report = p.step(|q: &StepProgress| q.has_path || q.iterations >= 3_000);
+        assert!(report.iterations < 2_000, "seed {seed}: {} iterations", report.iterations);
+        assert!(p.has_path());
+        check_path(&p, &arena, &lab.obstacles, &goal).unwrap();
+    }
 }

@@ -153,16 +153,7 @@ impl ObstacleStore {
     /// Is the segment clear of every inflated obstacle and (both endpoints in
     /// the shrunk arena, which is convex) of the arena faces?
     pub fn segment_free(&self, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
-        if !(self.in_arena(a_world, inflation) && self.in_arena(b_world, inflation)) {
-            return false;
-        }
-        let r = Vec3::repeat(inflation);
-        let q = to_aabb(&(a_world.inf(b_world) - r), &(a_world.sup(b_world) + r));
-        let slots = &self.slots;
-        let blocked = self.bvh.intersect_aabb(&q).any(|s| {
-            slots[s as usize].as_ref().is_some_and(|e| segment_hits(e, a_world, b_world, inflation))
-        });
-        !blocked
+        self.segment_clear(a_world, b_world, inflation, inflation, |_| inflation)
     }
 
     /// Is leaving `from_world` — which may already be inside the inflated
@@ -172,20 +163,31 @@ impl ObstacleStore {
     /// a vehicle that deviated into the margin may fly out, but never closer
     /// to what it is near, and never into the margin of anything else.
     pub fn escape_free(&self, from_world: &Vec3, to_world: &Vec3, inflation: f64) -> bool {
-        let arena_clearance = self.arena.clearance(from_world).max(0.0);
-        let arena_req = if arena_clearance < inflation { 0.9 * arena_clearance } else { inflation };
-        if !(self.in_arena(from_world, arena_req) && self.in_arena(to_world, arena_req)) {
+        let rule = |c: f64| if c < inflation { 0.9 * c } else { inflation };
+        let arena_req = rule(self.arena.clearance(from_world).max(0.0));
+        self.segment_clear(from_world, to_world, inflation, arena_req, |e| {
+            rule(e.collider.point_distance(from_world))
+        })
+    }
+
+    /// The segment keeps `arena_req` from the arena faces and `req(e)` (at
+    /// most `inflation`, which bounds the broad phase) from each obstacle.
+    fn segment_clear(
+        &self,
+        a_world: &Vec3,
+        b_world: &Vec3,
+        inflation: f64,
+        arena_req: f64,
+        req: impl Fn(&Entry) -> f64,
+    ) -> bool {
+        if !(self.in_arena(a_world, arena_req) && self.in_arena(b_world, arena_req)) {
             return false;
         }
         let r = Vec3::repeat(inflation);
-        let q = to_aabb(&(from_world.inf(to_world) - r), &(from_world.sup(to_world) + r));
+        let q = to_aabb(&(a_world.inf(b_world) - r), &(a_world.sup(b_world) + r));
         let slots = &self.slots;
         let blocked = self.bvh.intersect_aabb(&q).any(|s| {
-            slots[s as usize].as_ref().is_some_and(|e| {
-                let c = e.collider.point_distance(from_world);
-                let req = if c < inflation { 0.9 * c } else { inflation };
-                segment_hits(e, from_world, to_world, req)
-            })
+            slots[s as usize].as_ref().is_some_and(|e| segment_hits(e, a_world, b_world, req(e)))
         });
         !blocked
     }
