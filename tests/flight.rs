@@ -19,7 +19,10 @@ use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
-use support::{bin, free_port, link_flags, repo_path, test_link, wait_bounded, ChildGuard};
+use support::{
+    bin, free_port, ground_cmd, link_flags, repo_path, said, test_link, text, ChildGuard,
+    StatusWatch,
+};
 
 const GOAL: [f64; 3] = [4.0, 4.6, 1.0];
 
@@ -39,8 +42,8 @@ struct Stack {
     _air: ChildGuard,
     ports: [u16; 2],
     summary: PathBuf,
+    watch: StatusWatch,
     _link: Link,
-    status: Arc<Mutex<Option<NavStatus>>>,
     plans: Arc<Mutex<Vec<(Instant, Plan)>>>,
     setpoints: Arc<Mutex<Option<Instant>>>,
     _subs: Vec<rrtqx_common::link::Subscription>,
@@ -61,12 +64,10 @@ impl Stack {
         let air = ChildGuard::spawn("rrtqx-air", &air_args);
         let link = test_link(None, &[air_port, sim_port]);
         let keys = link.keys().clone();
-        let status = Arc::new(Mutex::new(None));
         let plans = Arc::new(Mutex::new(Vec::new()));
         let setpoints = Arc::new(Mutex::new(None));
-        let (s, p, q) = (status.clone(), plans.clone(), setpoints.clone());
+        let (p, q) = (plans.clone(), setpoints.clone());
         let subs = vec![
-            link.subscribe::<NavStatus, _>(&keys.status(), move |m| *lock(&s) = Some(m)).unwrap(),
             link.subscribe::<Plan, _>(&keys.plan(), move |m| lock(&p).push((Instant::now(), m)))
                 .unwrap(),
             link.subscribe::<AttitudeThrust, _>(&keys.vehicle_setpoint(), move |_| {
@@ -79,8 +80,8 @@ impl Stack {
             _air: air,
             ports: [air_port, sim_port],
             summary,
+            watch: StatusWatch::new(&link),
             _link: link,
-            status,
             plans,
             setpoints,
             _subs: subs,
@@ -93,11 +94,11 @@ impl Stack {
     }
 
     fn status(&self) -> Option<NavStatus> {
-        lock(&self.status).clone()
+        self.watch.status()
     }
 
     fn wait(&self, within: Duration, cond: impl Fn(&NavStatus) -> bool) -> bool {
-        support::wait_until(within, || self.status().is_some_and(|s| cond(&s)))
+        self.watch.wait(within, cond)
     }
 
     /// `rrtqx-ground ARGS` against this stack.
@@ -126,32 +127,6 @@ impl Stack {
             self.status()
         );
     }
-}
-
-fn ground_cmd(args: &[String], limit: Duration) -> Output {
-    let mut child = Command::new(bin("rrtqx-ground"))
-        .args(args)
-        .env("RRTQX_NO_BUILD", "1")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn rrtqx-ground");
-    if wait_bounded(&mut child, limit).is_none() {
-        let _ = child.kill();
-        let _ = child.wait();
-        panic!("rrtqx-ground {args:?} ran longer than {limit:?}");
-    }
-    child.wait_with_output().expect("output")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-/// Everything a command printed.
-fn said(o: &Output) -> String {
-    format!("{}{}", text(&o.stdout), text(&o.stderr))
 }
 
 fn demo_json(scenario: &str) -> serde_json::Value {

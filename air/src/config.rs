@@ -6,6 +6,7 @@ use crate::control::TrackerParams;
 use crate::mapping::MapParams;
 use crate::navigator::NavParams;
 use crate::planner::PlannerConfig;
+use crate::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -94,6 +95,7 @@ pub struct AirConfig {
     pub planner: PlannerParams,
     pub mapping: MapParams,
     pub failsafe: FailsafeParams,
+    pub vehicle: VehicleParams,
 }
 
 impl AirConfig {
@@ -156,7 +158,7 @@ impl AirConfig {
         if !(f.is_finite() && f > 0.0) {
             return Err(format!("failsafe.vehicle_lost_s must be positive, got {f}"));
         }
-        Ok(())
+        self.vehicle.validate()
     }
 }
 
@@ -190,6 +192,19 @@ mod tests {
         let e =
             AirConfig::parse("[planner.rrtx]\ndelta = -1.0\n", "f.toml").unwrap_err().to_string();
         assert!(e.contains("planner.rrtx"), "{e}");
+    }
+
+    #[test]
+    fn the_vehicle_interface_is_checked() {
+        let c = AirConfig::parse(
+            "[vehicle]\ninterface = \"mavlink:udpin:127.0.0.1:14540\"\n",
+            "f.toml",
+        )
+        .unwrap();
+        assert!(c.vehicle.interface.starts_with("mavlink:"));
+        let e = AirConfig::parse("[vehicle]\ninterface = \"mavlink\"\n", "f.toml").unwrap_err();
+        assert!(e.to_string().contains("vehicle.interface"), "{e}");
+        assert!(AirConfig::defaults_toml().contains("interface = \"sim\""));
     }
 
     #[test]

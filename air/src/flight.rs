@@ -11,6 +11,7 @@
 use crate::control::{StateEstimate, Tracker, TrackerStatus};
 use crate::mapping::{ObstacleMap, PointProblem};
 use crate::navigator::{NavCommand, Navigator, Rejection, VehicleView};
+use crate::vehicle::VehicleEvent;
 use nalgebra::{Quaternion, UnitQuaternion};
 use rrtqx_common::geometry::Vec3;
 use rrtqx_common::msg::{
@@ -148,6 +149,38 @@ impl FlightCore {
         }
     }
 
+    /// An event from the autopilot. A refusal during takeoff rejects the
+    /// takeoff with the autopilot's result; the autopilot leaving offboard
+    /// stops the mission (we stop commanding). Returns true when the
+    /// vehicle is lost.
+    pub fn on_vehicle_event(&mut self, event: &VehicleEvent) -> bool {
+        let why = match event {
+            VehicleEvent::Lost { detail } => {
+                self.vehicle_lost();
+                self.nav.stand_down(format!("vehicle lost: {detail}; stopped commanding"));
+                return true;
+            }
+            VehicleEvent::Refused { action, result } if self.nav.mode() == Mode::Takeoff => {
+                format!("takeoff rejected by the autopilot: {action}: {result}")
+            }
+            VehicleEvent::Refused { action, result } => {
+                if !self.nav.is_airborne_mode() || self.nav.mode() == Mode::Land {
+                    // After touchdown (a refused disarm): nothing to stop.
+                    self.nav.note(format!("the autopilot refused {action}: {result}"));
+                    return false;
+                }
+                format!("the autopilot refused {action}: {result}; stopped commanding")
+            }
+            VehicleEvent::LeftOffboard { mode } => {
+                format!("the autopilot left offboard control ({mode}): stopped commanding")
+            }
+        };
+        self.nav.stand_down(why);
+        self.tracker.reset();
+        self.was_navigating = false;
+        false
+    }
+
     /// Handle an operator request as far as the navigator can.
     pub fn request(&mut self, req: &NavRequest, map: &ObstacleMap) -> RequestOutcome {
         let view = self.view().copied();
@@ -276,5 +309,74 @@ impl FlightCore {
             e_a: s.e_a.into(),
             fallback: s.fallback,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::TrackerParams;
+    use crate::mapping::MapParams;
+    use crate::navigator::NavParams;
+    use rrtqx_common::geometry::Arena;
+
+    fn core_and_map() -> (FlightCore, ObstacleMap) {
+        let tracker = Tracker::new(TrackerParams::default()).unwrap();
+        let core = FlightCore::new(Navigator::new(NavParams::default()), tracker);
+        let arena = Arena { min: [-1.0, -1.0, 0.0], max: [5.0, 5.0, 3.0] };
+        (core, ObstacleMap::new(MapParams::default(), arena, 0.2, &[]))
+    }
+
+    fn state(seq: u64, z: f64, armed: bool) -> VehicleState {
+        VehicleState {
+            seq,
+            stamp_s: seq as f64 * 0.008,
+            p_world: [0.0, 0.0, z],
+            v_world: [0.0; 3],
+            q_world_from_body: [1.0, 0.0, 0.0, 0.0],
+            omega_body: [0.0; 3],
+            armed,
+            landed: z <= 0.0,
+            offboard_loss: false,
+            battery: 1.0,
+        }
+    }
+
+    #[test]
+    fn an_autopilot_refusal_rejects_the_takeoff_with_its_result() {
+        let (mut core, map) = core_and_map();
+        core.on_state(&state(0, 0.0, false));
+        let takeoff = NavRequest::Takeoff { altitude: None };
+        assert_eq!(core.request(&takeoff, &map), RequestOutcome::Reply(NavReply::Accepted));
+        assert_eq!(core.on_state(&state(1, 0.0, false)).command, Some(VehicleCommand::Arm));
+        let refused = VehicleEvent::Refused {
+            action: "OFFBOARD mode".into(),
+            result: "MAV_RESULT_DENIED".into(),
+        };
+        assert!(!core.on_vehicle_event(&refused));
+        assert_eq!(core.mode(), Mode::Idle);
+        let status = core.status(0.0, Health::default());
+        assert_eq!(
+            status.health.message,
+            "takeoff rejected by the autopilot: OFFBOARD mode: MAV_RESULT_DENIED"
+        );
+        // Nothing more is commanded.
+        let tick = core.on_state(&state(2, 0.0, false));
+        assert!(tick.setpoint.is_none() && tick.command.is_none());
+    }
+
+    #[test]
+    fn the_autopilot_leaving_offboard_stops_the_mission() {
+        let (mut core, map) = core_and_map();
+        core.on_state(&state(0, 0.0, false));
+        core.request(&NavRequest::Takeoff { altitude: None }, &map);
+        assert!(core.on_state(&state(1, 0.5, true)).setpoint.is_some());
+        core.on_vehicle_event(&VehicleEvent::LeftOffboard { mode: "AUTO.LAND".into() });
+        assert_eq!(core.mode(), Mode::Idle);
+        assert!(core.status(0.0, Health::default()).health.message.contains("AUTO.LAND"));
+        assert!(core.on_state(&state(2, 0.5, true)).setpoint.is_none());
+        // A lost autopilot is a lost vehicle.
+        assert!(core.on_vehicle_event(&VehicleEvent::Lost { detail: "no HEARTBEAT".into() }));
+        assert!(core.is_vehicle_lost());
     }
 }

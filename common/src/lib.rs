@@ -11,10 +11,18 @@
 //! - [`keys`]: the key-expression catalogue, parameterised by vehicle id.
 //! - [`link`]: opening a Zenoh session from flags, and typed publishers and
 //!   subscribers that encode and decode through [`msg`].
+//! - [`mavlink_link`]: a MAVLink 2 endpoint (dialect `common`) from a mavlink
+//!   crate address, with counted garbage and a caller-chosen UDP peer.
+//! - [`ned`]: the one ENU/FLU ↔ NED/FRD conversion, with the arena placed in
+//!   an autopilot's local frame.
+//! - [`px4`]: PX4's flight modes in `HEARTBEAT.custom_mode`.
 
 pub mod clearance;
 pub mod geometry;
 pub mod keys;
 pub mod link;
+pub mod mavlink_link;
 pub mod msg;
+pub mod ned;
+pub mod px4;
 pub mod scenario;

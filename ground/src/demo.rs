@@ -4,18 +4,49 @@
 //! `[expect]` holds, 1 when it does not, 2 on bad input.
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
-use crate::procs::{free_port, sibling, Proc};
+use crate::procs::{free_port, free_udp_port, sibling, Proc};
 use crate::script::{self, Monitor};
 use anyhow::{Context, Result};
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{loopback, Link, LinkArgs};
 use rrtqx_common::scenario::{Outcome, Scenario};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-pub fn run(scenario_path: &Path, seed: u64, json: bool, air_config: Option<&Path>) -> i32 {
+/// How the sim and air of a demo are linked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum VehicleLink {
+    /// Set-points and states over Zenoh (`--vehicle sim`).
+    Zenoh,
+    /// Air talks MAVLink to `rrtqx-sim --mavlink` as to PX4, over UDP on
+    /// loopback; ground stays on Zenoh.
+    Mavlink,
+}
+
+/// The demo's options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DemoArgs {
+    /// Seed of the simulated disturbances.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Air parameter file passed to rrtqx-air.
+    #[arg(long, value_name = "FILE")]
+    pub air_config: Option<PathBuf>,
+    /// The link between air and the simulated vehicle.
+    #[arg(long, value_enum, default_value = "zenoh")]
+    pub link: VehicleLink,
+    /// Run the sim in lockstep (as fast as air answers, deterministic)
+    /// instead of real time.
+    #[arg(long)]
+    pub lockstep: bool,
+}
+
+pub fn run(scenario_path: &Path, options: &DemoArgs) -> i32 {
     let scenario = match Scenario::load(scenario_path) {
         Ok(s) => s,
         Err(e) => {
@@ -23,7 +54,7 @@ pub fn run(scenario_path: &Path, seed: u64, json: bool, air_config: Option<&Path
             return EXIT_BAD_INPUT;
         }
     };
-    match fly(&scenario, scenario_path, seed, json, air_config) {
+    match fly(&scenario, scenario_path, options) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rrtqx-ground demo: {e:#}");
@@ -32,13 +63,8 @@ pub fn run(scenario_path: &Path, seed: u64, json: bool, air_config: Option<&Path
     }
 }
 
-fn fly(
-    scenario: &Scenario,
-    path: &Path,
-    seed: u64,
-    json: bool,
-    air_config: Option<&Path>,
-) -> Result<i32> {
+fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
+    let (seed, json) = (options.seed, options.json);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
@@ -70,8 +96,16 @@ fn fly(
         "--connect".into(),
         loopback(sim_port),
     ];
-    if let Some(c) = air_config {
+    if let Some(c) = &options.air_config {
         air_args.extend(["--config".into(), c.display().to_string()]);
+    }
+    if options.link == VehicleLink::Mavlink {
+        let mav = format!("127.0.0.1:{}", free_udp_port()?);
+        sim_args.extend(["--mavlink".into(), format!("udpout:{mav}")]);
+        air_args.extend(["--vehicle".into(), format!("mavlink:udpin:{mav}")]);
+    }
+    if options.lockstep {
+        sim_args.push("--lockstep".into());
     }
     let vid = "uav1";
     sim_args.extend(["--vehicle-id".into(), vid.into()]);
@@ -167,6 +201,8 @@ fn fly(
         "setpoints_received": summary["setpoints_received"],
         "setpoints_rejected": summary["setpoints_rejected"],
         "offboard_loss_events": summary["offboard_loss_events"],
+        "vehicle_link": if options.link == VehicleLink::Mavlink { "mavlink" } else { "zenoh" },
+        "mavlink": summary["mavlink"],
         "link": link_figures,
         "logs": work.display().to_string(),
     });

@@ -83,15 +83,8 @@ enum Command {
         /// Scenario file.
         #[arg(default_value = "scenarios/lab-21-boxes.toml")]
         scenario: PathBuf,
-        /// Seed of the simulated disturbances.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Print the summary as one JSON object.
-        #[arg(long)]
-        json: bool,
-        /// Air parameter file passed to rrtqx-air.
-        #[arg(long, value_name = "FILE")]
-        air_config: Option<PathBuf>,
+        #[command(flatten)]
+        options: demo::DemoArgs,
     },
 }
 
@@ -116,9 +109,7 @@ fn main() {
         Command::Status { json, common } => commands::status(&common, json),
         Command::Watch { json, common } => commands::watch(&common, json),
         Command::Map { action } => commands::map(action),
-        Command::Demo { scenario, seed, json, air_config } => {
-            demo::run(&scenario, seed, json, air_config.as_deref())
-        }
+        Command::Demo { scenario, options } => demo::run(&scenario, &options),
     };
     std::process::exit(code);
 }

@@ -12,6 +12,12 @@ pub fn free_port() -> Result<u16> {
     Ok(l.local_addr()?.port())
 }
 
+/// A UDP port on 127.0.0.1 that was free a moment ago.
+pub fn free_udp_port() -> Result<u16> {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").context("binding udp 127.0.0.1:0")?;
+    Ok(s.local_addr()?.port())
+}
+
 /// The directory holding this binary (and its siblings rrtqx-sim, rrtqx-air).
 fn bin_dir() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating rrtqx-ground")?;

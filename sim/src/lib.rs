@@ -6,7 +6,8 @@
 //! drive them alone: [`params`], [`rigid_body`], [`attitude`], [`mixer`],
 //! [`commands`], [`thrust`], [`wind`], [`obstacles`], [`judge`]. No I/O, no clocks, no
 //! threads: time advances only through [`Simulator::advance`], randomness
-//! only from the seed. The `rrtqx-sim` binary wires it to Zenoh.
+//! only from the seed. [`px4`] makes it a PX4 autopilot at the end of a
+//! MAVLink link. The `rrtqx-sim` binary wires it to Zenoh (and MAVLink).
 //!
 //! Conventions: world ENU (z up), body FLU (x forward, y left, z up), the
 //! thrust along body +z; attitudes are `q_world_from_body`; `p_world` is the
@@ -19,6 +20,7 @@ pub mod judge;
 pub mod mixer;
 pub mod obstacles;
 pub mod params;
+pub mod px4;
 pub mod rigid_body;
 pub mod simulator;
 pub mod thrust;

@@ -7,14 +7,24 @@
 //! summary. Two clocks: real time (sleep to each state period) and
 //! `--lockstep` (advance one state period as soon as the set-point answering
 //! the last state arrives, or after `--lockstep-timeout-ms`, counted).
+//!
+//! With `--mavlink ADDRESS` the vehicle is a PX4 autopilot on that MAVLink
+//! link ([`rrtqx_sim::px4`]): states, commands and set-points go over
+//! MAVLink; Zenoh still carries the moving obstacles, the operator's map
+//! edits and the liveliness token. In lockstep a set-point answers the
+//! state whose ODOMETRY `time_usec` it echoes in `time_boot_ms`.
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use nalgebra::Quaternion;
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, Qos};
+use rrtqx_common::mavlink_link::{
+    common::MavMessage, AddressKind, MavAddress, MavCounters, MavLink,
+};
 use rrtqx_common::msg::{self, AttitudeThrust, TrackedObstacles, VehicleState};
 use rrtqx_common::scenario::Scenario;
+use rrtqx_sim::px4::Px4Autopilot;
 use rrtqx_sim::{Simulator, StateSample, VehicleCommand};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -49,6 +59,14 @@ struct Args {
     /// Publish tracked obstacles every N states.
     #[arg(long, value_name = "N", default_value_t = 4)]
     tracked_every: u64,
+    /// Be a PX4 autopilot on this MAVLink link (a mavlink crate address,
+    /// e.g. udpout:127.0.0.1:14540 as PX4 SITL does) instead of taking
+    /// set-points over Zenoh.
+    #[arg(long, value_name = "ADDRESS")]
+    mavlink: Option<MavAddress>,
+    /// Our MAVLink system id as an autopilot.
+    #[arg(long, value_name = "ID", default_value_t = 1)]
+    mavlink_system_id: u8,
     #[command(flatten)]
     link: LinkArgs,
 }
@@ -60,8 +78,17 @@ struct Inbox {
     commands: Vec<VehicleCommand>,
     /// Operator map edits: in the simulated world they are real obstacles.
     edits: Vec<msg::MapEdit>,
-    /// Highest state sequence number answered by a set-point.
+    /// MAVLink messages from the flight stack, in order.
+    mavlink: Vec<MavMessage>,
+    /// Highest state token answered by a set-point: the sequence number
+    /// over Zenoh, the ODOMETRY time in ms over MAVLink.
     answered_seq: Option<u64>,
+}
+
+impl Inbox {
+    fn answered(&mut self, token: u64) {
+        self.answered_seq = Some(self.answered_seq.map_or(token, |s| s.max(token)));
+    }
 }
 
 type Shared = Arc<(Mutex<Inbox>, Condvar)>;
@@ -104,32 +131,46 @@ fn run(args: Args) -> Result<()> {
     let tracked_pub = link.publisher::<TrackedObstacles>(&keys.map_tracked(), Qos::Status)?;
 
     let shared: Shared = Arc::new((Mutex::new(Inbox::default()), Condvar::new()));
-    let inbox = shared.clone();
-    let _sp_sub = link.subscribe::<AttitudeThrust, _>(&keys.vehicle_setpoint(), move |sp| {
-        let (lock, cv) = &*inbox;
-        let mut ib = lock.lock().unwrap_or_else(|p| p.into_inner());
-        ib.answered_seq = Some(ib.answered_seq.map_or(sp.seq, |s| s.max(sp.seq)));
-        ib.setpoints.push(sp);
-        cv.notify_all();
-    })?;
-    let inbox = shared.clone();
-    let _cmd_sub = link.subscribe::<msg::VehicleCommand, _>(&keys.vehicle_command(), move |c| {
-        let cmd = match c {
-            msg::VehicleCommand::Arm => VehicleCommand::Arm,
-            msg::VehicleCommand::Disarm => VehicleCommand::Disarm,
-            msg::VehicleCommand::Kill => VehicleCommand::Kill,
-        };
-        let (lock, cv) = &*inbox;
-        lock.lock().unwrap_or_else(|p| p.into_inner()).commands.push(cmd);
-        cv.notify_all();
-    })?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut px4 = args.mavlink.as_ref().map(|_| Px4Autopilot::new(sim.state_period_s()));
+    let mavlink = match &args.mavlink {
+        Some(address) => Some(open_mavlink(address, args.mavlink_system_id, &shared, &stop)?),
+        None => None,
+    };
+    let mut zenoh_control = Vec::new();
+    if mavlink.is_none() {
+        let inbox = shared.clone();
+        zenoh_control.push(link.subscribe::<AttitudeThrust, _>(
+            &keys.vehicle_setpoint(),
+            move |sp| {
+                let (lock, cv) = &*inbox;
+                let mut ib = lock.lock().unwrap_or_else(|p| p.into_inner());
+                ib.answered(sp.seq);
+                ib.setpoints.push(sp);
+                cv.notify_all();
+            },
+        )?);
+        let inbox = shared.clone();
+        zenoh_control.push(link.subscribe::<msg::VehicleCommand, _>(
+            &keys.vehicle_command(),
+            move |c| {
+                let cmd = match c {
+                    msg::VehicleCommand::Arm => VehicleCommand::Arm,
+                    msg::VehicleCommand::Disarm => VehicleCommand::Disarm,
+                    msg::VehicleCommand::Kill => VehicleCommand::Kill,
+                };
+                let (lock, cv) = &*inbox;
+                lock.lock().unwrap_or_else(|p| p.into_inner()).commands.push(cmd);
+                cv.notify_all();
+            },
+        )?);
+    }
 
     let inbox = shared.clone();
     let _edit_sub = link.subscribe::<msg::MapEdit, _>(&keys.map_edit(), move |e| {
         lock(&inbox.0).edits.push(e);
     })?;
 
-    let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("installing the SIGINT/SIGTERM handler")?;
@@ -148,6 +189,7 @@ fn run(args: Args) -> Result<()> {
     let mut lockstep_timeouts: u64 = 0;
     let mut sample = sim.measured_state();
     let mut started = false;
+    let mut seq_published = None;
     loop {
         if stop.load(Ordering::SeqCst) {
             break;
@@ -156,9 +198,24 @@ fn run(args: Args) -> Result<()> {
             break;
         }
         // Publish the state for `seq`, then let the flight stack answer it.
-        if let Err(e) = state_pub.put(&to_msg(seq, &sample)) {
-            tracing::warn!(error = %e, "could not publish the vehicle state");
-        }
+        let token = match (&mavlink, &mut px4) {
+            (Some(mav), Some(px4)) => {
+                let t = sim.time_s();
+                for m in px4.outgoing(t, &sample, !started && seq_published == Some(seq)) {
+                    if let Err(e) = mav.send(&m) {
+                        tracing::warn!(error = %e, "could not send on the MAVLink link");
+                    }
+                }
+                seq_published = Some(seq);
+                (t * 1e3).round() as u64
+            }
+            _ => {
+                if let Err(e) = state_pub.put(&to_msg(seq, &sample)) {
+                    tracing::warn!(error = %e, "could not publish the vehicle state");
+                }
+                seq
+            }
+        };
         if args.tracked_every > 0 && seq.is_multiple_of(args.tracked_every) {
             let obstacles = sim.tracked_obstacles();
             if !obstacles.is_empty() {
@@ -172,7 +229,7 @@ fn run(args: Args) -> Result<()> {
             // The clock does not start until the flight stack first answers:
             // until then the same state is published again every 100 ms.
             let wait = if started { timeout } else { timeout.min(Duration::from_millis(100)) };
-            let answered = wait_for_answer(&shared, seq, wait, &stop);
+            let answered = wait_for_answer(&shared, token, wait, &stop);
             if !answered && !started {
                 continue;
             }
@@ -186,14 +243,26 @@ fn run(args: Args) -> Result<()> {
                 std::thread::sleep(wait);
             }
         }
-        apply_inbox(&shared, &mut sim);
+        apply_inbox(&shared, &mut sim, px4.as_mut().zip(mavlink.as_deref()));
         sim.advance(period);
         sample = sim.measured_state();
         seq += 1;
     }
 
     let summary = sim.summary();
-    let json = serde_json::to_string(&summary)?;
+    let mut json = serde_json::to_value(&summary)?;
+    if let (Some(px4), Some(mav)) = (&px4, &mavlink) {
+        let c = &mav.counters;
+        json["mavlink"] = serde_json::json!({
+            "autopilot": px4.counters,
+            "frames_in": MavCounters::get(&c.frames),
+            "bytes_in": MavCounters::get(&c.bytes_in),
+            "bytes_out": MavCounters::get(&c.bytes_out),
+            "garbage": MavCounters::get(&c.garbage),
+            "mavlink1_frames": MavCounters::get(&c.mavlink1_frames),
+        });
+    }
+    let json = serde_json::to_string(&json)?;
     let wall = wall_start.elapsed().as_secs_f64();
     tracing::info!(
         sim_time_s = summary.sim_time_s,
@@ -211,7 +280,8 @@ fn run(args: Args) -> Result<()> {
             .with_context(|| format!("writing the summary to {}", path.display()))?;
     }
     println!("{json}");
-    drop((_sp_sub, _cmd_sub, _edit_sub));
+    stop.store(true, Ordering::SeqCst);
+    drop((zenoh_control, _edit_sub));
     link.close().context("closing the Zenoh session")?;
     Ok(())
 }
@@ -234,15 +304,26 @@ fn wait_for_answer(shared: &Shared, seq: u64, timeout: Duration, stop: &AtomicBo
 }
 
 /// Hand everything received since the last step to the simulator, in order.
-fn apply_inbox(shared: &Shared, sim: &mut Simulator) {
-    let (setpoints, commands, edits) = {
+fn apply_inbox(shared: &Shared, sim: &mut Simulator, px4: Option<(&mut Px4Autopilot, &MavLink)>) {
+    let (setpoints, commands, edits, mavlink) = {
         let mut ib = lock(&shared.0);
         (
             std::mem::take(&mut ib.setpoints),
             std::mem::take(&mut ib.commands),
             std::mem::take(&mut ib.edits),
+            std::mem::take(&mut ib.mavlink),
         )
     };
+    if let Some((px4, link)) = px4 {
+        for m in &mavlink {
+            for reply in px4.on_message(m, sim.time_s(), sim) {
+                tracing::info!(?reply, t = sim.time_s(), "MAVLink command answered");
+                if let Err(e) = link.send(&reply) {
+                    tracing::warn!(error = %e, "could not send on the MAVLink link");
+                }
+            }
+        }
+    }
     for edit in edits {
         apply_edit(sim, edit);
     }
@@ -293,4 +374,39 @@ fn to_msg(seq: u64, s: &StateSample) -> VehicleState {
         offboard_loss: s.offboard_loss,
         battery: s.battery_fraction,
     }
+}
+
+/// Open the MAVLink link and start its reader: every message goes to the
+/// inbox in order, and a set-point's `time_boot_ms` answers a state.
+fn open_mavlink(
+    address: &MavAddress,
+    system_id: u8,
+    shared: &Shared,
+    stop: &Arc<AtomicBool>,
+) -> Result<Arc<MavLink>> {
+    let link = Arc::new(
+        MavLink::open(address, system_id, 1)
+            .with_context(|| format!("opening the MAVLink link {address}"))?,
+    );
+    let listening = address.kind == AddressKind::UdpIn;
+    let (reader, shared, stop) = (link.clone(), shared.clone(), stop.clone());
+    std::thread::Builder::new().name("mavlink-rx".into()).spawn(move || {
+        while !stop.load(Ordering::Relaxed) {
+            let Some(r) = reader.recv() else { continue };
+            if listening && reader.peer().is_none() {
+                if let Some(from) = r.from {
+                    reader.set_peer(from);
+                }
+            }
+            let (lock, cv) = &*shared;
+            let mut ib = lock.lock().unwrap_or_else(|p| p.into_inner());
+            if let MavMessage::SET_ATTITUDE_TARGET(sp) = &r.message {
+                ib.answered(u64::from(sp.time_boot_ms));
+            }
+            ib.mavlink.push(r.message);
+            cv.notify_all();
+        }
+    })?;
+    tracing::info!(%address, "MAVLink autopilot link open");
+    Ok(link)
 }

@@ -5,10 +5,12 @@
 //! member's binaries before running any test (each member has tests).
 #![allow(dead_code)]
 
-use rrtqx_common::link::{loopback, Link, LinkArgs};
+use rrtqx_common::link::{loopback, Link, LinkArgs, Subscription};
+use rrtqx_common::msg::NavStatus;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// A TCP port on 127.0.0.1 that was free a moment ago.
@@ -41,12 +43,22 @@ pub struct ChildGuard {
 
 impl ChildGuard {
     pub fn spawn(name: &str, args: &[String]) -> ChildGuard {
+        Self::spawn_with_stderr(name, args, Stdio::inherit())
+    }
+
+    /// Like [`ChildGuard::spawn`], its log (stderr) written to `log`.
+    pub fn spawn_logged(name: &str, args: &[String], log: &Path) -> ChildGuard {
+        let file = std::fs::File::create(log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
+        Self::spawn_with_stderr(name, args, Stdio::from(file))
+    }
+
+    fn spawn_with_stderr(name: &str, args: &[String], stderr: Stdio) -> ChildGuard {
         let child = Command::new(bin(name))
             .args(args)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(stderr)
             .spawn()
             .unwrap_or_else(|e| panic!("spawn {name}: {e}"));
         ChildGuard { child: Some(child), name: name.to_string() }
@@ -124,4 +136,59 @@ pub fn test_link(listen: Option<u16>, connect: &[u16]) -> Link {
         zenoh_config: None,
     };
     Link::open(&args).expect("open test link")
+}
+
+/// `rrtqx-ground ARGS`, killed if it runs longer than `limit`.
+pub fn ground_cmd(args: &[String], limit: Duration) -> Output {
+    let mut child = Command::new(bin("rrtqx-ground"))
+        .args(args)
+        .env("RRTQX_NO_BUILD", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn rrtqx-ground");
+    if wait_bounded(&mut child, limit).is_none() {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("rrtqx-ground {args:?} ran longer than {limit:?}");
+    }
+    child.wait_with_output().expect("output")
+}
+
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Everything a command printed.
+pub fn said(o: &Output) -> String {
+    format!("{}{}", text(&o.stdout), text(&o.stderr))
+}
+
+/// The latest `status` air published, and bounded waits on it.
+pub struct StatusWatch {
+    latest: Arc<Mutex<Option<NavStatus>>>,
+    _sub: Subscription,
+}
+
+impl StatusWatch {
+    pub fn new(link: &Link) -> StatusWatch {
+        let latest = Arc::new(Mutex::new(None));
+        let l = latest.clone();
+        let sub = link
+            .subscribe::<NavStatus, _>(&link.keys().status(), move |m| {
+                *l.lock().unwrap_or_else(|p| p.into_inner()) = Some(m)
+            })
+            .expect("subscribe to status");
+        StatusWatch { latest, _sub: sub }
+    }
+
+    pub fn status(&self) -> Option<NavStatus> {
+        self.latest.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Poll until the latest status meets `cond`, for at most `within`.
+    pub fn wait(&self, within: Duration, cond: impl Fn(&NavStatus) -> bool) -> bool {
+        wait_until(within, || self.status().is_some_and(|s| cond(&s)))
+    }
 }

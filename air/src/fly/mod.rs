@@ -20,7 +20,8 @@ use rrtqx_air::flight::{FlightCore, RequestOutcome};
 use rrtqx_air::mapping::{MapEvent, ObstacleMap};
 use rrtqx_air::navigator::Navigator;
 use rrtqx_air::planner::PlannedPath;
-use rrtqx_air::vehicle::{sim::SimVehicle, Backend, VehicleInterface};
+use rrtqx_air::vehicle::mavlink::MavlinkVehicle;
+use rrtqx_air::vehicle::{sim::SimVehicle, VehicleEvent, VehicleInterface, VehicleSpec};
 use rrtqx_common::geometry::Vec3;
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, Publisher, Qos};
@@ -48,9 +49,12 @@ pub struct FlyArgs {
     /// Parameter file (TOML); `--print-config` shows every key and default.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Vehicle interface backend.
-    #[arg(long, value_enum, default_value = "sim")]
-    pub vehicle: Backend,
+    /// Vehicle interface: `sim` (rrtqx-sim over Zenoh) or `mavlink:ADDRESS`
+    /// with a mavlink crate address, e.g. mavlink:udpin:127.0.0.1:14540 (PX4
+    /// SITL), mavlink:tcpout:127.0.0.1:5760 (ArduPilot SITL),
+    /// mavlink:serial:/dev/ttyTHS1:921600. Overrides `vehicle.interface`.
+    #[arg(long, value_name = "sim|mavlink:ADDRESS")]
+    pub vehicle: Option<VehicleSpec>,
     #[command(flatten)]
     pub link: LinkArgs,
 }
@@ -217,14 +221,40 @@ pub fn run(args: FlyArgs) -> Result<()> {
     };
 
     // Vehicle interface → control thread.
+    let spec = match &args.vehicle {
+        Some(spec) => spec.clone(),
+        None => config.vehicle.interface.parse().map_err(BadInput)?,
+    };
     let (state_tx, state_rx) = mpsc::sync_channel::<VehicleState>(4);
-    let vehicle: Box<dyn VehicleInterface> = match args.vehicle {
-        Backend::Sim => Box::new(SimVehicle::open(
+    let (event_tx, event_rx) = mpsc::channel::<VehicleEvent>();
+    let vehicle: Box<dyn VehicleInterface> = match &spec {
+        VehicleSpec::Sim => Box::new(SimVehicle::open(
             &link,
             Box::new(move |s| {
                 let _ = state_tx.try_send(s);
             }),
         )?),
+        VehicleSpec::Mavlink(address) => {
+            // A real autopilot's states are republished on Zenoh, so ground
+            // sees the same `vehicle/state` as with the sim.
+            let republish: Publisher<VehicleState> =
+                link.publisher(&keys.vehicle_state(), Qos::Control)?;
+            let event_tx = Mutex::new(event_tx);
+            Box::new(
+                MavlinkVehicle::open(
+                    address,
+                    config.vehicle.mavlink.clone(),
+                    Box::new(move |s| {
+                        let _ = republish.put(&s);
+                        let _ = state_tx.try_send(s);
+                    }),
+                    Box::new(move |e| {
+                        let _ = lock(&event_tx).send(e);
+                    }),
+                )
+                .with_context(|| format!("opening the vehicle interface {spec}"))?,
+            )
+        }
     };
     let learning_pub: Publisher<LearningStatus> =
         link.publisher(&keys.learning(), Qos::Telemetry)?;
@@ -270,6 +300,13 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let mut last_robot = Instant::now();
     let mut last_expire = Instant::now();
     while !stop.load(Ordering::SeqCst) {
+        for event in event_rx.try_iter() {
+            tracing::warn!(?event, "vehicle event");
+            if lock(&core).on_vehicle_event(&event) {
+                vehicle_link.store(false, Ordering::SeqCst);
+            }
+            let _ = planner_tx.send(PlannerMsg::Stop);
+        }
         match state_rx.recv_timeout(lost_after) {
             Ok(state) => {
                 vehicle_link.store(true, Ordering::SeqCst);
@@ -324,7 +361,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
             }
         }
     }
-    tracing::info!("rrtqx-air stopping");
+    tracing::info!(figures = vehicle.figures(), "rrtqx-air stopping");
     // Every sender to the planner thread goes before joining it.
     drop(planner_tx);
     drop((_nav_service, _edit_sub, _tracked_sub));

@@ -326,6 +326,19 @@ impl Navigator {
         self.reference = None;
     }
 
+    /// Record something the operator should see, changing nothing else.
+    pub fn note(&mut self, what: impl Into<String>) {
+        self.event = what.into();
+    }
+
+    /// The autopilot refused a command or took control back: forget the
+    /// mission, stop commanding, and say why.
+    pub fn stand_down(&mut self, why: impl Into<String>) {
+        self.event = why.into();
+        self.state = State::Idle;
+        self.reference = None;
+    }
+
     /// Step the mode machine on a new vehicle state.
     pub fn on_state(&mut self, v: &VehicleView) -> NavOutput {
         let p = &self.params;
