@@ -20,8 +20,8 @@ use std::process::{Command, Output, Stdio};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use support::{
-    bin, free_port, ground_cmd, link_flags, repo_path, said, test_link, text, ChildGuard,
-    StatusWatch,
+    bin, demo_json, free_port, ground_cmd, link_flags, repo_path, said, test_link, text,
+    ChildGuard, StatusWatch,
 };
 
 const GOAL: [f64; 3] = [4.0, 4.6, 1.0];
@@ -129,16 +129,6 @@ impl Stack {
     }
 }
 
-fn demo_json(scenario: &str) -> serde_json::Value {
-    let args = vec!["demo".to_string(), repo_path(scenario).display().to_string(), "--json".into()];
-    let o = ground_cmd(&args, Duration::from_secs(300));
-    let out = text(&o.stdout);
-    let line = out.lines().last().unwrap_or_else(|| panic!("no demo output: {}", text(&o.stderr)));
-    let v: serde_json::Value = serde_json::from_str(line).expect("demo JSON");
-    assert_eq!(o.status.code(), Some(if v["pass"] == true { 0 } else { 1 }), "{v}");
-    v
-}
-
 fn distance_to_segment(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     let ab = b - a;
     let t = if ab.norm_squared() > 0.0 {
@@ -152,7 +142,7 @@ fn distance_to_segment(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
 #[test]
 fn lab_demo_takes_off_reaches_the_goal_and_lands_without_contact() {
     let _one = serial();
-    let v = demo_json("scenarios/lab-21-boxes.toml");
+    let v = demo_json("scenarios/lab-21-boxes.toml", &[]);
     assert_eq!(v["outcome"], "landed", "{v}");
     assert_eq!(v["pass"], true, "{v}");
     assert!(v["goal_error_m"].as_f64().unwrap() <= 0.1, "{v}");
@@ -167,7 +157,7 @@ fn lab_demo_takes_off_reaches_the_goal_and_lands_without_contact() {
 #[test]
 fn a_tracked_sphere_crossing_the_corridors_is_avoided() {
     let _one = serial();
-    let v = demo_json("scenarios/lab-crossing.toml");
+    let v = demo_json("scenarios/lab-crossing.toml", &[]);
     assert_eq!(v["outcome"], "landed", "{v}");
     assert_eq!(v["collisions"], 0, "{v}");
     assert_eq!(v["boundary_violations"], 0, "{v}");
@@ -306,4 +296,14 @@ fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
     std::thread::sleep(Duration::from_millis(1500));
     let last = lock(&stack.setpoints).expect("set-points were seen");
     assert!(last < lost_at, "air kept commanding after the vehicle was lost");
+}
+
+#[test]
+fn land_over_a_shelf_flies_to_a_free_column_and_lands_without_contact() {
+    let _one = serial();
+    let v = demo_json("scenarios/land-over-shelf.toml", &["--lockstep"]);
+    assert_eq!(v["outcome"], "landed", "{v}");
+    assert_eq!(v["pass"], true, "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
+    assert_eq!(v["boundary_violations"], 0, "{v}");
 }

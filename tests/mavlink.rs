@@ -177,22 +177,8 @@ impl MavStack {
 #[test]
 fn the_lab_flies_over_mavlink_in_lockstep() {
     let _one = serial();
-    let args: Vec<String> = [
-        "demo",
-        &repo_path(LAB).display().to_string(),
-        "--link",
-        "mavlink",
-        "--lockstep",
-        "--json",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let o = ground_cmd(&args, Duration::from_secs(240));
-    let out = text(&o.stdout);
-    let v: serde_json::Value = serde_json::from_str(out.lines().last().unwrap_or(""))
-        .unwrap_or_else(|_| panic!("{}", said(&o)));
-    assert_eq!(o.status.code(), Some(0), "{v}");
+    let v = demo_json(LAB, &["--link", "mavlink", "--lockstep"]);
+    assert_eq!(v["pass"], true, "{v}");
     assert_eq!(v["vehicle_link"], "mavlink", "{v}");
     assert_eq!(v["outcome"], "landed", "{v}");
     assert_eq!(v["collisions"], 0, "{v}");

@@ -52,6 +52,10 @@ pub struct FlightCore {
     vehicle_lost: bool,
     was_navigating: bool,
     path_cost: Option<f64>,
+    /// A land whose column was blocked: the spot being planned to ...
+    landing_spot: Option<Vec3>,
+    /// ... and, once the path came, the spot to land at on arrival.
+    land_on_arrival: Option<Vec3>,
 }
 
 fn reject(r: Rejection) -> NavReply {
@@ -68,6 +72,8 @@ impl FlightCore {
             vehicle_lost: false,
             was_navigating: false,
             path_cost: None,
+            landing_spot: None,
+            land_on_arrival: None,
         }
     }
 
@@ -104,6 +110,18 @@ impl FlightCore {
         }
         self.latest = Some((view, q, s.seq));
         let out = self.nav.on_state(&view);
+        if self.land_on_arrival.is_some() {
+            match self.nav.mode() {
+                Mode::NavigateToPose => {}
+                Mode::Loiter => {
+                    self.land_on_arrival = None;
+                    if self.nav.request_land(Some(&view)).is_ok() {
+                        self.nav.note("landing spot reached: landing");
+                    }
+                }
+                _ => self.land_on_arrival = None,
+            }
+        }
         let mut tick = Tick {
             command: out.command.map(|c| match c {
                 NavCommand::Arm => VehicleCommand::Arm,
@@ -183,6 +201,8 @@ impl FlightCore {
 
     /// Handle an operator request as far as the navigator can.
     pub fn request(&mut self, req: &NavRequest, map: &ObstacleMap) -> RequestOutcome {
+        self.landing_spot = None;
+        self.land_on_arrival = None;
         let view = self.view().copied();
         let result = match req {
             NavRequest::Takeoff { altitude } => {
@@ -198,7 +218,7 @@ impl FlightCore {
             }
             NavRequest::Loiter => self.nav.request_loiter(view.as_ref(), "loiter"),
             NavRequest::Cancel => self.nav.request_loiter(view.as_ref(), "cancel"),
-            NavRequest::Land => self.nav.request_land(view.as_ref()),
+            NavRequest::Land => return self.request_land(map),
             NavRequest::Goto { position } => {
                 let goal = Vec3::from(*position);
                 return match self.check_goto(&goal, map) {
@@ -208,6 +228,39 @@ impl FlightCore {
             }
         };
         RequestOutcome::Reply(match result {
+            Ok(()) => NavReply::Accepted,
+            Err(r) => reject(r),
+        })
+    }
+
+    /// Land where the vehicle is when the column below it is free; else
+    /// fly (with the planner) to the nearest point whose column is free and
+    /// land there; with no such point, reject.
+    fn request_land(&mut self, map: &ObstacleMap) -> RequestOutcome {
+        self.landing_spot = None;
+        self.land_on_arrival = None;
+        let view = self.view().copied();
+        let ground = self.nav.ground_z();
+        let relocating = matches!(self.nav.mode(), Mode::Loiter | Mode::NavigateToPose);
+        if let Some(p) =
+            view.map(|v| v.p_world).filter(|p| relocating && !map.column_free(p, ground, 0.0))
+        {
+            let spare = self.nav.params().goal_tolerance_m;
+            return match map.nearest_landing_spot(&p, ground, spare) {
+                Some(spot) => {
+                    self.landing_spot = Some(spot);
+                    RequestOutcome::Plan { start: p, goal: spot }
+                }
+                None => RequestOutcome::Reply(reject(Rejection::new(
+                    RejectReason::NoLandingSpot,
+                    format!(
+                        "the column below ({:.2}, {:.2}, {:.2}) is blocked and no free point has a free column to the ground",
+                        p.x, p.y, p.z
+                    ),
+                ))),
+            };
+        }
+        RequestOutcome::Reply(match self.nav.request_land(view.as_ref()) {
             Ok(()) => NavReply::Accepted,
             Err(r) => reject(r),
         })
@@ -246,12 +299,27 @@ impl FlightCore {
         if let Err(r) = self.nav.check_goto_mode() {
             return reject(r);
         }
+        let landing = self.landing_spot.take() == Some(goal);
         match path {
             Ok((waypoints, cost)) => {
                 self.nav.begin_navigation(goal, waypoints);
                 self.path_cost = Some(cost);
+                if landing {
+                    self.land_on_arrival = Some(goal);
+                    self.nav.note(format!(
+                        "land: the column below is blocked; flying to ({:.2}, {:.2}, {:.2}) to land",
+                        goal.x, goal.y, goal.z
+                    ));
+                }
                 NavReply::Accepted
             }
+            Err(why) if landing => reject(Rejection::new(
+                RejectReason::NoLandingSpot,
+                format!(
+                    "the nearest free column, at ({:.2}, {:.2}, {:.2}), cannot be reached: {why}",
+                    goal.x, goal.y, goal.z
+                ),
+            )),
             Err(why) => reject(Rejection::new(RejectReason::NoPath, why)),
         }
     }
@@ -318,13 +386,83 @@ mod tests {
     use crate::control::TrackerParams;
     use crate::mapping::MapParams;
     use crate::navigator::NavParams;
-    use rrtqx_common::geometry::Arena;
+    use rrtqx_common::geometry::{Arena, Obstacle, Shape};
 
     fn core_and_map() -> (FlightCore, ObstacleMap) {
+        core_and_map_with(&[])
+    }
+
+    fn core_and_map_with(obstacles: &[Obstacle]) -> (FlightCore, ObstacleMap) {
         let tracker = Tracker::new(TrackerParams::default()).unwrap();
         let core = FlightCore::new(Navigator::new(NavParams::default()), tracker);
-        let arena = Arena { min: [-1.0, -1.0, 0.0], max: [5.0, 5.0, 3.0] };
-        (core, ObstacleMap::new(MapParams::default(), arena, 0.2, &[]))
+        let arena = Arena { min: [-1.0, -1.0, 0.0], max: [5.0, 5.0, 4.0] };
+        (core, ObstacleMap::new(MapParams::default(), arena, 0.2, obstacles))
+    }
+
+    /// A floor slab at height `z` over x in [-1, 2 half_x - 1], every y.
+    fn floor(half_x: f64, z: f64) -> Obstacle {
+        let shape = Shape::Box { half_extents: [half_x, 3.0, 0.1] };
+        Obstacle::new("floor", shape, Vec3::new(half_x - 1.0, 2.0, z))
+    }
+
+    fn at(seq: u64, p: [f64; 3]) -> VehicleState {
+        VehicleState { p_world: p, landed: false, ..state(seq, 1.0, true) }
+    }
+
+    /// Take off to 3 m above (0, 0, 0): above the floor, in loiter.
+    fn loiter_above_the_floor(core: &mut FlightCore, map: &ObstacleMap) {
+        core.on_state(&state(0, 0.0, false));
+        let takeoff = NavRequest::Takeoff { altitude: Some(3.0) };
+        assert_eq!(core.request(&takeoff, map), RequestOutcome::Reply(NavReply::Accepted));
+        core.on_state(&at(1, [0.0, 0.0, 3.0]));
+        assert_eq!(core.mode(), Mode::Loiter);
+    }
+
+    #[test]
+    fn land_with_a_blocked_column_flies_to_the_nearest_free_one_first() {
+        // A floor at 2 m over x in [-1, 3]: open beyond x = 3 and below it.
+        let (mut core, map) = core_and_map_with(&[floor(2.0, 2.0)]);
+        loiter_above_the_floor(&mut core, &map);
+        let RequestOutcome::Plan { start, goal } = core.request(&NavRequest::Land, &map) else {
+            panic!("land above a floor must relocate first")
+        };
+        assert_eq!(start, Vec3::new(0.0, 0.0, 3.0));
+        assert!(map.column_free(&goal, 0.0, 0.1) && map.check_point(&goal).is_ok(), "{goal:?}");
+        assert!(!map.column_free(&start, 0.0, 0.0));
+        // The nearest: under the floor, or past its edge, not farther.
+        let past_the_edge = Vec3::new(3.0 + 0.2 + 0.1, 0.0, 3.0);
+        assert!((goal - start).norm() <= (past_the_edge - start).norm() + 0.5, "{goal:?}");
+        assert_eq!(core.commit_goto(goal, Ok((vec![goal], 4.0))), NavReply::Accepted);
+        assert_eq!(core.mode(), Mode::NavigateToPose);
+        core.on_state(&at(2, goal.into()));
+        core.on_state(&at(3, goal.into()));
+        assert_eq!(
+            core.mode(),
+            Mode::Land,
+            "{}",
+            core.status(0.0, Health::default()).health.message
+        );
+    }
+
+    #[test]
+    fn land_with_no_free_column_anywhere_is_rejected_and_a_free_one_lands_at_once() {
+        // A raised floor over the whole arena: no column reaches the ground.
+        let (mut core, map) = core_and_map_with(&[floor(3.5, 0.1)]);
+        loiter_above_the_floor(&mut core, &map);
+        match core.request(&NavRequest::Land, &map) {
+            RequestOutcome::Reply(NavReply::Rejected { reason, .. }) => {
+                assert_eq!(reason, RejectReason::NoLandingSpot)
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(core.mode(), Mode::Loiter, "nothing changed");
+        let (mut core, map) = core_and_map();
+        loiter_above_the_floor(&mut core, &map);
+        assert_eq!(
+            core.request(&NavRequest::Land, &map),
+            RequestOutcome::Reply(NavReply::Accepted)
+        );
+        assert_eq!(core.mode(), Mode::Land);
     }
 
     fn state(seq: u64, z: f64, armed: bool) -> VehicleState {

@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever any message's encoding changes.
-pub const FORMAT_VERSION: u8 = 1;
+pub const FORMAT_VERSION: u8 = 2;
 
 /// Why a payload did not decode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -182,6 +182,8 @@ pub enum RejectReason {
     NoPath,
     VehicleNotReady,
     Malformed,
+    /// Land: no reachable point has a free column below it.
+    NoLandingSpot,
 }
 
 impl RejectReason {
@@ -193,6 +195,7 @@ impl RejectReason {
             RejectReason::NoPath => "no path within the budget",
             RejectReason::VehicleNotReady => "vehicle not ready",
             RejectReason::Malformed => "malformed request",
+            RejectReason::NoLandingSpot => "no landing spot",
         }
     }
 }

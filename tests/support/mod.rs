@@ -192,3 +192,17 @@ impl StatusWatch {
         wait_until(within, || self.status().is_some_and(|s| cond(&s)))
     }
 }
+
+/// `rrtqx-ground demo SCENARIO --json EXTRA…`: its JSON summary, with the
+/// exit code checked against its `pass`.
+pub fn demo_json(scenario: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args =
+        vec!["demo".to_string(), repo_path(scenario).display().to_string(), "--json".into()];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let o = ground_cmd(&args, Duration::from_secs(300));
+    let out = text(&o.stdout);
+    let line = out.lines().last().unwrap_or_else(|| panic!("no demo output: {}", text(&o.stderr)));
+    let v: serde_json::Value = serde_json::from_str(line).expect("demo JSON");
+    assert_eq!(o.status.code(), Some(if v["pass"] == true { 0 } else { 1 }), "{v}");
+    v
+}

@@ -281,6 +281,56 @@ impl ObstacleMap {
     }
 }
 
+impl ObstacleMap {
+    /// Can the vehicle descend from `p_world` straight down to `ground_z`
+    /// with `extra` metres more than the inflation to every obstacle?
+    pub fn column_free(&self, p_world: &Vec3, ground_z: f64, extra: f64) -> bool {
+        let foot = Vec3::new(p_world.x, p_world.y, ground_z);
+        let clearance = self.inflation_m() + extra;
+        self.entries
+            .values()
+            .all(|e| e.planned.collider().segment_distance(p_world, &foot) > clearance)
+    }
+
+    /// The free point nearest `p_world` (on a grid of about 0.5 m over the
+    /// arena) whose column down to `ground_z` is free with `extra` metres to
+    /// spare: where to land when the column below the vehicle is blocked.
+    pub fn nearest_landing_spot(&self, p_world: &Vec3, ground_z: f64, extra: f64) -> Option<Vec3> {
+        let inflation = self.inflation_m();
+        let lo = self.arena.min_world().add_scalar(inflation + extra);
+        let hi = self.arena.max_world().add_scalar(-(inflation + extra));
+        if (0..3).any(|i| lo[i] > hi[i]) {
+            return None;
+        }
+        // At most about 60 000 candidates, whatever the arena's size.
+        let span = hi - lo;
+        let volume = span.x.max(0.1) * span.y.max(0.1) * span.z.max(0.1);
+        let step = (volume / 60_000.0).cbrt().max(0.5);
+        let count = |i: usize| (span[i] / step).floor() as usize + 1;
+        let mut candidates = Vec::with_capacity(count(0) * count(1) * count(2));
+        for i in 0..count(0) {
+            for j in 0..count(1) {
+                for k in 0..count(2) {
+                    let c = lo + Vec3::new(i as f64, j as f64, k as f64) * step;
+                    if c.z > ground_z {
+                        candidates.push(c);
+                    }
+                }
+            }
+        }
+        candidates
+            .sort_by(|a, b| (a - p_world).norm_squared().total_cmp(&(b - p_world).norm_squared()));
+        let colliders: Vec<_> = self.entries.values().map(|e| e.planned.collider()).collect();
+        let clear = inflation + extra;
+        candidates.into_iter().find(|c| {
+            let foot = Vec3::new(c.x, c.y, ground_z);
+            colliders
+                .iter()
+                .all(|o| o.point_distance(c) > clear && o.segment_distance(c, &foot) > clear)
+        })
+    }
+}
+
 /// Why a point is not a valid goal.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PointProblem {

@@ -144,6 +144,11 @@ impl Navigator {
         !matches!(self.state, State::Idle)
     }
 
+    /// The ground's height: where the vehicle took off from (0 before).
+    pub fn ground_z(&self) -> f64 {
+        self.start.map_or(0.0, |s| s.z)
+    }
+
     /// The last thing that happened, for the operator.
     pub fn last_event(&self) -> &str {
         &self.event
