@@ -11,6 +11,7 @@
 use crate::control::{StateEstimate, Tracker, TrackerStatus};
 use crate::mapping::{ObstacleMap, PointProblem};
 use crate::navigator::{NavCommand, Navigator, Rejection, VehicleView};
+use crate::tracking_figures::TrackingFigures;
 use crate::vehicle::VehicleEvent;
 use nalgebra::{Quaternion, UnitQuaternion};
 use rrtqx_common::geometry::Vec3;
@@ -56,6 +57,8 @@ pub struct FlightCore {
     landing_spot: Option<Vec3>,
     /// ... and, once the path came, the spot to land at on arrival.
     land_on_arrival: Option<Vec3>,
+    /// Tracking cost and error since the last takeoff.
+    figures: TrackingFigures,
 }
 
 fn reject(r: Rejection) -> NavReply {
@@ -74,6 +77,7 @@ impl FlightCore {
             path_cost: None,
             landing_spot: None,
             land_on_arrival: None,
+            figures: TrackingFigures::default(),
         }
     }
 
@@ -137,6 +141,7 @@ impl FlightCore {
         }
         let Some(reference) = out.reference else {
             self.status = None;
+            self.figures.pause();
             return tick;
         };
         if out.reference_changed || self.tracker.reference().is_none() {
@@ -145,6 +150,9 @@ impl FlightCore {
         let estimate =
             StateEstimate { p_world: view.p_world, v_world: view.v_world, q_world_from_body: q };
         let (cmd, status) = self.tracker.update(s.stamp_s, &estimate);
+        let lp = &self.tracker.params().learning;
+        let (m, r, max_dt) = (lp.m_diag, lp.r_diag, lp.max_dt_s);
+        self.figures.add(s.stamp_s, &status.xbar, &status.u_world, &m, &r, max_dt);
         self.status = Some(status);
         let qd = cmd.q_des_world_from_body.quaternion();
         tick.setpoint = Some(AttitudeThrust {
@@ -206,6 +214,9 @@ impl FlightCore {
         let view = self.view().copied();
         let result = match req {
             NavRequest::Takeoff { altitude } => {
+                if self.nav.mode() == Mode::Idle {
+                    self.figures = TrackingFigures::default();
+                }
                 if self.vehicle_lost {
                     Err(Rejection::new(RejectReason::VehicleNotReady, "vehicle lost"))
                 } else {
@@ -376,6 +387,11 @@ impl FlightCore {
             e_c2: s.e_c2,
             e_a: s.e_a.into(),
             fallback: s.fallback,
+            tracking_cost: self.figures.cost,
+            tracking_rms_m: self.figures.position_rms_m(),
+            tracked_s: self.figures.tracked_s,
+            update_us_p50: 0.0,
+            update_us_p99: 0.0,
         })
     }
 }

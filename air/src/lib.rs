@@ -12,4 +12,5 @@ pub mod mapping;
 pub mod navigator;
 pub mod planner;
 pub mod replan;
+pub mod tracking_figures;
 pub mod vehicle;

@@ -187,6 +187,37 @@ pub enum RejectReason {
 }
 
 impl RejectReason {
+    const ALL: [RejectReason; 7] = [
+        RejectReason::WrongMode,
+        RejectReason::GoalOutsideArena,
+        RejectReason::GoalInObstacle,
+        RejectReason::NoPath,
+        RejectReason::VehicleNotReady,
+        RejectReason::Malformed,
+        RejectReason::NoLandingSpot,
+    ];
+
+    /// The name in result files and scenarios: `wrong_mode`, `no_path`, …
+    pub fn snake(&self) -> &'static str {
+        match self {
+            RejectReason::WrongMode => "wrong_mode",
+            RejectReason::GoalOutsideArena => "goal_outside_arena",
+            RejectReason::GoalInObstacle => "goal_in_obstacle",
+            RejectReason::NoPath => "no_path",
+            RejectReason::VehicleNotReady => "vehicle_not_ready",
+            RejectReason::Malformed => "malformed",
+            RejectReason::NoLandingSpot => "no_landing_spot",
+        }
+    }
+
+    pub fn from_snake(name: &str) -> Option<RejectReason> {
+        Self::ALL.into_iter().find(|r| r.snake() == name)
+    }
+
+    pub fn snake_names() -> Vec<&'static str> {
+        Self::ALL.iter().map(|r| r.snake()).collect()
+    }
+
     pub fn as_str(&self) -> &'static str {
         match self {
             RejectReason::WrongMode => "wrong mode",
@@ -486,6 +517,15 @@ pub struct LearningStatus {
     pub e_c2: f64,
     pub e_a: [f64; 3],
     pub fallback: bool,
+    /// Realised ∫(x̄ᵀMx̄ + uᵀRu) dt since takeoff (the tracker's M, R).
+    pub tracking_cost: f64,
+    /// RMS of |p − p_r| since takeoff (m).
+    pub tracking_rms_m: f64,
+    /// Tracked time since takeoff (s).
+    pub tracked_s: f64,
+    /// Navigator + tracker update time over the last states (µs).
+    pub update_us_p50: f64,
+    pub update_us_p99: f64,
 }
 
 impl Message for LearningStatus {

@@ -8,6 +8,7 @@
 //! ground's script.
 
 use crate::geometry::{Arena, Obstacle, Shape, Vec3};
+use crate::msg::RejectReason;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -22,6 +23,7 @@ pub struct ScenarioError {
 
 /// The raw TOML document.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
     pub name: String,
     #[serde(default)]
@@ -39,6 +41,7 @@ pub struct ScenarioFile {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VehicleSpec {
     /// Collision radius (m).
     pub radius: f64,
@@ -57,7 +60,7 @@ fn default_mass() -> f64 {
 
 /// Sim-only disturbances and sensing; every field has a default.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimSpec {
     /// Standard deviation of the wind gusts (m/s), first-order filtered.
     pub gust_std: f64,
@@ -93,6 +96,7 @@ impl Default for SimSpec {
 
 /// An obstacle as written in the file (flat: the kind picks the fields).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObstacleSpec {
     pub id: String,
     pub kind: String,
@@ -176,6 +180,7 @@ impl ObstacleSpec {
 
 /// A script step as written in the file.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StepSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub at_s: Option<f64>,
@@ -192,16 +197,39 @@ pub struct StepSpec {
     pub center: Option<[f64; 3]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
+    /// The step is expected to be refused with this reason (snake_case,
+    /// e.g. "goal_in_obstacle"); a refusal with another reason, or none,
+    /// fails the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expect_rejected: Option<String>,
 }
 
 /// What a run must show.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Expect {
-    /// reached | rejected | blocked | landed
-    pub outcome: String,
+    /// reached | rejected | blocked | landed, or a list of them.
+    pub outcome: OneOrMany,
     pub within_s: f64,
     #[serde(default)]
     pub max_collisions: u32,
+}
+
+/// A string or a list of strings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    One(String),
+    Many(Vec<String>),
+}
+
+impl OneOrMany {
+    pub fn items(&self) -> Vec<&str> {
+        match self {
+            OneOrMany::One(s) => vec![s.as_str()],
+            OneOrMany::Many(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
 }
 
 /// A validated script command.
@@ -240,6 +268,8 @@ impl Command {
 pub struct Step {
     pub at_s: Option<f64>,
     pub command: Command,
+    /// The refusal this step expects, if any.
+    pub expect_rejected: Option<RejectReason>,
 }
 
 /// Expected outcome of a run.
@@ -252,6 +282,26 @@ pub enum Outcome {
     Landed,
 }
 
+impl Outcome {
+    pub fn from_name(name: &str) -> Option<Outcome> {
+        match name {
+            "reached" => Some(Outcome::Reached),
+            "rejected" => Some(Outcome::Rejected),
+            "blocked" => Some(Outcome::Blocked),
+            "landed" => Some(Outcome::Landed),
+            _ => None,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Reached => "reached",
+            Outcome::Rejected => "rejected",
+            Outcome::Blocked => "blocked",
+            Outcome::Landed => "landed",
+        }
+    }
+}
+
 /// A validated scenario.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -260,7 +310,8 @@ pub struct Scenario {
     pub file: ScenarioFile,
     pub obstacles: Vec<Obstacle>,
     pub steps: Vec<Step>,
-    pub expect_outcome: Option<Outcome>,
+    /// The outcomes `[expect]` accepts (empty without `[expect]`).
+    pub expect_outcomes: Vec<Outcome>,
 }
 
 impl Scenario {
@@ -292,6 +343,17 @@ impl Scenario {
     }
 
     fn validate(file: ScenarioFile, source: &Path) -> Result<Scenario, (String, String)> {
+        let name_ok = !file.name.is_empty()
+            && file.name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-');
+        if !name_ok {
+            return Err((
+                "name".into(),
+                format!(
+                    "'{}' must be lowercase letters, digits and '-' (it names result folders)",
+                    file.name
+                ),
+            ));
+        }
         let arena = file.arena;
         for i in 0..3 {
             if !(arena.min[i].is_finite() && arena.max[i].is_finite()) {
@@ -343,33 +405,36 @@ impl Scenario {
             .enumerate()
             .map(|(i, s)| parse_step(&arena, s).map_err(|(f, r)| (format!("step[{i}].{f}"), r)))
             .collect::<Result<Vec<_>, _>>()?;
-        let expect_outcome = match &file.expect {
-            None => None,
+        let expect_outcomes = match &file.expect {
+            None => Vec::new(),
             Some(e) => {
                 if !(e.within_s.is_finite() && e.within_s > 0.0) {
                     return Err(("expect.within_s".into(), "must be positive".into()));
                 }
-                Some(match e.outcome.as_str() {
-                    "reached" => Outcome::Reached,
-                    "rejected" => Outcome::Rejected,
-                    "blocked" => Outcome::Blocked,
-                    "landed" => Outcome::Landed,
-                    other => {
-                        return Err((
-                            "expect.outcome".into(),
-                            format!(
-                                "unknown outcome '{other}' (reached, rejected, blocked or landed)"
-                            ),
-                        ))
-                    }
-                })
+                let names = e.outcome.items();
+                if names.is_empty() {
+                    return Err(("expect.outcome".into(), "lists no outcome".into()));
+                }
+                names
+                    .into_iter()
+                    .map(|name| {
+                        Outcome::from_name(name).ok_or_else(|| {
+                            (
+                                "expect.outcome".to_string(),
+                                format!(
+                                    "unknown outcome '{name}' (reached, rejected, blocked or landed)"
+                                ),
+                            )
+                        })
+                    })
+                    .collect::<Result<Vec<_>, _>>()?
             }
         };
         let s = &file.sim;
         if !(s.state_rate_hz.is_finite() && s.state_rate_hz > 0.0) {
             return Err(("sim.state_rate_hz".into(), "must be positive".into()));
         }
-        Ok(Scenario { source: source.to_path_buf(), obstacles, steps, expect_outcome, file })
+        Ok(Scenario { source: source.to_path_buf(), obstacles, steps, expect_outcomes, file })
     }
 
     pub fn name(&self) -> &str {
@@ -460,5 +525,17 @@ fn parse_step(arena: &Arena, s: &StepSpec) -> Result<Step, (String, String)> {
             ))
         }
     };
-    Ok(Step { at_s: s.at_s, command })
+    let expect_rejected = match &s.expect_rejected {
+        None => None,
+        Some(name) => Some(RejectReason::from_snake(name).ok_or_else(|| {
+            (
+                "expect_rejected".to_string(),
+                format!(
+                    "unknown reason '{name}' (one of {})",
+                    RejectReason::snake_names().join(", ")
+                ),
+            )
+        })?),
+    };
+    Ok(Step { at_s: s.at_s, command, expect_rejected })
 }

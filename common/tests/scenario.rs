@@ -141,3 +141,45 @@ fn missing_step_field() {
 fn syntax_errors_name_the_line() {
     assert_error(&BASE.replace("radius = 0.2", "radius = "), "line", "");
 }
+
+#[test]
+fn unknown_keys_are_errors_that_name_them() {
+    for (table_line, key) in [
+        ("name = \"t\"", "colour"),
+        ("[vehicle]", "colour"),
+        ("[[obstacle]]", "colour"),
+        ("[[step]]", "colour"),
+    ] {
+        let text = BASE.replacen(table_line, &format!("{table_line}\n{key} = 1"), 1);
+        let e = parse(&text).unwrap_err();
+        assert!(e.contains("unknown field") && e.contains(key), "{table_line}: {e}");
+    }
+    let e = parse(&format!("{BASE}[expect]\noutcome = \"landed\"\nwithin_s = 5\nspeed = 1\n"))
+        .unwrap_err();
+    assert!(e.contains("speed"), "{e}");
+}
+
+#[test]
+fn expectations_take_a_list_of_outcomes_and_expected_refusals() {
+    let s =
+        parse(&format!("{BASE}[expect]\noutcome = [\"rejected\", \"blocked\"]\nwithin_s = 30\n"))
+            .unwrap();
+    let names: Vec<&str> = s.expect_outcomes.iter().map(|o| o.name()).collect();
+    assert_eq!(names, ["rejected", "blocked"]);
+    let refused = BASE.replacen(
+        "position = [8.0, 8.0, 1.0]",
+        "position = [8.0, 8.0, 1.0]\nexpect_rejected = \"no_path\"",
+        1,
+    );
+    let s = parse(&refused).unwrap();
+    assert_eq!(s.steps[1].expect_rejected.map(|r| r.snake()), Some("no_path"));
+    let wrong = refused.replace("\"no_path\"", "\"nope\"");
+    assert_error(&wrong, "step[1].expect_rejected", "unknown reason 'nope'");
+    let e = parse(&format!("{BASE}[expect]\noutcome = \"flew\"\nwithin_s = 30\n")).unwrap_err();
+    assert!(e.contains("expect.outcome") && e.contains("flew"), "{e}");
+}
+
+#[test]
+fn names_are_folder_safe() {
+    assert_error(&BASE.replace("name = \"t\"", "name = \"My Lab\""), "name", "lowercase");
+}

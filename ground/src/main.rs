@@ -1,13 +1,19 @@
 //! `rrtqx-ground`: the operator's side of rrtqx — goal dispatch, map
-//! editing, status, and `demo`, which flies a scenario end to end with the
-//! simulated vehicle and the airborne stack as child processes on loopback.
+//! editing, status, `demo` (one scenario flown end to end with the simulated
+//! vehicle and the airborne stack as child processes on loopback), `run`
+//! (scenarios × seeds in lockstep, N at a time, a result.json each) and
+//! `report` (result folders merged into one table).
 //!
-//! Exit codes: 0 done, 1 the vehicle refused (reason printed) or a demo
-//! expectation failed, 2 bad input, 4 no vehicle reachable.
+//! Exit codes: 0 done, 1 the vehicle refused (reason printed) or an
+//! expectation failed, 2 bad input, 4 no vehicle reachable, 130 a `run`
+//! interrupted.
 
 mod commands;
 mod demo;
+mod flight;
 mod procs;
+mod report;
+mod run;
 mod script;
 
 use clap::{Parser, Subcommand};
@@ -79,6 +85,12 @@ enum Command {
     },
     /// Fly a scenario end to end: starts rrtqx-sim and rrtqx-air on free
     /// loopback ports, runs its script, prints a summary, stops every child.
+    /// Fly scenarios × seeds in lockstep, N at a time: a result.json per run
+    /// in DIR/<name>-s<seed>/, a progress bar, a summary table; exit 1 when
+    /// an expectation fails, 2 on a bad scenario before anything flies.
+    Run(run::RunArgs),
+    /// Merge result folders into one Markdown table (or JSON) on stdout.
+    Report(report::ReportArgs),
     Demo {
         /// Scenario file.
         #[arg(default_value = "scenarios/lab-21-boxes.toml")]
@@ -110,6 +122,8 @@ fn main() {
         Command::Watch { json, common } => commands::watch(&common, json),
         Command::Map { action } => commands::map(action),
         Command::Demo { scenario, options } => demo::run(&scenario, &options),
+        Command::Run(args) => run::run(&args),
+        Command::Report(args) => report::run(&args),
     };
     std::process::exit(code);
 }

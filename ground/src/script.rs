@@ -9,7 +9,10 @@
 use crate::commands::ask;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
-use rrtqx_common::msg::{MapEdit, Mode, NavReply, NavRequest, NavStatus, Plan, VehicleState};
+use rrtqx_common::msg::{
+    LearningStatus, MapEdit, Mode, NavReply, NavRequest, NavStatus, Plan, RejectReason,
+    VehicleState,
+};
 use rrtqx_common::scenario::{Command, Scenario, Step};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,11 +31,13 @@ pub struct Observed {
     pub repairs_ms: Vec<f64>,
     /// Payload bytes seen on this vehicle's keys, by key.
     pub bytes_by_key: BTreeMap<String, u64>,
+    /// The last learning telemetry (tracking figures, update times).
+    pub learning: Option<LearningStatus>,
 }
 
 pub struct Monitor {
     pub observed: Arc<Mutex<Observed>>,
-    _subs: [Subscription; 4],
+    _subs: [Subscription; 5],
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -70,7 +75,11 @@ impl Monitor {
         let traffic = link.subscribe_sizes(&link.keys().all(), move |key, bytes| {
             *lock(&o).bytes_by_key.entry(key.to_string()).or_default() += bytes as u64;
         })?;
-        Ok(Monitor { observed, _subs: [status, state, plan, traffic] })
+        let o = observed.clone();
+        let learning = link.subscribe::<LearningStatus, _>(&link.keys().learning(), move |l| {
+            lock(&o).learning = Some(l);
+        })?;
+        Ok(Monitor { observed, _subs: [status, state, plan, traffic, learning] })
     }
     pub fn sim_time(&self) -> Option<f64> {
         lock(&self.observed).state.as_ref().map(|s| s.stamp_s)
@@ -90,8 +99,17 @@ pub struct RunResult {
     pub path_length_m: f64,
     /// Distance to the goal when the last goto counted as reached.
     pub goal_error_m: Option<f64>,
+    /// Refused steps: (index in the scenario's [[step]] list, reason).
+    pub rejections: Vec<(usize, RejectReason)>,
+    /// Steps that went against the script: refused without
+    /// `expect_rejected` (or with another reason), or expected to be
+    /// refused and accepted.
+    pub unexpected: Vec<String>,
     pub events: Vec<String>,
 }
+
+/// A step with its index in the scenario's [[step]] list.
+type NumberedStep<'a> = (usize, &'a Step);
 
 enum Progress {
     Start,
@@ -113,8 +131,10 @@ pub fn run(
     };
     let mut known: BTreeMap<String, Obstacle> =
         scenario.obstacles.iter().map(|o| (o.id.clone(), o.clone())).collect();
-    let (timed, ordered): (Vec<&Step>, Vec<&Step>) =
-        scenario.steps.iter().partition(|s| s.at_s.is_some());
+    let (timed, ordered): (Vec<NumberedStep>, Vec<NumberedStep>) =
+        scenario.steps.iter().enumerate().partition(|(_, s)| s.at_s.is_some());
+    let mut rejections = Vec::new();
+    let mut unexpected = Vec::new();
     let mut timed_done = vec![false; timed.len()];
     let mut events = Vec::new();
     let mut outcome: Option<String> = None;
@@ -149,7 +169,7 @@ pub fn run(
             (true, b) => b,
             (false, _) => None,
         };
-        for (i, step) in timed.iter().enumerate() {
+        for (i, (_, step)) in timed.iter().enumerate() {
             if !timed_done[i] && elapsed >= step.at_s.unwrap_or(0.0) {
                 timed_done[i] = true;
                 events.push(format!(
@@ -165,7 +185,8 @@ pub fn run(
         if index >= ordered.len() {
             break;
         }
-        let command = &ordered[index].command;
+        let (step_index, step) = ordered[index];
+        let command = &step.command;
         match progress {
             Progress::Start => {
                 events.push(format!("{elapsed:7.2} s  {}", describe(command)));
@@ -175,9 +196,25 @@ pub fn run(
                             "{elapsed:7.2} s  rejected: {}: {detail}",
                             reason.as_str()
                         ));
+                        rejections.push((step_index, reason));
+                        if step.expect_rejected != Some(reason) {
+                            unexpected.push(format!(
+                                "step {step_index} ({}) was refused: {}",
+                                command.name(),
+                                reason.snake()
+                            ));
+                        }
                         outcome = Some("rejected".into());
                         index += 1;
                         continue;
+                    }
+                    Ok(_) if step.expect_rejected.is_some() => {
+                        unexpected.push(format!(
+                            "step {step_index} ({}) was accepted, expected refused as {}",
+                            command.name(),
+                            step.expect_rejected.map_or("", |r| r.snake())
+                        ));
+                        progress = Progress::Waiting { since_sim: now };
                     }
                     Ok(_) => {
                         if matches!(command, Command::Takeoff { .. }) {
@@ -235,6 +272,8 @@ pub fn run(
         flight_time_s: flight_start.map(|s| flight_end.unwrap_or(end) - s),
         path_length_m: o.path_length_m,
         goal_error_m,
+        rejections,
+        unexpected,
         events,
     }
 }
@@ -246,6 +285,8 @@ fn failed(why: String) -> RunResult {
         flight_time_s: None,
         path_length_m: 0.0,
         goal_error_m: None,
+        rejections: Vec::new(),
+        unexpected: Vec::new(),
         events: vec![why],
     }
 }

@@ -43,7 +43,10 @@ fn help_lists_every_command() {
     let o = run(&["--help"], Duration::from_secs(10));
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
-    for cmd in ["takeoff", "goto", "loiter", "land", "cancel", "status", "watch", "map", "demo"] {
+    for cmd in [
+        "takeoff", "goto", "loiter", "land", "cancel", "status", "watch", "map", "demo", "run",
+        "report",
+    ] {
         assert!(text.contains(cmd), "--help does not mention {cmd}:\n{text}");
     }
 }
@@ -79,4 +82,26 @@ fn bad_input_exits_2_saying_what_is_wrong() {
 
     let o = run(&["goto", "1", "2"], Duration::from_secs(10));
     assert_eq!(o.status.code(), Some(2), "clap rejects a missing coordinate");
+}
+
+#[test]
+fn run_refuses_bad_scenarios_and_arguments_before_anything_flies() {
+    let scenarios = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios");
+    let lab = format!("{scenarios}/lab-21-boxes.toml");
+    let out = std::env::temp_dir().join(format!("rrtqx-cli-run-{}", std::process::id()));
+    let out_s = out.display().to_string();
+    // A missing file, then the same scenario twice (one result folder).
+    for (args, says) in [
+        (vec!["run", lab.as_str(), "no/such.toml", "--out", &out_s], "no/such.toml"),
+        (vec!["run", lab.as_str(), lab.as_str(), "--out", &out_s], "is also the name of"),
+        (vec!["run", lab.as_str(), "--shard", "3/2", "--out", &out_s], "1..=N"),
+        (vec!["run", lab.as_str(), "--jobs", "0", "--out", &out_s], "jobs"),
+    ] {
+        let o = run(&args, Duration::from_secs(20));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+    }
+    assert!(!out.exists(), "nothing flew, nothing was written");
+    let o = run(&["report", "no/such/dir"], Duration::from_secs(10));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }

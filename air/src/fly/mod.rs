@@ -11,6 +11,7 @@
 //!   decimated, `map/state` on change and on query; liveliness `alive/air`.
 
 mod planner_thread;
+mod update_times;
 
 use anyhow::{Context, Result};
 use planner_thread::{PlannerMsg, PlannerSink};
@@ -299,6 +300,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let mut last_learning = Instant::now();
     let mut last_robot = Instant::now();
     let mut last_expire = Instant::now();
+    let mut update_times = update_times::UpdateTimes::new();
     while !stop.load(Ordering::SeqCst) {
         for event in event_rx.try_iter() {
             tracing::warn!(?event, "vehicle event");
@@ -310,7 +312,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
         match state_rx.recv_timeout(lost_after) {
             Ok(state) => {
                 vehicle_link.store(true, Ordering::SeqCst);
+                let started = Instant::now();
                 let tick = lock(&core).on_state(&state);
+                update_times.push(started.elapsed().as_secs_f64() * 1e6);
                 if let Some(sp) = &tick.setpoint {
                     if let Err(e) = vehicle.send_setpoint(sp) {
                         tracing::warn!(error = %e, "set-point not sent");
@@ -338,7 +342,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
                 }
                 if last_learning.elapsed() >= learning_every {
                     last_learning = Instant::now();
-                    if let Some(l) = lock(&core).learning_status() {
+                    if let Some(mut l) = lock(&core).learning_status() {
+                        (l.update_us_p50, l.update_us_p99) = update_times.percentiles();
                         let _ = learning_pub.put(&l);
                     }
                 }

@@ -1,0 +1,252 @@
+//! One scenario flown end to end: rrtqx-sim and rrtqx-air as children on
+//! free loopback ports (their logs in the run's folder), the scenario's
+//! script through them, the sim judge's summary, and the run's verdict and
+//! `result.json` object. `demo` flies one and prints it; `run` flies many.
+
+use crate::procs::{free_port, free_udp_port, Proc};
+use crate::script::{self, Monitor, RunResult};
+use anyhow::{Context, Result};
+use rrtqx_common::keys::Role;
+use rrtqx_common::link::{loopback, Link, LinkArgs};
+use rrtqx_common::scenario::Scenario;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// How the sim and air of a flight are linked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum VehicleLink {
+    /// Set-points and states over Zenoh (`--vehicle sim`).
+    Zenoh,
+    /// Air talks MAVLink to `rrtqx-sim --mavlink` as to PX4, over UDP on
+    /// loopback; ground stays on Zenoh.
+    Mavlink,
+}
+
+impl VehicleLink {
+    pub fn name(self) -> &'static str {
+        match self {
+            VehicleLink::Zenoh => "zenoh",
+            VehicleLink::Mavlink => "mavlink",
+        }
+    }
+}
+
+/// Everything a flight needs besides the scenario.
+#[derive(Clone, Debug)]
+pub struct FlightSetup {
+    pub scenario_path: PathBuf,
+    pub seed: u64,
+    pub air_config: Option<PathBuf>,
+    pub link: VehicleLink,
+    pub lockstep: bool,
+    /// The sim and air binaries.
+    pub sim_bin: PathBuf,
+    pub air_bin: PathBuf,
+    /// Logs and the sim's summary go here.
+    pub work_dir: PathBuf,
+}
+
+/// A flown scenario.
+pub struct Flight {
+    pub result: RunResult,
+    /// The sim judge's summary.
+    pub summary: Value,
+    /// Repairs and traffic, as the ground saw them.
+    pub link_figures: Value,
+    pub learning: Option<rrtqx_common::msg::LearningStatus>,
+    pub wall_s: f64,
+    pub pass: bool,
+    pub why: String,
+}
+
+/// Fly `scenario` once. Errors are the harness's (a child died, no vehicle
+/// link); what the vehicle did is in the [`Flight`].
+pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Result<Flight> {
+    let wall = Instant::now();
+    let work = &setup.work_dir;
+    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+    let (sim_port, air_port) = (free_port()?, free_port()?);
+    let summary_path = work.join("sim-summary.json");
+    let _ = std::fs::remove_file(&summary_path);
+    let scenario_arg = setup.scenario_path.display().to_string();
+    let vid = "uav1";
+    let mut sim_args: Vec<String> = vec!["--scenario".into(), scenario_arg.clone()];
+    sim_args.extend(["--seed".into(), setup.seed.to_string()]);
+    sim_args.extend(["--summary-json".into(), summary_path.display().to_string()]);
+    sim_args.extend(["--listen".into(), loopback(sim_port), "--vehicle-id".into(), vid.into()]);
+    let mut air_args: Vec<String> = vec!["--scenario".into(), scenario_arg];
+    air_args.extend([
+        "--listen".into(),
+        loopback(air_port),
+        "--connect".into(),
+        loopback(sim_port),
+    ]);
+    air_args.extend(["--vehicle-id".into(), vid.into()]);
+    if let Some(c) = &setup.air_config {
+        air_args.extend(["--config".into(), c.display().to_string()]);
+    }
+    if setup.link == VehicleLink::Mavlink {
+        let mav = format!("127.0.0.1:{}", free_udp_port()?);
+        sim_args.extend(["--mavlink".into(), format!("udpout:{mav}")]);
+        air_args.extend(["--vehicle".into(), format!("mavlink:udpin:{mav}")]);
+    }
+    if setup.lockstep {
+        sim_args.push("--lockstep".into());
+    }
+    let mut sim = Proc::spawn("rrtqx-sim", &setup.sim_bin, &sim_args, Some(&work.join("sim.log")))?;
+    let mut air = Proc::spawn("rrtqx-air", &setup.air_bin, &air_args, Some(&work.join("air.log")))?;
+
+    let link = Link::open(&LinkArgs {
+        connect: vec![loopback(air_port), loopback(sim_port)],
+        vehicle_id: vid.into(),
+        ..Default::default()
+    })
+    .context("opening the ground's Zenoh session")?;
+    let _alive = link.declare_alive(Role::Ground)?;
+    let monitor = Monitor::new(&link)?;
+
+    let ready = Instant::now();
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            anyhow::bail!("interrupted");
+        }
+        if monitor.status().is_some_and(|s| s.health.vehicle_link) {
+            break;
+        }
+        for p in [&mut sim, &mut air] {
+            if let Some(status) = p.exited() {
+                anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
+            }
+        }
+        if ready.elapsed() > Duration::from_secs(30) {
+            anyhow::bail!(
+                "air did not report a vehicle link within 30 s; logs in {}",
+                work.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
+    let result = script::run(&link, &monitor, scenario, within_s, stop);
+    air.stop(Duration::from_secs(5));
+    sim.stop(Duration::from_secs(5));
+    let summary: Value = std::fs::read_to_string(&summary_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .with_context(|| format!("the sim wrote no summary; logs in {}", work.display()))?;
+    let link_figures = link_figures(&monitor, result.sim_time_s);
+    let learning = monitor.observed.lock().unwrap_or_else(|p| p.into_inner()).learning.clone();
+    let (pass, why) = verdict(scenario, &result, &summary);
+    drop(monitor);
+    let _ = link.close();
+    Ok(Flight {
+        result,
+        summary,
+        link_figures,
+        learning,
+        wall_s: wall.elapsed().as_secs_f64(),
+        pass,
+        why,
+    })
+}
+
+fn count(summary: &Value, key: &str) -> u64 {
+    summary[key].as_u64().unwrap_or(u64::MAX)
+}
+
+/// Does the run show what its scenario expects? And what was checked.
+pub fn verdict(scenario: &Scenario, result: &RunResult, summary: &Value) -> (bool, String) {
+    let hits = count(summary, "collisions").saturating_add(count(summary, "boundary_violations"));
+    let script_ok = result.unexpected.is_empty();
+    match &scenario.file.expect {
+        None => {
+            let ended =
+                !matches!(result.outcome.as_str(), "aborted" | "error" | "timeout" | "lost");
+            (ended && script_ok, "no [expect]: the script ran to its end as written".to_string())
+        }
+        Some(e) => {
+            let outcome_ok = scenario.expect_outcomes.iter().any(|o| o.name() == result.outcome);
+            let time_ok = result.sim_time_s <= e.within_s;
+            let hits_ok = hits <= u64::from(e.max_collisions);
+            let names: Vec<&str> = scenario.expect_outcomes.iter().map(|o| o.name()).collect();
+            (
+                outcome_ok && time_ok && hits_ok && script_ok,
+                format!(
+                    "expect outcome {} within {} s with at most {} collisions, every step as scripted",
+                    names.join(" or "),
+                    e.within_s,
+                    e.max_collisions
+                ),
+            )
+        }
+    }
+}
+
+/// Repairs in flight (air's `replan_ms` of every path after a goal's
+/// first) and the traffic on this vehicle's keys per second of sim time.
+fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
+    let o = monitor.observed.lock().unwrap_or_else(|p| p.into_inner());
+    let mut repairs = o.repairs_ms.clone();
+    repairs.sort_by(f64::total_cmp);
+    let pick = |q: f64| {
+        (!repairs.is_empty()).then(|| repairs[((repairs.len() - 1) as f64 * q).round() as usize])
+    };
+    let seconds = sim_time_s.max(1e-9);
+    let total: u64 = o.bytes_by_key.values().sum();
+    let per_key: serde_json::Map<String, Value> = o
+        .bytes_by_key
+        .iter()
+        .map(|(k, b)| (k.clone(), json!((*b as f64 / seconds).round())))
+        .collect();
+    json!({
+        "repairs": repairs.len(),
+        "repair_ms_p50": pick(0.5),
+        "repair_ms_max": pick(1.0),
+        "bytes_per_s": (total as f64 / seconds).round(),
+        "bytes_per_s_by_key": per_key,
+    })
+}
+
+/// The `result.json` object of a flight (the contract of ARCHITECTURE.md).
+pub fn result_json(scenario: &Scenario, seed: u64, flight: &Flight) -> Value {
+    let r = &flight.result;
+    let s = &flight.summary;
+    let flew = r.flight_time_s.is_some();
+    let learning = flight.learning.as_ref();
+    let expected = scenario.file.expect.as_ref().map_or(Value::Null, |e| {
+        let outcome: Value = match &e.outcome {
+            rrtqx_common::scenario::OneOrMany::One(o) => json!(o),
+            rrtqx_common::scenario::OneOrMany::Many(v) => json!(v),
+        };
+        json!({ "outcome": outcome, "within_s": e.within_s, "max_collisions": e.max_collisions })
+    });
+    json!({
+        "scenario": scenario.name(),
+        "seed": seed,
+        "outcome": r.outcome,
+        "expected": expected,
+        "pass": flight.pass,
+        "sim_time_s": r.sim_time_s,
+        "wall_s": flight.wall_s,
+        "collisions": s["collisions"],
+        "boundary_violations": s["boundary_violations"],
+        "min_clearance_m": if flew { s["min_clearance_m"].clone() } else { Value::Null },
+        "path_length_m": r.path_length_m,
+        "tracking_rms_m": learning.map(|l| l.tracking_rms_m),
+        "tracking_cost": learning.map(|l| l.tracking_cost),
+        "final_error_m": r.goal_error_m,
+        "replans": flight.link_figures["repairs"],
+        "max_repair_ms": flight.link_figures["repair_ms_max"],
+        "controller_update_us_p50": learning.map(|l| l.update_us_p50),
+        "controller_update_us_p99": learning.map(|l| l.update_us_p99),
+        "link_bytes_per_s": flight.link_figures["bytes_per_s"],
+        "rejections": r.rejections.iter().map(|(step, reason)| json!({ "step": step, "reason": reason.snake() })).collect::<Vec<_>>(),
+    })
+}
+
+/// Where a flight's files go: DIR/<name>-s<seed>.
+pub fn run_dir(out: &Path, scenario: &Scenario, seed: u64) -> PathBuf {
+    out.join(format!("{}-s{seed}", scenario.name()))
+}

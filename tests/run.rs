@@ -1,0 +1,110 @@
+//! `rrtqx-ground run` end to end: two scenarios flown in lockstep two at a
+//! time, their result.json files (the contract of ARCHITECTURE.md), a step
+//! refused as its scenario expects, a shard, and `report` merging them.
+
+mod support;
+
+use std::time::Duration;
+use support::{ground_cmd, repo_path, said, text};
+
+const KEYS: [&str; 20] = [
+    "scenario",
+    "seed",
+    "outcome",
+    "expected",
+    "pass",
+    "sim_time_s",
+    "wall_s",
+    "collisions",
+    "boundary_violations",
+    "min_clearance_m",
+    "path_length_m",
+    "tracking_rms_m",
+    "tracking_cost",
+    "final_error_m",
+    "replans",
+    "max_repair_ms",
+    "controller_update_us_p50",
+    "controller_update_us_p99",
+    "link_bytes_per_s",
+    "rejections",
+];
+
+fn ground(args: &[String]) -> (Option<i32>, serde_json::Value, String) {
+    let o = ground_cmd(args, Duration::from_secs(300));
+    let out = text(&o.stdout);
+    let v = serde_json::from_str(out.trim()).unwrap_or(serde_json::Value::Null);
+    (o.status.code(), v, said(&o))
+}
+
+#[test]
+fn run_flies_scenarios_in_lockstep_and_writes_their_results() {
+    let out = std::env::temp_dir().join(format!("rrtqx-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let lab = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let refused = repo_path("scenarios/goal-in-obstacle.toml").display().to_string();
+    let o = out.display().to_string();
+    let args: Vec<String> = ["run", &lab, &refused, "--jobs", "2", "--json", "--out", &o]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let (code, v, all) = ground(&args);
+    let results = v.as_array().unwrap_or_else(|| panic!("stdout is not one JSON array: {all}"));
+    assert_eq!(code, Some(0), "{all}");
+    assert_eq!(results.len(), 2, "{v}");
+    assert_eq!(results[0]["scenario"], "lab-21-boxes", "in the order given");
+    assert_eq!(results[1]["scenario"], "goal-in-obstacle");
+    for r in results {
+        for k in KEYS {
+            assert!(r.get(k).is_some(), "result lacks {k}: {r}");
+        }
+        assert_eq!(r["pass"], true, "{r}");
+        assert_eq!(r["outcome"], "landed", "{r}");
+        assert_eq!(r["collisions"], 0, "{r}");
+        assert!(r["tracking_cost"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["controller_update_us_p50"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    assert_eq!(
+        results[1]["rejections"],
+        serde_json::json!([{"step": 1, "reason": "goal_in_obstacle"}])
+    );
+    for dir in ["lab-21-boxes-s1", "goal-in-obstacle-s1"] {
+        let file = out.join(dir).join("result.json");
+        let on_disk: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).expect("result.json")).unwrap();
+        assert!(results.contains(&on_disk), "{} differs from stdout", file.display());
+        assert!(out.join(dir).join("air.log").exists() && out.join(dir).join("sim.log").exists());
+    }
+    // report merges the folders back into the same results.
+    let (code, merged, all) = ground(&["report".into(), o.clone(), "--json".into()]);
+    assert_eq!(code, Some(0), "{all}");
+    assert_eq!(merged.as_array().map(|a| a.len()), Some(2), "{merged}");
+
+    // Shard 2 of 2 takes the second run only; a failed expectation exits 1.
+    let strict = out.join("strict.toml");
+    let text = std::fs::read_to_string(repo_path("scenarios/goal-in-obstacle.toml")).unwrap();
+    let unexpected = text.replace("expect_rejected = \"goal_in_obstacle\"\n", "");
+    std::fs::write(&strict, unexpected.replace("name = \"goal-in-obstacle\"", "name = \"strict\""))
+        .unwrap();
+    let shard_out = out.join("shard");
+    let args: Vec<String> = [
+        "run",
+        &lab,
+        &strict.display().to_string(),
+        "--shard",
+        "2/2",
+        "--json",
+        "--out",
+        &shard_out.display().to_string(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let (code, v, all) = ground(&args);
+    let results = v.as_array().unwrap_or_else(|| panic!("{all}"));
+    assert_eq!(results.len(), 1, "{v}");
+    assert_eq!(results[0]["scenario"], "strict");
+    assert_eq!(results[0]["pass"], false, "a refusal the scenario did not expect fails it: {v}");
+    assert_eq!(code, Some(1), "{all}");
+    let _ = std::fs::remove_dir_all(&out);
+}
