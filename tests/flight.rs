@@ -14,7 +14,7 @@ mod support;
 
 use rrtqx_common::geometry::Vec3;
 use rrtqx_common::link::Link;
-use rrtqx_common::msg::{AttitudeThrust, NavStatus, Plan};
+use rrtqx_common::msg::{AttitudeThrust, NavStatus, Plan, TreeQuery, TreeUpdate};
 use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -43,7 +43,7 @@ struct Stack {
     ports: [u16; 2],
     summary: PathBuf,
     watch: StatusWatch,
-    _link: Link,
+    link: Link,
     plans: Arc<Mutex<Vec<(Instant, Plan)>>>,
     setpoints: Arc<Mutex<Option<Instant>>>,
     _subs: Vec<rrtqx_common::link::Subscription>,
@@ -81,7 +81,7 @@ impl Stack {
             ports: [air_port, sim_port],
             summary,
             watch: StatusWatch::new(&link),
-            _link: link,
+            link,
             plans,
             setpoints,
             _subs: subs,
@@ -173,6 +173,14 @@ fn a_sphere_dropped_on_the_path_is_flown_around() {
     // Let the vehicle get going, then drop a sphere on the middle of the
     // first edge of the current path that starts ≥ 1 m ahead of it.
     std::thread::sleep(Duration::from_secs(4));
+    // A viewer that joins late asks for the whole tree (then follows deltas).
+    let keys = stack.link.keys().clone();
+    let whole: TreeUpdate =
+        stack.link.query(&keys.tree(), &TreeQuery, Duration::from_secs(2)).expect("tree query");
+    assert!(whole.full && whole.nodes > 100 && !whole.upserts.is_empty(), "{:?}", whole.nodes);
+    let ids: std::collections::BTreeSet<u32> = whole.upserts.iter().map(|u| u.0).collect();
+    assert_eq!(ids.len(), whole.upserts.len(), "one edge per child node");
+    assert!(whole.upserts.len() <= 2_100, "decimated: {} edges", whole.upserts.len());
     let s = stack.status().expect("status");
     let p_vehicle = Vec3::from(s.position);
     let plan = lock(&stack.plans).last().expect("a plan").1.clone();

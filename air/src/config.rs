@@ -26,13 +26,15 @@ pub struct RateParams {
     pub status_hz: f64,
     /// Decimated tree snapshots (≤ 2 Hz by design).
     pub tree_hz: f64,
-    /// Learning telemetry.
+    /// Learning diagnostics (`learning`).
     pub learning_hz: f64,
+    /// Every learned weight (`learning/weights`), at most 1 Hz.
+    pub weights_hz: f64,
 }
 
 impl Default for RateParams {
     fn default() -> Self {
-        RateParams { status_hz: 10.0, tree_hz: 2.0, learning_hz: 25.0 }
+        RateParams { status_hz: 10.0, tree_hz: 2.0, learning_hz: 25.0, weights_hz: 1.0 }
     }
 }
 
@@ -127,6 +129,7 @@ impl AirConfig {
             ("rates.status_hz", r.status_hz, 100.0),
             ("rates.tree_hz", r.tree_hz, 2.0),
             ("rates.learning_hz", r.learning_hz, 1000.0),
+            ("rates.weights_hz", r.weights_hz, 1.0),
         ] {
             if !(v.is_finite() && v > 0.0 && v <= max) {
                 return Err(format!("{name} must be in (0, {max}], got {v}"));

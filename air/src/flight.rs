@@ -16,8 +16,8 @@ use crate::vehicle::VehicleEvent;
 use nalgebra::{Quaternion, UnitQuaternion};
 use rrtqx_common::geometry::Vec3;
 use rrtqx_common::msg::{
-    AttitudeThrust, Health, LearningStatus, Mode, NavReply, NavRequest, NavStatus, RejectReason,
-    VehicleCommand, VehicleState,
+    AttitudeThrust, Health, LearningStatus, LearningWeights, Mode, NavReply, NavRequest, NavStatus,
+    RejectReason, VehicleCommand, VehicleState,
 };
 
 /// What one vehicle state produced.
@@ -372,17 +372,15 @@ impl FlightCore {
     /// The learning controller's last update, for telemetry.
     pub fn learning_status(&self) -> Option<LearningStatus> {
         let s = self.status?;
+        let p_ref = self.tracker.reference().map_or([0.0; 3], |r| r.p_world.into());
         Some(LearningStatus {
             stamp_s: s.t,
             q_hat: s.q_hat,
             x_bar: s.xbar.into(),
             u: s.u_world.into(),
-            w_c: s.w_c.iter().copied().collect(),
-            w_a: s
-                .w_a
-                .iter()
-                .flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>())
-                .collect(),
+            p_ref,
+            critic_norm: s.w_c.norm(),
+            actor_norm: s.w_a.iter().map(|m| m.norm_squared()).sum::<f64>().sqrt(),
             e_c1: s.e_c1,
             e_c2: s.e_c2,
             e_a: s.e_a.into(),
@@ -392,6 +390,20 @@ impl FlightCore {
             tracked_s: self.figures.tracked_s,
             update_us_p50: 0.0,
             update_us_p99: 0.0,
+        })
+    }
+
+    /// Every learned weight, for the (at most 1 Hz) weights telemetry.
+    pub fn learning_weights(&self) -> Option<LearningWeights> {
+        let s = self.status?;
+        Some(LearningWeights {
+            stamp_s: s.t,
+            w_c: s.w_c.iter().copied().collect(),
+            w_a: s
+                .w_a
+                .iter()
+                .flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>())
+                .collect(),
         })
     }
 }

@@ -13,4 +13,5 @@ pub mod navigator;
 pub mod planner;
 pub mod replan;
 pub mod tracking_figures;
+pub mod tree_view;
 pub mod vehicle;

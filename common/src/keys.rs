@@ -80,6 +80,9 @@ impl Keys {
     pub fn learning(&self) -> String {
         self.key("learning")
     }
+    pub fn learning_weights(&self) -> String {
+        self.key("learning/weights")
+    }
     /// Every key of this vehicle (`rrtqx/<id>/**`), for traffic accounting.
     pub fn all(&self) -> String {
         self.key("**")

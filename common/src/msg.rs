@@ -102,8 +102,10 @@ fn tag_name(tag: u8) -> String {
         VehicleCommand::TAG => VehicleCommand::NAME,
         NavStatus::TAG => NavStatus::NAME,
         Plan::TAG => Plan::NAME,
-        TreeSnapshot::TAG => TreeSnapshot::NAME,
+        TreeUpdate::TAG => TreeUpdate::NAME,
+        TreeQuery::TAG => TreeQuery::NAME,
         LearningStatus::TAG => LearningStatus::NAME,
+        LearningWeights::TAG => LearningWeights::NAME,
         MapQuery::TAG => MapQuery::NAME,
         _ => return format!("unknown type tag {tag}"),
     };
@@ -489,17 +491,33 @@ impl Message for Plan {
     }
 }
 
-/// Decimated tree edges for the viewer (`tree`, ≤ 2 Hz); f32 keeps it small.
+/// The RRTˣ tree for the viewer (`tree`, ≤ 2 Hz): a stable decimated
+/// selection of its edges, keyed by child node id, as deltas since the last
+/// message. `full` replaces everything before it (a new goal, or the reply
+/// of the `tree` queryable). f32 keeps it small.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TreeSnapshot {
+pub struct TreeUpdate {
     pub stamp_s: f64,
     pub nodes: u32,
-    pub edges: Vec<[[f32; 3]; 2]>,
+    pub full: bool,
+    /// Edges added or changed: (child node id, [child, parent] positions).
+    pub upserts: Vec<(u32, [[f32; 3]; 2])>,
+    /// Child node ids whose edge is gone.
+    pub removed: Vec<u32>,
 }
 
-impl Message for TreeSnapshot {
+impl Message for TreeUpdate {
     const TAG: u8 = 11;
-    const NAME: &'static str = "TreeSnapshot";
+    const NAME: &'static str = "TreeUpdate";
+}
+
+/// A question for the `tree` queryable: the whole tree now.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TreeQuery;
+
+impl Message for TreeQuery {
+    const TAG: u8 = 15;
+    const NAME: &'static str = "TreeQuery";
 }
 
 /// The learning controller's internals (`learning`).
@@ -509,10 +527,11 @@ pub struct LearningStatus {
     pub q_hat: f64,
     pub x_bar: [f64; 6],
     pub u: [f64; 3],
-    /// Critic weights: 45 per time-basis function, basis by basis.
-    pub w_c: Vec<f64>,
-    /// Actor weights: a 6×3 matrix (row-major) per time-basis function.
-    pub w_a: Vec<f64>,
+    /// The reference p_r being tracked (the current waypoint).
+    pub p_ref: [f64; 3],
+    /// ‖Ŵ_c‖ and ‖Ŵ_a‖ (Frobenius, every time-basis node).
+    pub critic_norm: f64,
+    pub actor_norm: f64,
     pub e_c1: f64,
     pub e_c2: f64,
     pub e_a: [f64; 3],
@@ -531,6 +550,22 @@ pub struct LearningStatus {
 impl Message for LearningStatus {
     const TAG: u8 = 12;
     const NAME: &'static str = "LearningStatus";
+}
+
+/// Every learned weight (`learning/weights`, at most 1 Hz): the diagnostics
+/// of [`LearningStatus`] are what flies at the telemetry rate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LearningWeights {
+    pub stamp_s: f64,
+    /// Critic weights: 45 per time-basis function, basis by basis.
+    pub w_c: Vec<f64>,
+    /// Actor weights: a 6×3 matrix (row-major) per time-basis function.
+    pub w_a: Vec<f64>,
+}
+
+impl Message for LearningWeights {
+    const TAG: u8 = 14;
+    const NAME: &'static str = "LearningWeights";
 }
 
 /// Shapes travel inside obstacles; keep the type reachable from here.

@@ -18,7 +18,8 @@ fn decode_all(bytes: &[u8]) -> usize {
         decode::<VehicleCommand>(bytes).is_ok(),
         decode::<NavStatus>(bytes).is_ok(),
         decode::<Plan>(bytes).is_ok(),
-        decode::<TreeSnapshot>(bytes).is_ok(),
+        decode::<TreeUpdate>(bytes).is_ok(),
+        decode::<TreeQuery>(bytes).is_ok(),
         decode::<LearningStatus>(bytes).is_ok(),
         decode::<MapQuery>(bytes).is_ok(),
     ]

@@ -25,25 +25,34 @@ fn bin_dir() -> Result<PathBuf> {
 }
 
 /// Path of a sibling binary. Under `cargo run` (CARGO is set) the siblings
-/// are built first, in the same profile, so the demo never runs stale ones;
-/// `RRTQX_NO_BUILD=1` (the end-to-end tests, which cargo already built)
-/// skips that.
+/// are built first, once per process and in the same profile, so the demo
+/// never runs stale ones — with cargo's progress on stderr, since the first
+/// build takes minutes; `RRTQX_NO_BUILD=1` (the end-to-end tests, which
+/// cargo already built) skips that.
 pub fn sibling(name: &str) -> Result<PathBuf> {
+    static BUILT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     let dir = bin_dir()?;
     let no_build = std::env::var_os("RRTQX_NO_BUILD").is_some_and(|v| !v.is_empty() && v != "0");
     if let (Ok(cargo), false) = (std::env::var("CARGO"), no_build) {
-        let release = dir.file_name().is_some_and(|d| d == "release");
-        let mut cmd = Command::new(cargo);
-        cmd.args(["build", "--quiet", "-p", "rrtqx-sim", "-p", "rrtqx-air", "--bins"]);
-        if release {
-            cmd.arg("--release");
-        }
-        if let Ok(manifest) = std::env::var("CARGO_MANIFEST_DIR") {
-            cmd.current_dir(Path::new(&manifest).join(".."));
-        }
-        let status = cmd.status().context("building rrtqx-sim and rrtqx-air")?;
-        if !status.success() {
-            bail!("building rrtqx-sim and rrtqx-air failed");
+        let built = BUILT.get_or_init(|| {
+            let release = dir.file_name().is_some_and(|d| d == "release");
+            let mut cmd = Command::new(cargo);
+            cmd.args(["build", "-p", "rrtqx-sim", "-p", "rrtqx-air", "--bins"]);
+            if release {
+                cmd.arg("--release");
+            }
+            if let Ok(manifest) = std::env::var("CARGO_MANIFEST_DIR") {
+                cmd.current_dir(Path::new(&manifest).join(".."));
+            }
+            eprintln!("rrtqx-ground: building rrtqx-sim and rrtqx-air (minutes the first time)");
+            match cmd.stdout(Stdio::null()).status() {
+                Ok(s) if s.success() => Ok(()),
+                Ok(s) => Err(format!("building rrtqx-sim and rrtqx-air failed ({s})")),
+                Err(e) => Err(format!("building rrtqx-sim and rrtqx-air: {e}")),
+            }
+        });
+        if let Err(e) = built {
+            bail!("{e}");
         }
     }
     let path = dir.join(name);

@@ -8,7 +8,8 @@
 //!   budget) → accepted / rejected with the reason;
 //! - `map/edit`, `map/tracked`, measured path deviation → map → RRTˣ events;
 //! - `status` at 10 Hz, `plan` on change, `tree` ≤ 2 Hz, `learning`
-//!   decimated, `map/state` on change and on query; liveliness `alive/air`.
+//!   diagnostics decimated, every weight on `learning/weights` ≤ 1 Hz,
+//!   `map/state` on change and on query; liveliness `alive/air`.
 
 mod planner_thread;
 mod update_times;
@@ -27,8 +28,8 @@ use rrtqx_common::geometry::Vec3;
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, Publisher, Qos};
 use rrtqx_common::msg::{
-    Health, LearningStatus, MapEdit, MapQuery, MapSnapshot, NavReply, NavRequest, NavStatus, Plan,
-    RejectReason, TrackedObstacles, TreeSnapshot, VehicleState,
+    Health, LearningStatus, LearningWeights, MapEdit, MapQuery, MapSnapshot, NavReply, NavRequest,
+    NavStatus, Plan, RejectReason, TrackedObstacles, TreeQuery, TreeUpdate, VehicleState,
 };
 use rrtqx_common::scenario::Scenario;
 use std::path::PathBuf;
@@ -73,7 +74,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 struct Telemetry {
     plan: Publisher<Plan>,
-    tree: Publisher<TreeSnapshot>,
+    tree: Publisher<TreeUpdate>,
     core: Shared<FlightCore>,
     epoch: Instant,
 }
@@ -95,13 +96,9 @@ impl PlannerSink for Telemetry {
             tracing::warn!(error = %e, "could not publish the plan");
         }
     }
-    fn tree(&self, edges: Vec<[[f32; 3]; 2]>, nodes: usize) {
-        let m = TreeSnapshot {
-            stamp_s: self.epoch.elapsed().as_secs_f64(),
-            nodes: nodes as u32,
-            edges,
-        };
-        let _ = self.tree.put(&m);
+    fn tree(&self, mut update: TreeUpdate) {
+        update.stamp_s = self.epoch.elapsed().as_secs_f64();
+        let _ = self.tree.put(&update);
     }
 }
 
@@ -188,6 +185,32 @@ pub fn run(args: FlyArgs) -> Result<()> {
         )?
     };
 
+    // A viewer asks for the whole tree (it then follows the deltas).
+    let _tree_service = {
+        let tx = Mutex::new(planner_tx.clone());
+        let empty = || TreeUpdate {
+            stamp_s: 0.0,
+            nodes: 0,
+            full: true,
+            upserts: Vec::new(),
+            removed: Vec::new(),
+        };
+        link.serve::<TreeQuery, TreeUpdate, _, _>(
+            &keys.tree(),
+            move |_| {
+                let (reply_tx, reply_rx) = mpsc::sync_channel(1);
+                if lock(&tx).send(PlannerMsg::TreeRequest { reply: reply_tx }).is_err() {
+                    return empty();
+                }
+                let mut whole =
+                    reply_rx.recv_timeout(Duration::from_secs(1)).unwrap_or_else(|_| empty());
+                whole.stamp_s = epoch.elapsed().as_secs_f64();
+                whole
+            },
+            move |_| empty(),
+        )?
+    };
+
     // Operator requests.
     let goal_wait = Duration::from_secs_f64(config.planner.goal_budget_ms / 1000.0 + 2.0);
     let _nav_service = {
@@ -259,6 +282,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
     };
     let learning_pub: Publisher<LearningStatus> =
         link.publisher(&keys.learning(), Qos::Telemetry)?;
+    let weights_pub: Publisher<LearningWeights> =
+        link.publisher(&keys.learning_weights(), Qos::Telemetry)?;
     let vehicle_link = Arc::new(AtomicBool::new(false));
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -297,7 +322,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
     tracing::info!(vehicle = keys.vehicle_id(), backend = vehicle.name(), map = %map_path.display(), "rrtqx-air running");
     let lost_after = Duration::from_secs_f64(config.failsafe.vehicle_lost_s);
     let learning_every = Duration::from_secs_f64(1.0 / config.rates.learning_hz);
+    let weights_every = Duration::from_secs_f64(1.0 / config.rates.weights_hz);
     let mut last_learning = Instant::now();
+    let mut last_weights = Instant::now();
     let mut last_robot = Instant::now();
     let mut last_expire = Instant::now();
     let mut update_times = update_times::UpdateTimes::new();
@@ -347,6 +374,12 @@ pub fn run(args: FlyArgs) -> Result<()> {
                         let _ = learning_pub.put(&l);
                     }
                 }
+                if last_weights.elapsed() >= weights_every {
+                    last_weights = Instant::now();
+                    if let Some(w) = lock(&core).learning_weights() {
+                        let _ = weights_pub.put(&w);
+                    }
+                }
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 if vehicle_link.swap(false, Ordering::SeqCst) {
@@ -369,7 +402,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     tracing::info!(figures = vehicle.figures(), "rrtqx-air stopping");
     // Every sender to the planner thread goes before joining it.
     drop(planner_tx);
-    drop((_nav_service, _edit_sub, _tracked_sub));
+    drop((_nav_service, _tree_service, _edit_sub, _tracked_sub));
     let _ = status_thread.join();
     let _ = planner.join();
     link.close().context("closing the Zenoh session")?;

@@ -9,7 +9,9 @@ use rrtqx_air::config::PlannerParams;
 use rrtqx_air::mapping::{MapEvent, ObstacleMap};
 use rrtqx_air::planner::{PlannedPath, Rrtx, StepProgress};
 use rrtqx_air::replan::{decide, Switch};
+use rrtqx_air::tree_view::TreeView;
 use rrtqx_common::geometry::{Obstacle, Vec3};
+use rrtqx_common::msg::TreeUpdate;
 use std::collections::BTreeMap;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
 use std::sync::{Arc, Mutex};
@@ -29,14 +31,18 @@ pub enum PlannerMsg {
     Robot(Vec3),
     /// Navigation ended: drop the tree.
     Stop,
+    /// A viewer asks for the whole (decimated) tree now.
+    TreeRequest {
+        reply: SyncSender<TreeUpdate>,
+    },
 }
 
 /// What the planner thread reports.
 pub trait PlannerSink: Send {
     /// The path changed (`None`: no path); `replan_ms` since the event.
     fn path_changed(&self, path: Option<&PlannedPath>, goal: Vec3, nodes: usize, replan_ms: f64);
-    /// A decimated view of the tree.
-    fn tree(&self, edges: Vec<[[f32; 3]; 2]>, nodes: usize);
+    /// The viewer's tree: a delta, or a full snapshot after a new goal.
+    fn tree(&self, update: TreeUpdate);
 }
 
 struct Tree {
@@ -59,6 +65,8 @@ pub fn run(
     let mut tree: Option<Tree> = None;
     let tree_period = Duration::from_secs_f64(1.0 / tree_hz);
     let mut last_tree = Instant::now();
+    let stride = (params.max_nodes / params.tree_snapshot_edges.max(1)).max(1);
+    let mut view = TreeView::new(u32::try_from(stride).unwrap_or(u32::MAX));
     let step = Duration::from_secs_f64(params.step_budget_ms / 1000.0);
     loop {
         // Work to do: drain without waiting; idle: wait for a message.
@@ -81,6 +89,7 @@ pub fn run(
                 let (new_tree, answer) = plan_new(&params, &map, start, goal);
                 if let Some(t) = new_tree {
                     tree = Some(t);
+                    view.reset();
                 }
                 let _ = reply.send(answer);
                 continue;
@@ -101,6 +110,23 @@ pub fn run(
             }
             Some(PlannerMsg::Stop) => {
                 tree = None;
+                view.reset();
+                continue;
+            }
+            Some(PlannerMsg::TreeRequest { reply }) => {
+                let whole = match &tree {
+                    Some(t) => {
+                        view.snapshot(0.0, t.rrtx.node_count(), t.rrtx.tree_edges_with_ids())
+                    }
+                    None => TreeUpdate {
+                        stamp_s: 0.0,
+                        nodes: 0,
+                        full: true,
+                        upserts: Vec::new(),
+                        removed: Vec::new(),
+                    },
+                };
+                let _ = reply.send(whole);
                 continue;
             }
             None => {}
@@ -154,14 +180,9 @@ pub fn run(
         if last_tree.elapsed() >= tree_period {
             last_tree = Instant::now();
             let n = t.rrtx.node_count();
-            let stride = (n / params.tree_snapshot_edges.max(1)).max(1);
-            let edges = t
-                .rrtx
-                .tree_edges()
-                .step_by(stride)
-                .map(|(a, b)| [a.map(|x| x as f32).into(), b.map(|x| x as f32).into()])
-                .collect();
-            sink.tree(edges, n);
+            if let Some(update) = view.update(0.0, n, t.rrtx.tree_edges_with_ids()) {
+                sink.tree(update);
+            }
         }
     }
 }

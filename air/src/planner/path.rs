@@ -96,6 +96,17 @@ impl Rrtx {
             .map(|(n, c)| (n.p_world, g.get(c.parent).p_world))
     }
 
+    /// Every tree edge with its node ids: (child, parent, positions).
+    pub fn tree_edges_with_ids(&self) -> impl Iterator<Item = (u32, u32, Vec3, Vec3)> + '_ {
+        let g = &self.graph;
+        g.nodes
+            .iter()
+            .zip(&g.costs)
+            .enumerate()
+            .filter(|(_, (_, c))| c.parent != NONE)
+            .map(|(i, (n, c))| (i as u32, c.parent, n.p_world, g.get(c.parent).p_world))
+    }
+
     /// The goal node's id (the root).
     pub fn goal_node(&self) -> u32 {
         self.goal
