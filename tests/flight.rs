@@ -180,15 +180,21 @@ fn a_sphere_dropped_on_the_path_is_flown_around() {
     assert!(whole.full && whole.nodes > 100 && !whole.upserts.is_empty(), "{:?}", whole.nodes);
     let ids: std::collections::BTreeSet<u32> = whole.upserts.iter().map(|u| u.0).collect();
     assert_eq!(ids.len(), whole.upserts.len(), "one edge per child node");
-    assert!(whole.upserts.len() <= 2_100, "decimated: {} edges", whole.upserts.len());
+    // Every 10th node (max_nodes 20 000 / tree_snapshot_edges 2 000).
+    let shown = whole.upserts.len() as u32;
+    assert!(shown <= whole.nodes / 10 + 1, "decimated: {shown} edges of {} nodes", whole.nodes);
+    assert!(whole.upserts.iter().all(|u| u.0 % 10 == 0), "a stable selection by node id");
     let s = stack.status().expect("status");
     let p_vehicle = Vec3::from(s.position);
     let plan = lock(&stack.plans).last().expect("a plan").1.clone();
     let wps: Vec<Vec3> = plan.waypoints.iter().map(|w| Vec3::from(*w)).collect();
-    let drop = wps
+    // Only edges still ahead (from the waypoint being flown to), far enough
+    // that the vehicle is not already at the sphere when air repairs.
+    let ahead = &wps[(s.waypoint_index as usize).saturating_sub(1).min(wps.len() - 1)..];
+    let drop = ahead
         .windows(2)
         .map(|w| (w[0] + w[1]) * 0.5)
-        .find(|m| (m - p_vehicle).norm() > 1.0 && (m - Vec3::from(GOAL)).norm() > 0.8)
+        .find(|m| (m - p_vehicle).norm() > 1.5 && (m - Vec3::from(GOAL)).norm() > 0.8)
         .expect("an edge ahead of the vehicle");
     let radius = 0.12;
     let dropped_at = Instant::now();
