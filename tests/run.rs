@@ -108,3 +108,47 @@ fn run_flies_scenarios_in_lockstep_and_writes_their_results() {
     assert_eq!(code, Some(1), "{all}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A result without what may differ between machines: the wall clock and
+/// the `_us` timings.
+fn decided(mut r: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = r.as_object_mut() {
+        o.retain(|k, _| k != "wall_s" && !k.ends_with("_us") && !k.contains("_us_"));
+    }
+    r
+}
+
+#[test]
+fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
+    // A crate dropped on the path (a repair in flight) and a tracked sphere
+    // crossing (sensed obstacles on their own key): what each flight
+    // decides must not depend on how many run at once.
+    let out = std::env::temp_dir().join(format!("rrtqx-det-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scenarios = ["scenarios/lab-box-drop.toml", "scenarios/lab-crossing.toml"]
+        .map(|s| repo_path(s).display().to_string());
+    let mut runs = Vec::new();
+    for jobs in ["1", "2"] {
+        let dir = out.join(format!("jobs{jobs}")).display().to_string();
+        let mut args: Vec<String> = vec!["run".into()];
+        args.extend(scenarios.iter().cloned());
+        args.extend(["--jobs", jobs, "--json", "--out", &dir].map(String::from));
+        let (code, v, all) = ground(&args);
+        assert_eq!(code, Some(0), "--jobs {jobs}: {all}");
+        let results = v.as_array().unwrap_or_else(|| panic!("{all}")).clone();
+        assert_eq!(results.len(), 2, "{v}");
+        runs.push(results.into_iter().map(decided).collect::<Vec<_>>());
+    }
+    for (one, two) in runs[0].iter().zip(&runs[1]) {
+        let differ: Vec<String> = one
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, v)| two.get(k.as_str()) != Some(v))
+            .map(|(k, v)| format!("{k}: {v} vs {}", two[k.as_str()]))
+            .collect();
+        assert!(differ.is_empty(), "{} decided differently: {differ:?}", one["scenario"]);
+        assert!(one["replans"].as_u64().unwrap() >= 1, "no repair in flight: {one}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -55,6 +55,16 @@ pub struct PlannerParams {
     /// A still-free path being flown is replaced only by one shorter by this
     /// fraction of what remains of it (no dithering between near-equal routes).
     pub switch_improvement: f64,
+    /// In lockstep (`--lockstep`) the planner runs between vehicle states
+    /// on counted work instead of wall-clock budgets, so a run decides the
+    /// same on any machine: this many samples per vehicle state.
+    pub lockstep_iterations_per_state: usize,
+    /// In lockstep, a goto is rejected when no first path comes within this
+    /// many samples (the wall-clock `goal_budget_ms` in real time).
+    pub lockstep_goal_iterations: usize,
+    /// In lockstep, samples spent improving a first path before it is
+    /// answered (200 ms of growth in real time).
+    pub lockstep_improve_iterations: usize,
     /// RRTˣ tuning.
     pub rrtx: PlannerConfig,
 }
@@ -68,6 +78,9 @@ impl Default for PlannerParams {
             tree_snapshot_edges: 2_000,
             seed: 1,
             switch_improvement: 0.1,
+            lockstep_iterations_per_state: 32,
+            lockstep_goal_iterations: 60_000,
+            lockstep_improve_iterations: 4_000,
             rrtx: PlannerConfig::default(),
         }
     }
@@ -151,6 +164,12 @@ impl AirConfig {
                 "planner.switch_improvement must be in [0, 1), got {}",
                 p.switch_improvement
             ));
+        }
+        if p.lockstep_iterations_per_state == 0 || p.lockstep_goal_iterations == 0 {
+            return Err(
+                "planner.lockstep_iterations_per_state and planner.lockstep_goal_iterations must be positive"
+                    .into(),
+            );
         }
         if p.max_nodes < 2 {
             return Err(format!("planner.max_nodes must be at least 2, got {}", p.max_nodes));

@@ -83,6 +83,10 @@ impl Keys {
     pub fn learning_weights(&self) -> String {
         self.key("learning/weights")
     }
+    /// Ground → air: [`Release`](crate::msg::Release) of a held status.
+    pub fn pace(&self) -> String {
+        self.key("pace")
+    }
     /// Every key of this vehicle (`rrtqx/<id>/**`), for traffic accounting.
     pub fn all(&self) -> String {
         self.key("**")

@@ -38,6 +38,11 @@ pub struct LinkArgs {
     /// Vehicle id: every key is under rrtqx/<vehicle-id>/.
     #[arg(long, value_name = "ID", default_value = "uav1")]
     pub vehicle_id: String,
+    /// Never drop a message when a queue is full: publishers block instead.
+    /// Lockstep runs turn it on (a dropped status or state would change
+    /// what a run reports); real-time flights keep dropping stale control.
+    #[arg(long)]
+    pub lossless: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -65,8 +70,12 @@ fn zerr(e: zenoh::Error) -> LinkError {
 pub enum Qos {
     /// vehicle/state, vehicle/setpoint: RealTime, express, drop when congested.
     Control,
-    /// nav, map/edit, map/state, vehicle/command: InteractiveHigh, never dropped.
+    /// nav, map/edit, map/state, pace: InteractiveHigh, never dropped.
     Command,
+    /// vehicle/command: RealTime and express like the set-points, so a
+    /// command sent before a set-point is never overtaken by it (lockstep
+    /// applies both at the same state), and never dropped.
+    VehicleCommand,
     /// status, plan: Data, dropped when congested.
     Status,
     /// tree, learning, tracked visuals: DataLow, dropped when congested.
@@ -76,7 +85,7 @@ pub enum Qos {
 impl Qos {
     fn priority(self) -> Priority {
         match self {
-            Qos::Control => Priority::RealTime,
+            Qos::Control | Qos::VehicleCommand => Priority::RealTime,
             Qos::Command => Priority::InteractiveHigh,
             Qos::Status => Priority::Data,
             Qos::Telemetry => Priority::DataLow,
@@ -84,7 +93,7 @@ impl Qos {
     }
     fn congestion(self) -> CongestionControl {
         match self {
-            Qos::Command => CongestionControl::Block,
+            Qos::Command | Qos::VehicleCommand => CongestionControl::Block,
             _ => CongestionControl::Drop,
         }
     }
@@ -156,6 +165,7 @@ pub struct Link {
     session: zenoh::Session,
     keys: Keys,
     stats: Arc<DecodeStats>,
+    lossless: bool,
 }
 
 /// A declared subscriber; dropping it undeclares.
@@ -193,7 +203,7 @@ impl Link {
     pub fn open(args: &LinkArgs) -> Result<Link, LinkError> {
         let keys = Keys::new(&args.vehicle_id)?;
         let session = zenoh::open(config(args)?).wait().map_err(zerr)?;
-        Ok(Link { session, keys, stats: Arc::new(DecodeStats::default()) })
+        Ok(Link { session, keys, stats: Arc::new(DecodeStats::default()), lossless: args.lossless })
     }
 
     pub fn keys(&self) -> &Keys {
@@ -211,8 +221,12 @@ impl Link {
             .session
             .declare_publisher(key.to_string())
             .priority(qos.priority())
-            .congestion_control(qos.congestion())
-            .express(qos == Qos::Control)
+            .congestion_control(if self.lossless {
+                CongestionControl::Block
+            } else {
+                qos.congestion()
+            })
+            .express(matches!(qos, Qos::Control | Qos::VehicleCommand))
             .wait()
             .map_err(zerr)?;
         Ok(Publisher { inner, _m: PhantomData })

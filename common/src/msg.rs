@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever any message's encoding changes.
-pub const FORMAT_VERSION: u8 = 2;
+pub const FORMAT_VERSION: u8 = 3;
 
 /// Why a payload did not decode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -107,6 +107,7 @@ fn tag_name(tag: u8) -> String {
         LearningStatus::TAG => LearningStatus::NAME,
         LearningWeights::TAG => LearningWeights::NAME,
         MapQuery::TAG => MapQuery::NAME,
+        Release::TAG => Release::NAME,
         _ => return format!("unknown type tag {tag}"),
     };
     name.to_string()
@@ -357,6 +358,25 @@ impl Message for TrackedObstacles {
     }
 }
 
+/// Ground paces a deterministic run (`pace`): air, started with `--paced`,
+/// holds its answer to the vehicle state of every status it publishes until
+/// ground releases that status — so what ground does about a status lands
+/// between the same two vehicle states whatever the machine's speed. A
+/// release older than the held status asks air to publish it again.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Release {
+    /// The `stamp_s` of the status ground is done with.
+    pub stamp_s: f64,
+}
+
+impl Message for Release {
+    const TAG: u8 = 16;
+    const NAME: &'static str = "Release";
+    fn validate(&self) -> Result<(), DecodeError> {
+        Check(Self::NAME).finite("stamp_s", &[self.stamp_s])
+    }
+}
+
 /// A question for the `map/state` queryable.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapQuery;
@@ -477,7 +497,12 @@ pub struct Plan {
     pub waypoints: Vec<[f64; 3]>,
     pub cost: Option<f64>,
     pub tree_nodes: u32,
+    /// From the map event to this path, on the vehicle's clock (in lockstep
+    /// the world waits for the planner, so a repair settled between two
+    /// states takes 0 ms here).
     pub replan_ms: f64,
+    /// The planner's own compute for this path, on air's wall clock.
+    pub compute_us: f64,
 }
 
 impl Message for Plan {
@@ -485,7 +510,7 @@ impl Message for Plan {
     const NAME: &'static str = "Plan";
     fn validate(&self) -> Result<(), DecodeError> {
         let c = Check(Self::NAME);
-        c.finite("stamp_s", &[self.stamp_s, self.replan_ms])?;
+        c.finite("stamp_s", &[self.stamp_s, self.replan_ms, self.compute_us])?;
         c.finite("goal", &self.goal)?;
         self.waypoints.iter().try_for_each(|w| c.finite("waypoints", w))
     }

@@ -7,7 +7,8 @@ use crate::procs::{free_port, free_udp_port, Proc};
 use crate::script::{self, Monitor, RunResult};
 use anyhow::{Context, Result};
 use rrtqx_common::keys::Role;
-use rrtqx_common::link::{loopback, Link, LinkArgs};
+use rrtqx_common::link::{loopback, Link, LinkArgs, Publisher, Qos};
+use rrtqx_common::msg::Release;
 use rrtqx_common::scenario::Scenario;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -83,7 +84,7 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         "--connect".into(),
         loopback(sim_port),
     ]);
-    air_args.extend(["--vehicle-id".into(), vid.into()]);
+    air_args.extend(["--vehicle-id".into(), vid.into(), "--seed".into(), setup.seed.to_string()]);
     if let Some(c) = &setup.air_config {
         air_args.extend(["--config".into(), c.display().to_string()]);
     }
@@ -93,7 +94,10 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         air_args.extend(["--vehicle".into(), format!("mavlink:udpin:{mav}")]);
     }
     if setup.lockstep {
+        // Deterministic: the sim steps only on air's answers, air plans on
+        // counted samples and holds each status until the script is done.
         sim_args.push("--lockstep".into());
+        air_args.extend(["--lockstep".into(), "--paced".into()]);
     }
     let mut sim = Proc::spawn("rrtqx-sim", &setup.sim_bin, &sim_args, Some(&work.join("sim.log")))?;
     let mut air = Proc::spawn("rrtqx-air", &setup.air_bin, &air_args, Some(&work.join("air.log")))?;
@@ -101,13 +105,18 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
     let link = Link::open(&LinkArgs {
         connect: vec![loopback(air_port), loopback(sim_port)],
         vehicle_id: vid.into(),
+        lossless: setup.lockstep,
         ..Default::default()
     })
     .context("opening the ground's Zenoh session")?;
     let _alive = link.declare_alive(Role::Ground)?;
     let monitor = Monitor::new(&link)?;
 
+    // Paced, air holds its first status for us; if it went out before this
+    // session heard it, an older release asks for it again.
+    let ask_again: Publisher<Release> = link.publisher(&link.keys().pace(), Qos::Command)?;
     let ready = Instant::now();
+    let mut asked = Instant::now();
     loop {
         if stop.load(Ordering::SeqCst) {
             anyhow::bail!("interrupted");
@@ -120,6 +129,10 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
                 anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
             }
         }
+        if setup.lockstep && asked.elapsed() > Duration::from_secs(1) {
+            asked = Instant::now();
+            let _ = ask_again.put(&Release { stamp_s: -1.0 });
+        }
         if ready.elapsed() > Duration::from_secs(30) {
             anyhow::bail!(
                 "air did not report a vehicle link within 30 s; logs in {}",
@@ -129,7 +142,13 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         std::thread::sleep(Duration::from_millis(50));
     }
     let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
-    let result = script::run(&link, &monitor, scenario, within_s, stop);
+    let result = script::run(&link, &monitor, scenario, within_s, setup.lockstep, stop);
+    if setup.lockstep {
+        // Air now holds its last status, so nothing new goes out; let what
+        // it sent before (on lower priorities than the status) arrive, so
+        // the figures read below are the same on every run.
+        std::thread::sleep(Duration::from_millis(300));
+    }
     air.stop(Duration::from_secs(5));
     sim.stop(Duration::from_secs(5));
     let summary: Value = std::fs::read_to_string(&summary_path)
@@ -190,11 +209,12 @@ fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
     let o = monitor.observed.lock().unwrap_or_else(|p| p.into_inner());
     let mut repairs = o.repairs_ms.clone();
     repairs.sort_by(f64::total_cmp);
+    let compute_max = o.repairs_compute_us.iter().copied().reduce(f64::max);
     let pick = |q: f64| {
         (!repairs.is_empty()).then(|| repairs[((repairs.len() - 1) as f64 * q).round() as usize])
     };
     let seconds = sim_time_s.max(1e-9);
-    let total: u64 = o.bytes_by_key.values().sum();
+    let total = o.bytes_by_key.values().sum::<u64>().saturating_sub(o.repeated_status_bytes);
     let per_key: serde_json::Map<String, Value> = o
         .bytes_by_key
         .iter()
@@ -204,6 +224,7 @@ fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
         "repairs": repairs.len(),
         "repair_ms_p50": pick(0.5),
         "repair_ms_max": pick(1.0),
+        "repair_compute_us_max": compute_max,
         "bytes_per_s": (total as f64 / seconds).round(),
         "bytes_per_s_by_key": per_key,
     })
@@ -239,11 +260,29 @@ pub fn result_json(scenario: &Scenario, seed: u64, flight: &Flight) -> Value {
         "final_error_m": r.goal_error_m,
         "replans": flight.link_figures["repairs"],
         "max_repair_ms": flight.link_figures["repair_ms_max"],
+        "max_repair_compute_us": flight.link_figures["repair_compute_us_max"],
         "controller_update_us_p50": learning.map(|l| l.update_us_p50),
         "controller_update_us_p99": learning.map(|l| l.update_us_p99),
         "link_bytes_per_s": flight.link_figures["bytes_per_s"],
         "rejections": r.rejections.iter().map(|(step, reason)| json!({ "step": step, "reason": reason.snake() })).collect::<Vec<_>>(),
     })
+}
+
+/// The script's events, what went against it, and the verdict, as text
+/// (`events.txt` in a run's folder).
+pub fn events_text(flight: &Flight) -> String {
+    let r = &flight.result;
+    let mut out = String::new();
+    for e in &r.events {
+        out.push_str(e);
+        out.push('\n');
+    }
+    for u in &r.unexpected {
+        out.push_str(&format!("unexpected: {u}\n"));
+    }
+    let verdict = if flight.pass { "PASS" } else { "FAIL" };
+    out.push_str(&format!("outcome {}: {verdict} ({})\n", r.outcome, flight.why));
+    out
 }
 
 /// Where a flight's files go: DIR/<name>-s<seed>.

@@ -234,7 +234,13 @@ fn fly_one(job: &Job, args: &RunArgs, sim_bin: &Path, air_bin: &Path, stop: &Ato
         work_dir: dir.clone(),
     };
     let result = match flight::fly(&job.scenario, &setup, stop) {
-        Ok(f) => flight::result_json(&job.scenario, job.seed, &f),
+        Ok(f) => {
+            let events = dir.join("events.txt");
+            if let Err(e) = std::fs::write(&events, flight::events_text(&f)) {
+                eprintln!("rrtqx-ground run: writing {}: {e}", events.display());
+            }
+            flight::result_json(&job.scenario, job.seed, &f)
+        }
         Err(e) => json!({
             "scenario": job.scenario.name(),
             "seed": job.seed,

@@ -5,12 +5,18 @@
 //! Completion rules (DESIGN.md §5): takeoff when Loiter is entered, goto when
 //! the goal is reached (or rejected), land at touchdown (Idle), a map step
 //! at once, wait after its sim-time seconds.
+//!
+//! Paced (lockstep runs, air started with `--paced`): the script looks at
+//! every status air publishes, which air holds — the vehicle's clock stands
+//! still — until the script has acted on it and released it on `pace`. So
+//! each step lands between the same two vehicle states on any machine.
+//! Unpaced, it polls the latest status every 20 ms of wall time.
 
 use crate::commands::ask;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
 use rrtqx_common::msg::{
-    LearningStatus, MapEdit, Mode, NavReply, NavRequest, NavStatus, Plan, RejectReason,
+    LearningStatus, MapEdit, Mode, NavReply, NavRequest, NavStatus, Plan, RejectReason, Release,
     VehicleState,
 };
 use rrtqx_common::scenario::{Command, Scenario, Step};
@@ -27,10 +33,14 @@ pub struct Observed {
     pub path_length_m: f64,
     pub max_speed_mps: f64,
     /// `replan_ms` of every plan after the first of each goal: repairs in
-    /// flight, as air measured them.
+    /// flight, as air measured them on the vehicle's clock.
     pub repairs_ms: Vec<f64>,
+    /// The planner's compute for each of those repairs (µs, wall clock).
+    pub repairs_compute_us: Vec<f64>,
     /// Payload bytes seen on this vehicle's keys, by key.
     pub bytes_by_key: BTreeMap<String, u64>,
+    /// Statuses air said again because ground asked (not flight traffic).
+    pub repeated_status_bytes: u64,
     /// The last learning telemetry (tracking figures, update times).
     pub learning: Option<LearningStatus>,
 }
@@ -48,8 +58,15 @@ impl Monitor {
     pub fn new(link: &Link) -> Result<Monitor, LinkError> {
         let observed = Arc::new(Mutex::new(Observed::default()));
         let o = observed.clone();
-        let status = link
-            .subscribe::<NavStatus, _>(&link.keys().status(), move |s| lock(&o).status = Some(s))?;
+        let status = link.subscribe::<NavStatus, _>(&link.keys().status(), move |s| {
+            let mut o = lock(&o);
+            if o.status.as_ref().is_some_and(|p| p.stamp_s == s.stamp_s) {
+                // Air said its held status again because we asked: that
+                // copy is not traffic of the flight.
+                o.repeated_status_bytes += rrtqx_common::msg::encode(&s).len() as u64;
+            }
+            o.status = Some(s);
+        })?;
         let o = observed.clone();
         let state = link.subscribe::<VehicleState, _>(&link.keys().vehicle_state(), move |s| {
             let mut o = lock(&o);
@@ -67,7 +84,9 @@ impl Monitor {
         let plan = link.subscribe::<Plan, _>(&link.keys().plan(), move |p| {
             let mut goal = lock(&last_goal);
             if *goal == Some(p.goal) {
-                lock(&o).repairs_ms.push(p.replan_ms);
+                let mut o = lock(&o);
+                o.repairs_ms.push(p.replan_ms);
+                o.repairs_compute_us.push(p.compute_us);
             }
             *goal = Some(p.goal);
         })?;
@@ -86,6 +105,13 @@ impl Monitor {
     }
     pub fn status(&self) -> Option<NavStatus> {
         lock(&self.observed).status.clone()
+    }
+    /// Count traffic from now on (the script's start: what start-up took,
+    /// on a busy machine or a quiet one, does not count).
+    pub fn restart_traffic(&self) {
+        let mut o = lock(&self.observed);
+        o.bytes_by_key.clear();
+        o.repeated_status_bytes = 0;
     }
 }
 
@@ -116,18 +142,72 @@ enum Progress {
     Waiting { since_sim: f64 },
 }
 
+/// How the script meets air's statuses.
+enum Pace {
+    /// The latest status, every 20 ms of wall time.
+    Poll,
+    /// Every status, held by air until released.
+    Held { release: Publisher<Release>, released: Option<f64> },
+}
+
+impl Pace {
+    /// The next status to act on, or `None` when `stop` is raised or the
+    /// wall-clock `limit` passes first. (Ground's set-up makes sure air's
+    /// first held status was heard.)
+    fn next(&mut self, monitor: &Monitor, stop: &AtomicBool, limit: Instant) -> Option<NavStatus> {
+        match self {
+            Pace::Poll => {
+                std::thread::sleep(Duration::from_millis(20));
+                monitor.status()
+            }
+            Pace::Held { released, .. } => loop {
+                if stop.load(Ordering::SeqCst) || Instant::now() > limit {
+                    return None;
+                }
+                if let Some(s) = monitor.status() {
+                    if released.is_none_or(|r| s.stamp_s > r) {
+                        return Some(s);
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(200));
+            },
+        }
+    }
+
+    /// Done with `status`: let the vehicle's clock go on.
+    fn done(&mut self, status: Option<&NavStatus>) {
+        if let (Pace::Held { release, released }, Some(s)) = (self, status) {
+            *released = Some(s.stamp_s);
+            if let Err(e) = release.put(&Release { stamp_s: s.stamp_s }) {
+                tracing::warn!(error = %e, "could not release the held status");
+            }
+        }
+    }
+}
+
 /// Run the script until it ends, `within_s` of sim time passes (plus a
-/// margin), or `stop` is raised.
+/// margin), or `stop` is raised. `paced`: air holds every status for us.
 pub fn run(
     link: &Link,
     monitor: &Monitor,
     scenario: &Scenario,
     within_s: f64,
+    paced: bool,
     stop: &AtomicBool,
 ) -> RunResult {
     let edits: Publisher<MapEdit> = match link.publisher(&link.keys().map_edit(), Qos::Command) {
         Ok(p) => p,
         Err(e) => return failed(format!("map edit publisher: {e}")),
+    };
+    let mut pace = if paced {
+        // Same priority as the map edits: an edit always reaches air
+        // before the release that follows it.
+        match link.publisher(&link.keys().pace(), Qos::Command) {
+            Ok(release) => Pace::Held { release, released: None },
+            Err(e) => return failed(format!("pace publisher: {e}")),
+        }
+    } else {
+        Pace::Poll
     };
     let mut known: BTreeMap<String, Obstacle> =
         scenario.obstacles.iter().map(|o| (o.id.clone(), o.clone())).collect();
@@ -140,18 +220,34 @@ pub fn run(
     let mut outcome: Option<String> = None;
     let mut flight_start: Option<f64> = None;
     let mut flight_end: Option<f64> = None;
-    let t0 = monitor.sim_time().unwrap_or(0.0);
+    let wall_limit = Instant::now() + Duration::from_secs_f64(within_s * 3.0 + 30.0);
+    let mut status = pace.next(monitor, stop, wall_limit);
+    // Paced, the vehicle's clock is the status's; unpaced, the last state's.
+    let clock = |status: Option<&NavStatus>| {
+        if paced {
+            status.map(|s| s.stamp_s)
+        } else {
+            monitor.sim_time()
+        }
+    };
+    let t0 = clock(status.as_ref()).unwrap_or(0.0);
+    monitor.restart_traffic();
     let mut index = 0;
     let mut progress = Progress::Start;
-    let wall_limit = Instant::now() + Duration::from_secs_f64(within_s * 3.0 + 30.0);
     let mut blocked_since: Option<f64> = None;
     let mut goal_error_m: Option<f64> = None;
+    let mut first = true;
     loop {
+        if !first {
+            pace.done(status.as_ref());
+            status = pace.next(monitor, stop, wall_limit).or(status.take());
+        }
+        first = false;
         if stop.load(Ordering::SeqCst) {
             outcome = Some("aborted".into());
             break;
         }
-        let now = monitor.sim_time().unwrap_or(t0);
+        let now = clock(status.as_ref()).unwrap_or(t0);
         let elapsed = now - t0;
         if elapsed > within_s + 5.0 || Instant::now() > wall_limit {
             if outcome.is_none() || index < ordered.len() {
@@ -159,7 +255,6 @@ pub fn run(
             }
             break;
         }
-        let status = monitor.status();
         if status.as_ref().is_some_and(|s| s.health.vehicle_lost) {
             outcome = Some("lost".into());
             break;
@@ -262,9 +357,8 @@ pub fn run(
                 }
             }
         }
-        std::thread::sleep(Duration::from_millis(20));
     }
-    let end = monitor.sim_time().unwrap_or(t0);
+    let end = clock(status.as_ref()).unwrap_or(t0);
     let o = lock(&monitor.observed);
     RunResult {
         outcome: outcome.unwrap_or_else(|| "done".into()),

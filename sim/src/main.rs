@@ -5,8 +5,10 @@
 //! `map/tracked`, takes `vehicle/setpoint` and `vehicle/command`, and at exit
 //! (end of `--duration`, SIGINT or SIGTERM) writes the collision judge's
 //! summary. Two clocks: real time (sleep to each state period) and
-//! `--lockstep` (advance one state period as soon as the set-point answering
-//! the last state arrives, or after `--lockstep-timeout-ms`, counted).
+//! `--lockstep` (advance one state period as soon as the answer to the last
+//! state arrives, and never without one: a run then decides the same on any
+//! machine; after `--lockstep-resend-ms` without an answer the same state
+//! goes out again, counted).
 //!
 //! With `--mavlink ADDRESS` the vehicle is a PX4 autopilot on that MAVLink
 //! link ([`rrtqx_sim::px4`]): states, commands and set-points go over
@@ -44,9 +46,15 @@ struct Args {
     /// the flight stack answers) instead of real time.
     #[arg(long)]
     lockstep: bool,
-    /// In lockstep, how long to wait for a set-point before stepping anyway.
-    #[arg(long, value_name = "MS", default_value_t = 100)]
-    lockstep_timeout_ms: u64,
+    /// In lockstep, send the same state again after this long without an
+    /// answer (a lost message); the clock never steps without one.
+    #[arg(long, value_name = "MS", default_value_t = 2000)]
+    lockstep_resend_ms: u64,
+    /// In lockstep, step anyway after this long without an answer (counted;
+    /// for link-loss tests, where the vehicle's own failsafe must run).
+    /// Unset: never, so a run decides the same on any machine.
+    #[arg(long, value_name = "MS")]
+    lockstep_timeout_ms: Option<u64>,
     /// Stop after this much simulated time (s); runs until SIGINT/SIGTERM otherwise.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -124,11 +132,14 @@ fn run(args: Args) -> Result<()> {
         }
     }
     let mut sim = Simulator::from_scenario(&scenario, args.seed);
-    let link = Link::open(&args.link).context("opening the Zenoh session")?;
+    // Lockstep: no message may be dropped (what a run reports must not
+    // depend on a queue).
+    let link_args = LinkArgs { lossless: args.link.lossless || args.lockstep, ..args.link.clone() };
+    let link = Link::open(&link_args).context("opening the Zenoh session")?;
     let keys = link.keys().clone();
     let _alive = link.declare_alive(Role::Sim)?;
     let state_pub = link.publisher::<VehicleState>(&keys.vehicle_state(), Qos::Control)?;
-    let tracked_pub = link.publisher::<TrackedObstacles>(&keys.map_tracked(), Qos::Status)?;
+    let tracked_pub = link.publisher::<TrackedObstacles>(&keys.map_tracked(), Qos::Control)?;
 
     let shared: Shared = Arc::new((Mutex::new(Inbox::default()), Condvar::new()));
     let stop = Arc::new(AtomicBool::new(false));
@@ -176,7 +187,7 @@ fn run(args: Args) -> Result<()> {
         .context("installing the SIGINT/SIGTERM handler")?;
 
     let period = sim.state_period_s();
-    let timeout = Duration::from_millis(args.lockstep_timeout_ms);
+    let resend_after = Duration::from_millis(args.lockstep_resend_ms);
     tracing::info!(
         scenario = scenario.name(),
         vehicle = keys.vehicle_id(),
@@ -186,6 +197,7 @@ fn run(args: Args) -> Result<()> {
     );
     let wall_start = Instant::now();
     let mut seq: u64 = 0;
+    let mut lockstep_resends: u64 = 0;
     let mut lockstep_timeouts: u64 = 0;
     let mut sample = sim.measured_state();
     let mut started = false;
@@ -197,16 +209,29 @@ fn run(args: Args) -> Result<()> {
         if args.duration.is_some_and(|d| sim.time_s() >= d - 1e-9) {
             break;
         }
-        // Publish the state for `seq`, then let the flight stack answer it.
+        // Tracked obstacles first, on the state's own priority: in order,
+        // they reach air before the state they were sensed with.
+        let again = seq_published == Some(seq);
+        // In lockstep, sensing starts with the clock (the first answer).
+        let sensing = started || !args.lockstep;
+        if sensing && !again && args.tracked_every > 0 && seq.is_multiple_of(args.tracked_every) {
+            let obstacles = sim.tracked_obstacles();
+            if !obstacles.is_empty() {
+                let m = TrackedObstacles { stamp_s: sim.time_s(), obstacles };
+                if let Err(e) = tracked_pub.put(&m) {
+                    tracing::warn!(error = %e, "could not publish tracked obstacles");
+                }
+            }
+        }
+        // Then the state for `seq`, for the flight stack to answer.
         let token = match (&mavlink, &mut px4) {
             (Some(mav), Some(px4)) => {
                 let t = sim.time_s();
-                for m in px4.outgoing(t, &sample, !started && seq_published == Some(seq)) {
+                for m in px4.outgoing(t, &sample, again) {
                     if let Err(e) = mav.send(&m) {
                         tracing::warn!(error = %e, "could not send on the MAVLink link");
                     }
                 }
-                seq_published = Some(seq);
                 (t * 1e3).round() as u64
             }
             _ => {
@@ -216,28 +241,35 @@ fn run(args: Args) -> Result<()> {
                 seq
             }
         };
-        if args.tracked_every > 0 && seq.is_multiple_of(args.tracked_every) {
-            let obstacles = sim.tracked_obstacles();
-            if !obstacles.is_empty() {
-                let m = TrackedObstacles { stamp_s: sim.time_s(), obstacles };
-                if let Err(e) = tracked_pub.put(&m) {
-                    tracing::warn!(error = %e, "could not publish tracked obstacles");
-                }
-            }
-        }
+        seq_published = Some(seq);
         if args.lockstep {
             // The clock does not start until the flight stack first answers:
-            // until then the same state is published again every 100 ms.
-            let wait = if started { timeout } else { timeout.min(Duration::from_millis(100)) };
-            let answered = wait_for_answer(&shared, token, wait, &stop);
-            if !answered && !started {
-                continue;
+            // until then the same state goes out again every 100 ms; after
+            // that, again only when an answer seems lost.
+            let step_anyway = args.lockstep_timeout_ms.map(Duration::from_millis);
+            let wait = match (started, step_anyway) {
+                (false, _) => Duration::from_millis(100),
+                (true, Some(t)) => t.min(resend_after),
+                (true, None) => resend_after,
+            };
+            if !wait_for_answer(&shared, token, wait, &stop) {
+                if !started || stop.load(Ordering::SeqCst) {
+                    continue;
+                }
+                if step_anyway.is_some() {
+                    lockstep_timeouts += 1;
+                } else {
+                    lockstep_resends += 1;
+                    tracing::warn!(
+                        seq,
+                        t = sim.time_s(),
+                        "no answer in lockstep: state sent again"
+                    );
+                    continue;
+                }
             }
             started = true;
-            if !answered {
-                lockstep_timeouts += 1;
-            }
-        } else if !args.lockstep {
+        } else {
             let due = wall_start + Duration::from_secs_f64((seq + 1) as f64 * period);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
@@ -251,6 +283,8 @@ fn run(args: Args) -> Result<()> {
 
     let summary = sim.summary();
     let mut json = serde_json::to_value(&summary)?;
+    json["lockstep_resends"] = lockstep_resends.into();
+    json["lockstep_timeouts"] = lockstep_timeouts.into();
     if let (Some(px4), Some(mav)) = (&px4, &mavlink) {
         let c = &mav.counters;
         json["mavlink"] = serde_json::json!({
@@ -268,6 +302,7 @@ fn run(args: Args) -> Result<()> {
         sim_time_s = summary.sim_time_s,
         wall_s = wall,
         speed = summary.sim_time_s / wall.max(1e-9),
+        lockstep_resends,
         lockstep_timeouts,
         decode_errors = link.decode_stats().total(),
         "rrtqx-sim stopping"
@@ -400,8 +435,14 @@ fn open_mavlink(
             }
             let (lock, cv) = &*shared;
             let mut ib = lock.lock().unwrap_or_else(|p| p.into_inner());
-            if let MavMessage::SET_ATTITUDE_TARGET(sp) = &r.message {
-                ib.answered(u64::from(sp.time_boot_ms));
+            match &r.message {
+                MavMessage::SET_ATTITUDE_TARGET(sp) => ib.answered(u64::from(sp.time_boot_ms)),
+                // A flight stack with nothing to command answers a lockstep
+                // state with a TIMESYNC request carrying its time (ns).
+                MavMessage::TIMESYNC(ts) if ts.tc1 == 0 && ts.ts1 >= 0 => {
+                    ib.answered((ts.ts1 / 1_000_000) as u64)
+                }
+                _ => {}
             }
             ib.mavlink.push(r.message);
             cv.notify_all();

@@ -133,7 +133,7 @@ pub fn test_link(listen: Option<u16>, connect: &[u16]) -> Link {
         listen: listen.map(loopback).into_iter().collect(),
         connect: connect.iter().map(|p| loopback(*p)).collect(),
         vehicle_id: "uav1".into(),
-        zenoh_config: None,
+        ..Default::default()
     };
     Link::open(&args).expect("open test link")
 }

@@ -1,42 +1,49 @@
 //! `rrtqx-air` flying: the airborne process. Thin wiring of the pure cores
-//! (flight core = navigator + tracker, obstacle map, RRTˣ in its own thread)
-//! to the vehicle interface and Zenoh:
+//! (flight core = navigator + tracker, obstacle map, RRTˣ) to the vehicle
+//! interface and Zenoh:
 //!
-//! - vehicle states → control thread → one tracker update → set-point (never
-//!   waits on the planner: the core lock is held for one update only);
-//! - `nav` queries → checks → planner thread (first path within the goal
-//!   budget) → accepted / rejected with the reason;
-//! - `map/edit`, `map/tracked`, measured path deviation → map → RRTˣ events;
+//! - vehicle states, map edits, tracked obstacles, vehicle events → one
+//!   queue → the control thread ([`control`]): one tracker update per state
+//!   → set-point, and everything periodic on the vehicle's clock;
+//! - `nav` queries → checks → planner (first path within the goal budget)
+//!   → accepted / rejected with the reason;
+//! - the planner ([`planner_work`]) runs in its own thread in real time, and
+//!   in the control thread between states in lockstep (`--lockstep`);
 //! - `status` at 10 Hz, `plan` on change, `tree` ≤ 2 Hz, `learning`
 //!   diagnostics decimated, every weight on `learning/weights` ≤ 1 Hz,
-//!   `map/state` on change and on query; liveliness `alive/air`.
+//!   `map/state` on change and on query, all stamped with the vehicle's
+//!   clock; liveliness `alive/air`; with `--paced`, ground releases each
+//!   status on `pace`.
 
+mod control;
 mod planner_thread;
+mod planner_work;
 mod update_times;
+mod vehicle_clock;
 
 use anyhow::{Context, Result};
-use planner_thread::{PlannerMsg, PlannerSink};
+use control::{Control, Input, Periods, PlannerDriver, Publishers};
+use planner_work::{empty_tree, Pacing, PathChange, PlannerMsg, PlannerSink, PlannerWork};
 use rrtqx_air::config::AirConfig;
 use rrtqx_air::control::Tracker;
 use rrtqx_air::flight::{FlightCore, RequestOutcome};
-use rrtqx_air::mapping::{MapEvent, ObstacleMap};
+use rrtqx_air::mapping::ObstacleMap;
 use rrtqx_air::navigator::Navigator;
-use rrtqx_air::planner::PlannedPath;
 use rrtqx_air::vehicle::mavlink::MavlinkVehicle;
-use rrtqx_air::vehicle::{sim::SimVehicle, VehicleEvent, VehicleInterface, VehicleSpec};
-use rrtqx_common::geometry::Vec3;
+use rrtqx_air::vehicle::{sim::SimVehicle, VehicleInterface, VehicleSpec};
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, Publisher, Qos};
 use rrtqx_common::msg::{
-    Health, LearningStatus, LearningWeights, MapEdit, MapQuery, MapSnapshot, NavReply, NavRequest,
-    NavStatus, Plan, RejectReason, TrackedObstacles, TreeQuery, TreeUpdate, VehicleState,
+    MapEdit, MapQuery, MapSnapshot, NavReply, NavRequest, Plan, RejectReason, Release,
+    TrackedObstacles, TreeQuery, TreeUpdate, VehicleState,
 };
 use rrtqx_common::scenario::Scenario;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Sender};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
+use vehicle_clock::VehicleClock;
 
 /// Flags of the flight process.
 #[derive(clap::Args, Debug, Clone)]
@@ -57,6 +64,20 @@ pub struct FlyArgs {
     /// mavlink:serial:/dev/ttyTHS1:921600. Overrides `vehicle.interface`.
     #[arg(long, value_name = "sim|mavlink:ADDRESS")]
     pub vehicle: Option<VehicleSpec>,
+    /// Seed of the planner and of the learning's probing noise (overrides
+    /// `planner.seed` and `control.probing_seed`).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Lockstep with a simulator (`rrtqx-sim --lockstep`): the planner runs
+    /// between vehicle states on counted samples instead of wall-clock
+    /// budgets, so what the flight decides does not depend on the machine.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// With --lockstep: hold the answer to every status's state until
+    /// ground releases that status on `pace` (`rrtqx-ground run`), so
+    /// ground's steps land between the same two states on every run.
+    #[arg(long, requires = "lockstep")]
+    pub paced: bool,
     #[command(flatten)]
     pub link: LinkArgs,
 }
@@ -76,37 +97,41 @@ struct Telemetry {
     plan: Publisher<Plan>,
     tree: Publisher<TreeUpdate>,
     core: Shared<FlightCore>,
-    epoch: Instant,
 }
 
 impl PlannerSink for Telemetry {
-    fn path_changed(&self, path: Option<&PlannedPath>, goal: Vec3, nodes: usize, replan_ms: f64) {
-        lock(&self.core).on_path(path.map(|p| (p.waypoints.clone(), p.cost)));
+    fn path_changed(&self, c: PathChange<'_>) {
+        lock(&self.core).on_path(c.path.map(|p| (p.waypoints.clone(), p.cost)));
         let plan = Plan {
-            stamp_s: self.epoch.elapsed().as_secs_f64(),
-            goal: goal.into(),
-            waypoints: path
+            stamp_s: c.now_s,
+            goal: c.goal.into(),
+            waypoints: c
+                .path
                 .map_or_else(Vec::new, |p| p.waypoints.iter().map(|w| (*w).into()).collect()),
-            cost: path.map(|p| p.cost),
-            tree_nodes: nodes as u32,
-            replan_ms,
+            cost: c.path.map(|p| p.cost),
+            tree_nodes: c.nodes as u32,
+            replan_ms: c.replan_ms,
+            compute_us: c.compute_us,
         };
-        tracing::info!(cost = ?plan.cost, replan_ms, nodes, "path changed");
+        tracing::info!(cost = ?plan.cost, replan_ms = c.replan_ms, compute_us = c.compute_us, nodes = c.nodes, "path changed");
         if let Err(e) = self.plan.put(&plan) {
             tracing::warn!(error = %e, "could not publish the plan");
         }
     }
-    fn tree(&self, mut update: TreeUpdate) {
-        update.stamp_s = self.epoch.elapsed().as_secs_f64();
+    fn tree(&self, update: TreeUpdate) {
         let _ = self.tree.put(&update);
     }
 }
 
 pub fn run(args: FlyArgs) -> Result<()> {
-    let config = match &args.config {
+    let mut config = match &args.config {
         Some(path) => AirConfig::load(path).map_err(|e| BadInput(e.to_string()))?,
         None => AirConfig::default(),
     };
+    if let Some(seed) = args.seed {
+        config.planner.seed = seed;
+        config.control.learning.probing_seed = seed;
+    }
     let map_path = args
         .scenario
         .clone()
@@ -123,10 +148,13 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let core =
         Arc::new(Mutex::new(FlightCore::new(Navigator::new(config.navigator.clone()), tracker)));
 
-    let link = Link::open(&args.link).context("opening the Zenoh session")?;
+    // Lockstep: no message may be dropped (what a run reports must not
+    // depend on a queue).
+    let link_args = LinkArgs { lossless: args.link.lossless || args.lockstep, ..args.link.clone() };
+    let link = Link::open(&link_args).context("opening the Zenoh session")?;
     let keys = link.keys().clone();
     let _alive = link.declare_alive(Role::Air)?;
-    let epoch = Instant::now();
+    let clock = VehicleClock::default();
     let ground_alive = Arc::new(AtomicBool::new(false));
     let flag = ground_alive.clone();
     let _ground_watch = link.watch_alive(Role::Ground, move |alive| {
@@ -134,87 +162,99 @@ pub fn run(args: FlyArgs) -> Result<()> {
         tracing::info!(alive, "ground liveliness");
     })?;
 
-    // Planner thread.
-    let (planner_tx, planner_rx) = mpsc::channel::<PlannerMsg>();
+    // Every input of the control thread, in arrival order.
+    let (input_tx, input_rx) = mpsc::channel::<Input>();
+
+    // The planner: its own thread in real time, the control thread's work
+    // between states in lockstep.
     let telemetry = Telemetry {
         plan: link.publisher(&keys.plan(), Qos::Status)?,
         tree: link.publisher(&keys.tree(), Qos::Telemetry)?,
         core: core.clone(),
-        epoch,
     };
-    let planner_params = config.planner.clone();
-    let planner_map = map.clone();
-    let tree_hz = config.rates.tree_hz;
-    let planner = std::thread::Builder::new().name("planner".into()).spawn(move || {
-        planner_thread::run(planner_params, tree_hz, planner_map, planner_rx, telemetry)
-    })?;
+    let pacing = if args.lockstep { Pacing::Counted } else { Pacing::Wall };
+    let work = PlannerWork::new(
+        config.planner.clone(),
+        pacing,
+        config.rates.tree_hz,
+        map.clone(),
+        telemetry,
+    );
+    let (planner, planner_thread, to_planner): (_, _, Sender<PlannerMsg>) = if args.lockstep {
+        // Planner messages from the services go through the control queue.
+        let (tx, rx) = mpsc::channel::<PlannerMsg>();
+        let forward = input_tx.clone();
+        let relay = std::thread::Builder::new().name("planner-relay".into()).spawn(move || {
+            for m in rx {
+                if forward.send(Input::Planner(m)).is_err() {
+                    return;
+                }
+            }
+        })?;
+        (PlannerDriver::Inline(Box::new(work)), relay, tx)
+    } else {
+        let (tx, rx) = mpsc::channel::<PlannerMsg>();
+        let step = Duration::from_secs_f64(config.planner.step_budget_ms / 1000.0);
+        let c = clock.clone();
+        let thread = std::thread::Builder::new()
+            .name("planner".into())
+            .spawn(move || planner_thread::run(work, step, c, rx))?;
+        (PlannerDriver::Thread(tx.clone()), thread, tx)
+    };
 
     // Map inputs.
-    let map_version = Arc::new(AtomicU64::new(1));
     let map_state_pub: Publisher<MapSnapshot> = link.publisher(&keys.map_state(), Qos::Command)?;
     let _edit_sub = {
-        let (map, tx, version) = (map.clone(), planner_tx.clone(), map_version.clone());
+        let tx = input_tx.clone();
         link.subscribe::<MapEdit, _>(&keys.map_edit(), move |edit| {
-            let result = lock(&map).apply_edit(&edit, epoch.elapsed().as_secs_f64());
-            match result {
-                Ok(events) => {
-                    tracing::info!(?edit, "map edit");
-                    send_events(&tx, events);
-                    version.fetch_add(1, Ordering::SeqCst);
-                }
-                Err(why) => tracing::warn!(%why, "map edit refused"),
-            }
+            let _ = tx.send(Input::Edit(edit));
         })?
     };
     let _tracked_sub = {
-        let (map, tx, version) = (map.clone(), planner_tx.clone(), map_version.clone());
+        let tx = input_tx.clone();
         link.subscribe::<TrackedObstacles, _>(&keys.map_tracked(), move |tracked| {
-            let events = lock(&map).on_tracked(&tracked, epoch.elapsed().as_secs_f64());
-            if !events.is_empty() {
-                send_events(&tx, events);
-                version.fetch_add(1, Ordering::SeqCst);
-            }
+            let _ = tx.send(Input::Tracked(tracked));
+        })?
+    };
+    let _pace_sub = {
+        let tx = input_tx.clone();
+        link.subscribe::<Release, _>(&keys.pace(), move |r| {
+            let _ = tx.send(Input::Release(r.stamp_s));
         })?
     };
     let _map_service = {
-        let (m1, m2) = (map.clone(), map.clone());
+        let (m1, m2, c1, c2) = (map.clone(), map.clone(), clock.clone(), clock.clone());
         link.serve::<MapQuery, MapSnapshot, _, _>(
             &keys.map_state(),
-            move |_| lock(&m1).snapshot(epoch.elapsed().as_secs_f64()),
-            move |_| lock(&m2).snapshot(epoch.elapsed().as_secs_f64()),
+            move |_| lock(&m1).snapshot(c1.now_s()),
+            move |_| lock(&m2).snapshot(c2.now_s()),
         )?
     };
 
     // A viewer asks for the whole tree (it then follows the deltas).
     let _tree_service = {
-        let tx = Mutex::new(planner_tx.clone());
-        let empty = || TreeUpdate {
-            stamp_s: 0.0,
-            nodes: 0,
-            full: true,
-            upserts: Vec::new(),
-            removed: Vec::new(),
-        };
+        let tx = Mutex::new(to_planner.clone());
+        let (c1, c2) = (clock.clone(), clock.clone());
         link.serve::<TreeQuery, TreeUpdate, _, _>(
             &keys.tree(),
             move |_| {
                 let (reply_tx, reply_rx) = mpsc::sync_channel(1);
                 if lock(&tx).send(PlannerMsg::TreeRequest { reply: reply_tx }).is_err() {
-                    return empty();
+                    return empty_tree(c1.now_s());
                 }
-                let mut whole =
-                    reply_rx.recv_timeout(Duration::from_secs(1)).unwrap_or_else(|_| empty());
-                whole.stamp_s = epoch.elapsed().as_secs_f64();
-                whole
+                reply_rx
+                    .recv_timeout(Duration::from_secs(1))
+                    .unwrap_or_else(|_| empty_tree(c1.now_s()))
             },
-            move |_| empty(),
+            move |_| empty_tree(c2.now_s()),
         )?
     };
 
     // Operator requests.
     let goal_wait = Duration::from_secs_f64(config.planner.goal_budget_ms / 1000.0 + 2.0);
+    let goal_wait = if args.lockstep { goal_wait.max(Duration::from_secs(30)) } else { goal_wait };
     let _nav_service = {
-        let (core, map, tx) = (core.clone(), map.clone(), Mutex::new(planner_tx.clone()));
+        let (core, map, tx) = (core.clone(), map.clone(), Mutex::new(to_planner.clone()));
         link.serve::<NavRequest, NavReply, _, _>(
             &keys.nav(),
             move |req| {
@@ -243,19 +283,19 @@ pub fn run(args: FlyArgs) -> Result<()> {
             |e| NavReply::Rejected { reason: RejectReason::Malformed, detail: e.to_string() },
         )?
     };
+    drop(to_planner);
 
     // Vehicle interface → control thread.
     let spec = match &args.vehicle {
         Some(spec) => spec.clone(),
         None => config.vehicle.interface.parse().map_err(BadInput)?,
     };
-    let (state_tx, state_rx) = mpsc::sync_channel::<VehicleState>(4);
-    let (event_tx, event_rx) = mpsc::channel::<VehicleEvent>();
+    let state_tx = input_tx.clone();
     let vehicle: Box<dyn VehicleInterface> = match &spec {
         VehicleSpec::Sim => Box::new(SimVehicle::open(
             &link,
             Box::new(move |s| {
-                let _ = state_tx.try_send(s);
+                let _ = state_tx.send(Input::State(s));
             }),
         )?),
         VehicleSpec::Mavlink(address) => {
@@ -263,154 +303,71 @@ pub fn run(args: FlyArgs) -> Result<()> {
             // sees the same `vehicle/state` as with the sim.
             let republish: Publisher<VehicleState> =
                 link.publisher(&keys.vehicle_state(), Qos::Control)?;
-            let event_tx = Mutex::new(event_tx);
+            let event_tx = Mutex::new(input_tx.clone());
             Box::new(
                 MavlinkVehicle::open(
                     address,
                     config.vehicle.mavlink.clone(),
                     Box::new(move |s| {
                         let _ = republish.put(&s);
-                        let _ = state_tx.try_send(s);
+                        let _ = state_tx.send(Input::State(s));
                     }),
                     Box::new(move |e| {
-                        let _ = lock(&event_tx).send(e);
+                        let _ = lock(&event_tx).send(Input::Vehicle(e));
                     }),
                 )
                 .with_context(|| format!("opening the vehicle interface {spec}"))?,
             )
         }
     };
-    let learning_pub: Publisher<LearningStatus> =
-        link.publisher(&keys.learning(), Qos::Telemetry)?;
-    let weights_pub: Publisher<LearningWeights> =
-        link.publisher(&keys.learning_weights(), Qos::Telemetry)?;
-    let vehicle_link = Arc::new(AtomicBool::new(false));
+    drop(input_tx);
+    let publishers = Publishers {
+        status: link.publisher(&keys.status(), Qos::Status)?,
+        map_state: map_state_pub,
+        learning: link.publisher(&keys.learning(), Qos::Telemetry)?,
+        weights: link.publisher(&keys.learning_weights(), Qos::Telemetry)?,
+    };
+    let lost = Duration::from_secs_f64(config.failsafe.vehicle_lost_s);
+    let periods = Periods {
+        status_s: 1.0 / config.rates.status_hz,
+        learning_s: 1.0 / config.rates.learning_hz,
+        weights_s: 1.0 / config.rates.weights_hz,
+        robot_s: 0.04,
+        expire_s: 0.2,
+        // A lockstep sim waits for us; only a dead one goes quiet this long.
+        lost_after: if args.lockstep { lost.max(Duration::from_secs(10)) } else { lost },
+    };
 
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("installing the signal handler")?;
 
-    // Status thread.
-    let status_pub: Publisher<NavStatus> = link.publisher(&keys.status(), Qos::Status)?;
-    let status_thread = {
-        let (core, map, stop, ground, vlink) =
-            (core.clone(), map.clone(), stop.clone(), ground_alive.clone(), vehicle_link.clone());
-        let period = Duration::from_secs_f64(1.0 / config.rates.status_hz);
-        let version = map_version.clone();
-        std::thread::Builder::new().name("status".into()).spawn(move || {
-            let mut published_version = 0;
-            while !stop.load(Ordering::SeqCst) {
-                let t = epoch.elapsed().as_secs_f64();
-                let health = Health {
-                    vehicle_link: vlink.load(Ordering::SeqCst),
-                    ground_link: ground.load(Ordering::SeqCst),
-                    ..Default::default()
-                };
-                let status = lock(&core).status(t, health);
-                let _ = status_pub.put(&status);
-                let v = version.load(Ordering::SeqCst);
-                if v != published_version {
-                    published_version = v;
-                    let _ = map_state_pub.put(&lock(&map).snapshot(t));
-                }
-                std::thread::sleep(period);
-            }
-        })?
-    };
-
-    tracing::info!(vehicle = keys.vehicle_id(), backend = vehicle.name(), map = %map_path.display(), "rrtqx-air running");
-    let lost_after = Duration::from_secs_f64(config.failsafe.vehicle_lost_s);
-    let learning_every = Duration::from_secs_f64(1.0 / config.rates.learning_hz);
-    let weights_every = Duration::from_secs_f64(1.0 / config.rates.weights_hz);
-    let mut last_learning = Instant::now();
-    let mut last_weights = Instant::now();
-    let mut last_robot = Instant::now();
-    let mut last_expire = Instant::now();
-    let mut update_times = update_times::UpdateTimes::new();
-    while !stop.load(Ordering::SeqCst) {
-        for event in event_rx.try_iter() {
-            tracing::warn!(?event, "vehicle event");
-            if lock(&core).on_vehicle_event(&event) {
-                vehicle_link.store(false, Ordering::SeqCst);
-            }
-            let _ = planner_tx.send(PlannerMsg::Stop);
-        }
-        match state_rx.recv_timeout(lost_after) {
-            Ok(state) => {
-                vehicle_link.store(true, Ordering::SeqCst);
-                let started = Instant::now();
-                let tick = lock(&core).on_state(&state);
-                update_times.push(started.elapsed().as_secs_f64() * 1e6);
-                if let Some(sp) = &tick.setpoint {
-                    if let Err(e) = vehicle.send_setpoint(sp) {
-                        tracing::warn!(error = %e, "set-point not sent");
-                    }
-                }
-                if let Some(cmd) = tick.command {
-                    tracing::info!(?cmd, "vehicle command");
-                    if let Err(e) = vehicle.send_command(cmd) {
-                        tracing::warn!(error = %e, "vehicle command not sent");
-                    }
-                }
-                if let Some((p, a, b)) = tick.flown_edge {
-                    if let Some(ev) = lock(&map).observe_deviation(&p, &a, &b) {
-                        tracing::info!(?ev, "kinodynamic margin grew");
-                        send_events(&planner_tx, vec![ev]);
-                        map_version.fetch_add(1, Ordering::SeqCst);
-                    }
-                    if last_robot.elapsed() >= Duration::from_millis(40) {
-                        last_robot = Instant::now();
-                        let _ = planner_tx.send(PlannerMsg::Robot(p));
-                    }
-                }
-                if tick.navigation_ended {
-                    let _ = planner_tx.send(PlannerMsg::Stop);
-                }
-                if last_learning.elapsed() >= learning_every {
-                    last_learning = Instant::now();
-                    if let Some(mut l) = lock(&core).learning_status() {
-                        (l.update_us_p50, l.update_us_p99) = update_times.percentiles();
-                        let _ = learning_pub.put(&l);
-                    }
-                }
-                if last_weights.elapsed() >= weights_every {
-                    last_weights = Instant::now();
-                    if let Some(w) = lock(&core).learning_weights() {
-                        let _ = weights_pub.put(&w);
-                    }
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) => {
-                if vehicle_link.swap(false, Ordering::SeqCst) {
-                    tracing::warn!("vehicle lost: no state for {lost_after:?}, stopped commanding");
-                    lock(&core).vehicle_lost();
-                    let _ = planner_tx.send(PlannerMsg::Stop);
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
-        }
-        if last_expire.elapsed() >= Duration::from_millis(200) {
-            last_expire = Instant::now();
-            let events = lock(&map).expire_tracked(epoch.elapsed().as_secs_f64());
-            if !events.is_empty() {
-                send_events(&planner_tx, events);
-                map_version.fetch_add(1, Ordering::SeqCst);
-            }
-        }
-    }
-    tracing::info!(figures = vehicle.figures(), "rrtqx-air stopping");
-    // Every sender to the planner thread goes before joining it.
-    drop(planner_tx);
-    drop((_nav_service, _tree_service, _edit_sub, _tracked_sub));
-    let _ = status_thread.join();
-    let _ = planner.join();
+    tracing::info!(
+        vehicle = keys.vehicle_id(),
+        backend = vehicle.name(),
+        map = %map_path.display(),
+        lockstep = args.lockstep,
+        paced = args.paced,
+        "rrtqx-air running"
+    );
+    let mut control = Control::new(
+        core,
+        map,
+        planner,
+        vehicle,
+        clock,
+        publishers,
+        periods,
+        ground_alive,
+        args.paced,
+    );
+    control.run(&input_rx, &stop);
+    tracing::info!(figures = control.vehicle.figures(), "rrtqx-air stopping");
+    // Every sender to the planner goes before joining its thread.
+    drop((_nav_service, _tree_service, _edit_sub, _tracked_sub, _pace_sub));
+    drop(control);
+    let _ = planner_thread.join();
     link.close().context("closing the Zenoh session")?;
     Ok(())
-}
-
-fn send_events(tx: &Sender<PlannerMsg>, events: Vec<MapEvent>) {
-    for ev in events {
-        let _ = tx.send(PlannerMsg::Event(ev));
-    }
 }

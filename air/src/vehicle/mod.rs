@@ -29,6 +29,10 @@ pub enum VehicleError {
 pub trait VehicleInterface: Send + Sync {
     fn send_setpoint(&self, setpoint: &AttitudeThrust) -> Result<(), VehicleError>;
     fn send_command(&self, command: VehicleCommand) -> Result<(), VehicleError>;
+    /// Lockstep: answer `state` when there is nothing to command (on the
+    /// ground, idle), so a lockstep simulator steps on; never a set-point
+    /// the vehicle would fly.
+    fn answer_idle(&self, state: &VehicleState) -> Result<(), VehicleError>;
     /// Backend name for status and logs.
     fn name(&self) -> &'static str;
     /// A line of link figures for the log at exit.

@@ -16,7 +16,7 @@ impl SimVehicle {
         let err = |e: rrtqx_common::link::LinkError| VehicleError::Link(e.to_string());
         Ok(SimVehicle {
             setpoints: link.publisher(&keys.vehicle_setpoint(), Qos::Control).map_err(err)?,
-            commands: link.publisher(&keys.vehicle_command(), Qos::Command).map_err(err)?,
+            commands: link.publisher(&keys.vehicle_command(), Qos::VehicleCommand).map_err(err)?,
             _states: link
                 .subscribe::<VehicleState, _>(&keys.vehicle_state(), on_state)
                 .map_err(err)?,
@@ -30,6 +30,16 @@ impl VehicleInterface for SimVehicle {
     }
     fn send_command(&self, command: VehicleCommand) -> Result<(), VehicleError> {
         self.commands.put(&command).map_err(|e| VehicleError::Link(e.to_string()))
+    }
+    fn answer_idle(&self, state: &VehicleState) -> Result<(), VehicleError> {
+        // Motors at zero on the ground the vehicle stands on: what an idle
+        // stack commands anyway.
+        self.send_setpoint(&AttitudeThrust {
+            seq: state.seq,
+            stamp_s: state.stamp_s,
+            q_world_from_body: state.q_world_from_body,
+            thrust: 0.0,
+        })
     }
     fn name(&self) -> &'static str {
         "sim"

@@ -24,7 +24,7 @@ use mavlink::dialects::common::{
     AttitudeTargetTypemask, MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage,
     MavModeFlag, MavResult, MavState, MavType, ATTITUDE_QUATERNION_DATA, COMMAND_LONG_DATA,
     EXTENDED_SYS_STATE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, ODOMETRY_DATA,
-    SET_ATTITUDE_TARGET_DATA, SYS_STATUS_DATA,
+    SET_ATTITUDE_TARGET_DATA, SYS_STATUS_DATA, TIMESYNC_DATA,
 };
 use mavlink::{MavHeader, MessageData};
 use nalgebra::UnitQuaternion;
@@ -348,6 +348,19 @@ impl Agent {
             MavLandedState::MAV_LANDED_STATE_UNDEFINED => None,
             _ => Some(false),
         };
+    }
+
+    /// Lockstep with nothing to command: a TIMESYNC request whose `ts1`
+    /// (ns) carries the state's time, which a lockstep simulator takes as
+    /// the answer; an autopilot just answers it, and no set-point streams.
+    pub fn idle_answer(&self, stamp_s: f64) -> MavMessage {
+        let (target_system, target_component) = self.target();
+        MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: 0,
+            ts1: (stamp_s.max(0.0) * 1e3).round() as i64 * 1_000_000,
+            target_system,
+            target_component,
+        })
     }
 
     /// The set-point as SET_ATTITUDE_TARGET; `time_boot_ms` echoes the

@@ -15,7 +15,7 @@ pub use params::MavlinkParams;
 use super::{EventSink, StateSink, VehicleError, VehicleInterface};
 use agent::Agent;
 use rrtqx_common::mavlink_link::{MavAddress, MavCounters, MavLink};
-use rrtqx_common::msg::{AttitudeThrust, VehicleCommand};
+use rrtqx_common::msg::{AttitudeThrust, VehicleCommand, VehicleState};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -134,6 +134,10 @@ impl VehicleInterface for MavlinkVehicle {
         };
         send_all(&self.link, out);
         Ok(())
+    }
+    fn answer_idle(&self, state: &VehicleState) -> Result<(), VehicleError> {
+        let m = lock(&self.agent).idle_answer(state.stamp_s);
+        self.link.send(&m).map_err(|e| VehicleError::Link(e.to_string()))
     }
     fn name(&self) -> &'static str {
         "mavlink"

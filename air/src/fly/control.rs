@@ -1,0 +1,421 @@
+//! The control thread: every input of the flight core in one queue, taken in
+//! arrival order — vehicle states, map edits, tracked obstacles, vehicle
+//! events, and (in lockstep) the planner's messages and ground's releases.
+//!
+//! Each vehicle state is answered with one tracker update, and everything
+//! periodic (status, learning diagnostics, robot updates to the planner,
+//! expiry of tracked obstacles) runs on the vehicle's clock, not air's. In
+//! lockstep the planner's work also runs here, between two states, on
+//! counted samples; with `--paced` the answer to every status's state is
+//! held until ground releases that status. Together this makes a lockstep
+//! run decide the same on any machine (ARCHITECTURE.md, "Deterministic
+//! runs").
+
+use super::planner_work::{PlannerMsg, PlannerSink, PlannerWork};
+use super::update_times::UpdateTimes;
+use super::vehicle_clock::VehicleClock;
+use rrtqx_air::flight::FlightCore;
+use rrtqx_air::mapping::{MapEvent, ObstacleMap};
+use rrtqx_air::vehicle::{VehicleEvent, VehicleInterface};
+use rrtqx_common::link::Publisher;
+use rrtqx_common::msg::{
+    AttitudeThrust, Health, LearningStatus, LearningWeights, MapEdit, MapSnapshot, NavStatus,
+    TrackedObstacles, VehicleState,
+};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// One input of the control thread.
+pub enum Input {
+    State(VehicleState),
+    Edit(MapEdit),
+    Tracked(TrackedObstacles),
+    Vehicle(VehicleEvent),
+    /// Lockstep: a message for the planner, which runs on this thread.
+    Planner(PlannerMsg),
+    /// Ground is done with the status stamped this (`--paced`).
+    Release(f64),
+}
+
+/// Where planner messages go: its own thread (real time), or the control
+/// thread's work between states (lockstep).
+pub enum PlannerDriver<S: PlannerSink> {
+    Thread(Sender<PlannerMsg>),
+    Inline(Box<PlannerWork<S>>),
+}
+
+impl<S: PlannerSink> PlannerDriver<S> {
+    fn send(&mut self, msg: PlannerMsg, now_s: f64) {
+        match self {
+            PlannerDriver::Thread(tx) => {
+                let _ = tx.send(msg);
+            }
+            PlannerDriver::Inline(work) => {
+                work.handle(msg, now_s);
+            }
+        }
+    }
+}
+
+/// Periods on the vehicle's clock (s).
+pub struct Periods {
+    pub status_s: f64,
+    pub learning_s: f64,
+    pub weights_s: f64,
+    pub robot_s: f64,
+    pub expire_s: f64,
+    /// Wall time without a state before the vehicle counts as lost.
+    pub lost_after: Duration,
+}
+
+pub struct Publishers {
+    pub status: Publisher<NavStatus>,
+    pub map_state: Publisher<MapSnapshot>,
+    pub learning: Publisher<LearningStatus>,
+    pub weights: Publisher<LearningWeights>,
+}
+
+/// `--paced`: how long a held status waits for ground before air stops
+/// pacing (ground gone or stuck), on the wall clock.
+const HOLD_GIVE_UP: Duration = Duration::from_secs(30);
+
+pub struct Control<S: PlannerSink> {
+    pub core: Arc<Mutex<FlightCore>>,
+    pub map: Arc<Mutex<ObstacleMap>>,
+    pub planner: PlannerDriver<S>,
+    pub vehicle: Box<dyn VehicleInterface>,
+    pub clock: VehicleClock,
+    pub publishers: Publishers,
+    pub periods: Periods,
+    pub vehicle_link: Arc<AtomicBool>,
+    pub ground_alive: Arc<AtomicBool>,
+    /// Hold every status until ground releases it.
+    pub paced: bool,
+    /// Bumped by every map change; `map/state` goes out when it moved.
+    map_version: u64,
+    published_map_version: u64,
+    last_stamp: Option<f64>,
+    last_setpoint: Option<AttitudeThrust>,
+    last_state_wall: Instant,
+    quiet_status: Instant,
+    last: Last,
+    epoch: Instant,
+    pending_tracked: Vec<TrackedObstacles>,
+    deferred: VecDeque<VehicleState>,
+    pub update_times: UpdateTimes,
+}
+
+/// When each periodic action last ran (vehicle clock).
+struct Last {
+    status: f64,
+    status_wall_s: f64,
+    learning: f64,
+    weights: f64,
+    robot: f64,
+    expire: f64,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Has `period` passed since `last` (and then restart it at `now`)?
+fn due(last: &mut f64, now: f64, period: f64) -> bool {
+    if now - *last >= period - 1e-9 {
+        *last = now;
+        true
+    } else {
+        false
+    }
+}
+
+impl<S: PlannerSink> Control<S> {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        core: Arc<Mutex<FlightCore>>,
+        map: Arc<Mutex<ObstacleMap>>,
+        planner: PlannerDriver<S>,
+        vehicle: Box<dyn VehicleInterface>,
+        clock: VehicleClock,
+        publishers: Publishers,
+        periods: Periods,
+        ground_alive: Arc<AtomicBool>,
+        paced: bool,
+    ) -> Self {
+        let never = f64::NEG_INFINITY;
+        Control {
+            core,
+            map,
+            planner,
+            vehicle,
+            clock,
+            publishers,
+            periods,
+            vehicle_link: Arc::new(AtomicBool::new(false)),
+            ground_alive,
+            paced,
+            map_version: 1,
+            published_map_version: 0,
+            last_stamp: None,
+            last_setpoint: None,
+            last_state_wall: Instant::now(),
+            quiet_status: Instant::now(),
+            last: Last {
+                status: never,
+                status_wall_s: never,
+                learning: never,
+                weights: never,
+                robot: never,
+                expire: never,
+            },
+            pending_tracked: Vec::new(),
+            deferred: VecDeque::new(),
+            update_times: UpdateTimes::new(),
+            epoch: Instant::now(),
+        }
+    }
+
+    /// Run until `stop` or until every input sender is gone.
+    pub fn run(&mut self, rx: &Receiver<Input>, stop: &AtomicBool) {
+        while !stop.load(Ordering::SeqCst) {
+            let input = match self.deferred.pop_front() {
+                Some(s) => Input::State(s),
+                None => match rx.recv_timeout(Duration::from_millis(100)) {
+                    Ok(i) => i,
+                    Err(RecvTimeoutError::Timeout) => {
+                        self.on_quiet();
+                        continue;
+                    }
+                    Err(RecvTimeoutError::Disconnected) => return,
+                },
+            };
+            match input {
+                Input::State(s) => self.on_state(s, rx, stop),
+                other => self.on_input(other),
+            }
+            if self.last_state_wall.elapsed() >= self.periods.lost_after {
+                self.on_quiet();
+            }
+        }
+    }
+
+    fn lockstep(&self) -> bool {
+        matches!(self.planner, PlannerDriver::Inline(_))
+    }
+
+    fn now_s(&self) -> f64 {
+        self.clock.now_s()
+    }
+
+    /// Everything but a state.
+    fn on_input(&mut self, input: Input) {
+        let now_s = self.now_s();
+        match input {
+            Input::State(_) => unreachable!("states are taken by on_state"),
+            Input::Edit(edit) => {
+                let result = lock(&self.map).apply_edit(&edit, now_s);
+                match result {
+                    Ok(events) => {
+                        tracing::info!(?edit, "map edit");
+                        self.send_events(events);
+                    }
+                    Err(why) => tracing::warn!(%why, "map edit refused"),
+                }
+            }
+            Input::Tracked(t) => self.pending_tracked.push(t),
+            Input::Vehicle(event) => {
+                tracing::warn!(?event, "vehicle event");
+                if lock(&self.core).on_vehicle_event(&event) {
+                    self.vehicle_link.store(false, Ordering::SeqCst);
+                }
+                self.planner.send(PlannerMsg::Stop, now_s);
+            }
+            Input::Planner(msg) => self.planner.send(msg, now_s),
+            Input::Release(_) => {} // not holding: a late or repeated release
+        }
+    }
+
+    fn send_events(&mut self, events: Vec<MapEvent>) {
+        if events.is_empty() {
+            return;
+        }
+        self.map_version += 1;
+        let now_s = self.now_s();
+        for ev in events {
+            self.planner.send(PlannerMsg::Event(ev), now_s);
+        }
+    }
+
+    /// No state for a while: the vehicle may be lost; status keeps going.
+    fn on_quiet(&mut self) {
+        if self.last_state_wall.elapsed() < self.periods.lost_after {
+            return;
+        }
+        if self.vehicle_link.swap(false, Ordering::SeqCst) {
+            tracing::warn!(
+                "vehicle lost: no state for {:?}, stopped commanding",
+                self.periods.lost_after
+            );
+            lock(&self.core).vehicle_lost();
+            self.planner.send(PlannerMsg::Stop, self.now_s());
+        }
+        // No vehicle: say so at the status rate, on the wall clock.
+        if self.quiet_status.elapsed().as_secs_f64() >= self.periods.status_s {
+            self.quiet_status = Instant::now();
+            self.publish_status(self.now_s());
+        }
+    }
+
+    fn on_state(&mut self, s: VehicleState, rx: &Receiver<Input>, stop: &AtomicBool) {
+        if self.lockstep() && self.last_stamp.is_some_and(|t| s.stamp_s <= t) {
+            // The same state again (a lockstep sim re-sends when an answer
+            // seems lost): answer it again, learn nothing twice.
+            let _ = match &self.last_setpoint {
+                Some(sp) => self.vehicle.send_setpoint(sp),
+                None => self.vehicle.answer_idle(&s),
+            };
+            return;
+        }
+        if self.last_stamp.is_some_and(|t| s.stamp_s < t) {
+            return; // out of order (real time): older than what we flew on
+        }
+        self.last_stamp = Some(s.stamp_s);
+        self.clock.set(s.stamp_s);
+        self.last_state_wall = Instant::now();
+        self.vehicle_link.store(true, Ordering::SeqCst);
+        let now_s = s.stamp_s;
+        // Tracked obstacles sensed before this state (by their stamp, so
+        // the order of two Zenoh keys cannot change what a run decides).
+        let (ready, later): (Vec<_>, Vec<_>) =
+            std::mem::take(&mut self.pending_tracked).into_iter().partition(|t| t.stamp_s < now_s);
+        self.pending_tracked = later;
+        for t in ready {
+            let events = lock(&self.map).on_tracked(&t, now_s);
+            self.send_events(events);
+        }
+
+        let started = Instant::now();
+        let tick = lock(&self.core).on_state(&s);
+        self.update_times.push(started.elapsed().as_secs_f64() * 1e6);
+        self.last_setpoint = tick.setpoint.clone();
+        // Lockstep: status on the vehicle's clock (ground paces by it). Real
+        // time: on the wall clock, so a vehicle whose clock stands still (a
+        // lockstep sim not yet started) is still reported.
+        let status_due = if self.lockstep() {
+            due(&mut self.last.status, now_s, self.periods.status_s)
+        } else {
+            let wall_s = self.epoch.elapsed().as_secs_f64();
+            due(&mut self.last.status_wall_s, wall_s, self.periods.status_s)
+        };
+        let hold = self.paced && status_due;
+        if !hold {
+            self.answer(&tick, &s);
+        }
+
+        if let Some((p, a, b)) = tick.flown_edge {
+            let grown = lock(&self.map).observe_deviation(&p, &a, &b);
+            if let Some(ev) = grown {
+                tracing::info!(?ev, "kinodynamic margin grew");
+                self.send_events(vec![ev]);
+            }
+            if due(&mut self.last.robot, now_s, self.periods.robot_s) {
+                self.planner.send(PlannerMsg::Robot(p), now_s);
+            }
+        }
+        if tick.navigation_ended {
+            self.planner.send(PlannerMsg::Stop, now_s);
+        }
+        if due(&mut self.last.expire, now_s, self.periods.expire_s) {
+            let events = lock(&self.map).expire_tracked(now_s);
+            self.send_events(events);
+        }
+        if let PlannerDriver::Inline(work) = &mut self.planner {
+            work.work(now_s, Instant::now());
+        }
+        if due(&mut self.last.learning, now_s, self.periods.learning_s) {
+            let learning = lock(&self.core).learning_status();
+            if let Some(mut l) = learning {
+                (l.update_us_p50, l.update_us_p99) = self.update_times.percentiles();
+                let _ = self.publishers.learning.put(&l);
+            }
+        }
+        if due(&mut self.last.weights, now_s, self.periods.weights_s) {
+            let weights = lock(&self.core).learning_weights();
+            if let Some(w) = weights {
+                let _ = self.publishers.weights.put(&w);
+            }
+        }
+        if status_due {
+            self.publish_status(now_s);
+        }
+        if hold {
+            self.hold(now_s, rx, stop);
+            self.answer(&tick, &s);
+        }
+    }
+
+    /// The command first, then the set-point that answers the state: a
+    /// lockstep sim steps on the set-point and must already hold the
+    /// command (same priority, in order).
+    fn answer(&mut self, tick: &rrtqx_air::flight::Tick, state: &VehicleState) {
+        if let Some(cmd) = tick.command {
+            tracing::info!(?cmd, "vehicle command");
+            if let Err(e) = self.vehicle.send_command(cmd) {
+                tracing::warn!(error = %e, "vehicle command not sent");
+            }
+        }
+        let sent = match &tick.setpoint {
+            Some(sp) => self.vehicle.send_setpoint(sp),
+            // A lockstep simulator waits for an answer to every state.
+            None if self.lockstep() => self.vehicle.answer_idle(state),
+            None => Ok(()),
+        };
+        if let Err(e) = sent {
+            tracing::warn!(error = %e, "set-point not sent");
+        }
+    }
+
+    fn publish_status(&mut self, now_s: f64) {
+        let health = Health {
+            vehicle_link: self.vehicle_link.load(Ordering::SeqCst),
+            ground_link: self.ground_alive.load(Ordering::SeqCst),
+            ..Default::default()
+        };
+        let status = lock(&self.core).status(now_s, health);
+        let _ = self.publishers.status.put(&status);
+        if self.map_version != self.published_map_version {
+            self.published_map_version = self.map_version;
+            let snapshot = lock(&self.map).snapshot(now_s);
+            let _ = self.publishers.map_state.put(&snapshot);
+        }
+    }
+
+    /// `--paced`: take ground's requests until it releases the status of
+    /// `now_s`. A release of an older status asks for this one again (ground
+    /// started after it went out).
+    fn hold(&mut self, now_s: f64, rx: &Receiver<Input>, stop: &AtomicBool) {
+        let began = Instant::now();
+        while !stop.load(Ordering::SeqCst) {
+            if began.elapsed() > HOLD_GIVE_UP {
+                tracing::warn!("no release from ground for {HOLD_GIVE_UP:?}: no longer paced");
+                self.paced = false;
+                return;
+            }
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(Input::Release(t)) if t >= now_s => return,
+                Ok(Input::Release(_)) => self.publish_status(now_s),
+                Ok(Input::State(s)) => {
+                    if s.stamp_s > now_s {
+                        self.deferred.push_back(s);
+                    }
+                }
+                Ok(other) => self.on_input(other),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        }
+    }
+}

@@ -1,0 +1,357 @@
+//! The planner's work, driven by its caller: one RRTˣ tree per goal for the
+//! whole flight. It grows and rewires between events, applies map events as
+//! RRTˣ obstacle events, follows the vehicle, and hands the navigator a new
+//! path only when the one it flies is blocked, there was none, or the new one
+//! is clearly shorter ([`rrtqx_air::replan`]) — never on every rewire, so the
+//! vehicle neither dithers between near-equal routes nor has its tracker
+//! reset needlessly.
+//!
+//! Two drivers share it: the planner thread in real time (wall-clock
+//! budgets, [`Pacing::Wall`]) and, in lockstep, the control thread between
+//! two vehicle states (counted samples, [`Pacing::Counted`]), which makes a
+//! run's decisions independent of the machine's speed. Time is always the
+//! vehicle's clock, passed in as `now_s`.
+
+use rrtqx_air::config::PlannerParams;
+use rrtqx_air::mapping::{MapEvent, ObstacleMap};
+use rrtqx_air::planner::{PlannedPath, Rrtx, StepProgress};
+use rrtqx_air::replan::{decide, Switch};
+use rrtqx_air::tree_view::TreeView;
+use rrtqx_common::geometry::{Obstacle, Vec3};
+use rrtqx_common::msg::TreeUpdate;
+use std::collections::BTreeMap;
+use std::sync::mpsc::SyncSender;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A path for the navigator: waypoints (robot first) and length.
+pub type PathReply = Result<(Vec<Vec3>, f64), String>;
+
+/// A goal's path is answered "blocked" after this long without one (s,
+/// vehicle clock): growth may find a way round first.
+const BLOCKED_AFTER_S: f64 = 0.1;
+
+pub enum PlannerMsg {
+    /// Plan a new tree; the reply comes within the goal budget.
+    NewGoal {
+        start: Vec3,
+        goal: Vec3,
+        reply: SyncSender<PathReply>,
+    },
+    Event(MapEvent),
+    Robot(Vec3),
+    /// Navigation ended: drop the tree.
+    Stop,
+    /// A viewer asks for the whole (decimated) tree now.
+    TreeRequest {
+        reply: SyncSender<TreeUpdate>,
+    },
+}
+
+/// What the planner reports.
+pub trait PlannerSink: Send {
+    /// The path changed (`None`: no path), stamped `now_s`: `replan_ms` on
+    /// the vehicle's clock since the event, `compute_us` of planner work.
+    fn path_changed(&self, change: PathChange<'_>);
+    /// The viewer's tree: a delta, or a full snapshot after a new goal.
+    fn tree(&self, update: TreeUpdate);
+}
+
+/// A path handed to the navigator, and what it cost to find.
+pub struct PathChange<'a> {
+    pub path: Option<&'a PlannedPath>,
+    pub goal: Vec3,
+    pub nodes: usize,
+    pub now_s: f64,
+    pub replan_ms: f64,
+    pub compute_us: f64,
+}
+
+/// How work is bounded.
+#[derive(Clone, Copy, Debug)]
+pub enum Pacing {
+    /// Real time: wall-clock budgets (`goal_budget_ms`, `step_budget_ms`).
+    Wall,
+    /// Lockstep: counted samples (`lockstep_*` parameters).
+    Counted,
+}
+
+struct Tree {
+    rrtx: Rrtx,
+    goal: Vec3,
+    /// What the tree holds, by id (to turn upserts into move or replace).
+    obstacles: BTreeMap<String, Obstacle>,
+    /// The path the navigator flies (last reported), robot first.
+    flown: Option<Vec<Vec3>>,
+    /// Since a map event (vehicle clock), with the compute spent on it.
+    dirty: Option<(f64, Duration)>,
+}
+
+pub struct PlannerWork<S: PlannerSink> {
+    params: PlannerParams,
+    pacing: Pacing,
+    map: Arc<Mutex<ObstacleMap>>,
+    sink: S,
+    tree: Option<Tree>,
+    view: TreeView,
+    tree_period_s: f64,
+    last_tree_s: f64,
+}
+
+impl<S: PlannerSink> PlannerWork<S> {
+    pub fn new(
+        params: PlannerParams,
+        pacing: Pacing,
+        tree_hz: f64,
+        map: Arc<Mutex<ObstacleMap>>,
+        sink: S,
+    ) -> Self {
+        let stride = (params.max_nodes / params.tree_snapshot_edges.max(1)).max(1);
+        PlannerWork {
+            params,
+            pacing,
+            map,
+            sink,
+            tree: None,
+            view: TreeView::new(u32::try_from(stride).unwrap_or(u32::MAX)),
+            tree_period_s: 1.0 / tree_hz,
+            last_tree_s: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Is there work without a message (growth or a pending repair)?
+    pub fn busy(&self) -> bool {
+        self.tree
+            .as_ref()
+            .is_some_and(|t| t.rrtx.node_count() < self.params.max_nodes || t.dirty.is_some())
+    }
+
+    /// Take one message. `true`: drain further messages before working
+    /// (every queued event is applied before a repair).
+    pub fn handle(&mut self, msg: PlannerMsg, now_s: f64) -> bool {
+        match msg {
+            PlannerMsg::NewGoal { start, goal, reply } => {
+                let (new_tree, answer) = self.plan_new(start, goal);
+                if let Some(t) = new_tree {
+                    self.tree = Some(t);
+                    self.view.reset();
+                }
+                let _ = reply.send(answer);
+                true
+            }
+            PlannerMsg::Event(ev) => {
+                if let Some(t) = self.tree.as_mut() {
+                    apply(t, ev);
+                    t.dirty.get_or_insert((now_s, Duration::ZERO));
+                }
+                true
+            }
+            PlannerMsg::Robot(p) => {
+                // Robot updates come every 40 ms and must not starve growth,
+                // repairs and the tree snapshots: work follows.
+                if let Some(t) = self.tree.as_mut() {
+                    t.rrtx.update_robot(p);
+                }
+                false
+            }
+            PlannerMsg::Stop => {
+                self.tree = None;
+                self.view.reset();
+                true
+            }
+            PlannerMsg::TreeRequest { reply } => {
+                let whole = match &self.tree {
+                    Some(t) => {
+                        self.view.snapshot(now_s, t.rrtx.node_count(), t.rrtx.tree_edges_with_ids())
+                    }
+                    None => empty_tree(now_s),
+                };
+                let _ = reply.send(whole);
+                true
+            }
+        }
+    }
+
+    /// One slice of work: repair first when the map changed, then growth
+    /// (until `deadline` in real time, a fixed sample count in lockstep),
+    /// the switch decision, and the viewer's tree when due.
+    pub fn work(&mut self, now_s: f64, deadline: Instant) {
+        let Some(t) = self.tree.as_mut() else { return };
+        let began = Instant::now();
+        let max_nodes = self.params.max_nodes;
+        if t.dirty.is_some() {
+            // Repair: just ReduceInconsistency (no new samples).
+            t.rrtx.settle();
+        }
+        if t.rrtx.node_count() < max_nodes {
+            match self.pacing {
+                Pacing::Wall => {
+                    t.rrtx.step(|p: &StepProgress| {
+                        p.nodes >= max_nodes || Instant::now() >= deadline
+                    });
+                }
+                Pacing::Counted => {
+                    let n = self.params.lockstep_iterations_per_state;
+                    t.rrtx.step(|p: &StepProgress| p.nodes >= max_nodes || p.iterations >= n);
+                }
+            }
+        }
+        if t.dirty.is_none() && t.flown.is_none() && t.rrtx.has_path() {
+            // Blocked until now, and growth found a way: hand it over.
+            t.dirty = Some((now_s, Duration::ZERO));
+        }
+        if let Some((since_s, spent)) = t.dirty {
+            let spent = spent + began.elapsed();
+            let path = t.rrtx.path();
+            let rrtx = &t.rrtx;
+            let decision = decide(
+                t.flown.as_deref(),
+                &rrtx.robot_world(),
+                path.as_ref().map(|p| (p.waypoints.as_slice(), p.cost)),
+                self.params.switch_improvement,
+                |a, b| {
+                    if *a == rrtx.robot_world() {
+                        rrtx.is_robot_edge_free(b)
+                    } else {
+                        rrtx.is_segment_free(a, b)
+                    }
+                },
+            );
+            tracing::debug!(
+                has_path = path.is_some(),
+                ?decision,
+                nodes = rrtx.node_count(),
+                "repaired"
+            );
+            // A path: act now. No path: keep repairing for a while before
+            // saying "blocked" (growth may find a way round).
+            if path.is_some() || now_s - since_s > BLOCKED_AFTER_S {
+                if decision != Switch::Keep {
+                    self.sink.path_changed(PathChange {
+                        path: path.as_ref(),
+                        goal: t.goal,
+                        nodes: t.rrtx.node_count(),
+                        now_s,
+                        replan_ms: (now_s - since_s) * 1e3,
+                        compute_us: spent.as_secs_f64() * 1e6,
+                    });
+                    t.flown = path.map(|p| p.waypoints);
+                }
+                t.dirty = None;
+            } else {
+                t.dirty = Some((since_s, spent));
+            }
+        }
+        if now_s - self.last_tree_s >= self.tree_period_s {
+            self.last_tree_s = now_s;
+            let n = t.rrtx.node_count();
+            if let Some(update) = self.view.update(now_s, n, t.rrtx.tree_edges_with_ids()) {
+                self.sink.tree(update);
+            }
+        }
+    }
+
+    fn plan_new(&self, start: Vec3, goal: Vec3) -> (Option<Tree>, PathReply) {
+        let params = &self.params;
+        let (arena, obstacles, radius, margin) = {
+            let m = self.map.lock().unwrap_or_else(|p| p.into_inner());
+            (m.arena(), m.planner_obstacles(), m.vehicle_radius_m(), m.margin_m())
+        };
+        let mut rrtx = match Rrtx::new(
+            params.rrtx.clone(),
+            arena,
+            &obstacles,
+            radius,
+            start,
+            goal,
+            params.seed,
+        ) {
+            Ok(r) => r,
+            Err(e) => return (None, Err(e.to_string())),
+        };
+        if let Err(e) = rrtx.set_margin(margin) {
+            return (None, Err(e.to_string()));
+        }
+        let budget = match self.pacing {
+            Pacing::Wall => grow_for_wall(&mut rrtx, params.goal_budget_ms),
+            Pacing::Counted => grow_counted(&mut rrtx, params),
+        };
+        match rrtx.path() {
+            Some(path) => {
+                let answer = Ok((path.waypoints.clone(), path.cost));
+                let flown = Some(path.waypoints.clone());
+                let obstacles = obstacles.into_iter().map(|o| (o.id.clone(), o)).collect();
+                (Some(Tree { rrtx, goal, obstacles, flown, dirty: None }), answer)
+            }
+            None => (None, Err(format!("no path within {budget}"))),
+        }
+    }
+}
+
+/// Grow until a first path, then up to 200 ms more to improve it, all
+/// within `budget_ms` of wall time. Says what the budget was.
+fn grow_for_wall(rrtx: &mut Rrtx, budget_ms: f64) -> String {
+    let deadline = Instant::now() + Duration::from_secs_f64(budget_ms / 1000.0);
+    let mut improve_until: Option<Instant> = None;
+    while Instant::now() < deadline {
+        let until = improve_until.unwrap_or(deadline).min(deadline);
+        rrtx.step(|p: &StepProgress| {
+            Instant::now() >= until || (improve_until.is_none() && p.has_path)
+        });
+        if rrtx.has_path() && improve_until.is_none() {
+            improve_until = Some(Instant::now() + Duration::from_millis(200));
+        } else if improve_until.is_some_and(|t| Instant::now() >= t) {
+            break;
+        }
+    }
+    format!("{budget_ms:.0} ms")
+}
+
+/// Lockstep: grow until a first path or `lockstep_goal_iterations` samples,
+/// then `lockstep_improve_iterations` more.
+fn grow_counted(rrtx: &mut Rrtx, params: &PlannerParams) -> String {
+    let first = params.lockstep_goal_iterations;
+    rrtx.step(|p: &StepProgress| p.has_path || p.iterations >= first);
+    if rrtx.has_path() {
+        let more = params.lockstep_improve_iterations;
+        rrtx.step(|p: &StepProgress| p.iterations >= more);
+    }
+    format!("{first} samples")
+}
+
+pub fn empty_tree(stamp_s: f64) -> TreeUpdate {
+    TreeUpdate { stamp_s, nodes: 0, full: true, upserts: Vec::new(), removed: Vec::new() }
+}
+
+fn apply(t: &mut Tree, ev: MapEvent) {
+    match ev {
+        MapEvent::Upsert(o) => {
+            match t.obstacles.get(&o.id) {
+                Some(old) if old.shape == o.shape => {
+                    t.rrtx.move_obstacle(&o.id, o.center_world());
+                }
+                Some(_) => {
+                    t.rrtx.remove_obstacle(&o.id);
+                    add(t, &o);
+                }
+                None => add(t, &o),
+            }
+            t.obstacles.insert(o.id.clone(), o);
+        }
+        MapEvent::Remove(id) => {
+            t.rrtx.remove_obstacle(&id);
+            t.obstacles.remove(&id);
+        }
+        MapEvent::SetMargin(m) => {
+            if let Err(e) = t.rrtx.set_margin(m) {
+                tracing::warn!(error = %e, "kinodynamic margin refused by the planner");
+            }
+        }
+    }
+}
+
+fn add(t: &mut Tree, o: &Obstacle) {
+    if let Err(e) = t.rrtx.add_obstacle(o.clone()) {
+        tracing::warn!(id = %o.id, error = %e, "obstacle refused by the planner");
+    }
+}
