@@ -322,12 +322,11 @@ fn critic_of_policy(
     k: [f64; 2],
     pv: &[Matrix2<f64>],
 ) -> rrtqx_air::control::qlearning::CriticWeights {
-    use rrtqx_air::control::bases::N_NODES;
+    use rrtqx_air::control::bases::NODE_TAU;
     use rrtqx_air::control::svec::svec;
     let n = pv.len() - 1;
     let mut wc = rrtqx_air::control::qlearning::CriticWeights::zeros();
-    for j in 0..N_NODES {
-        let tau = j as f64 / (N_NODES - 1) as f64;
+    for (j, &tau) in NODE_TAU.iter().enumerate() {
         let p2 = pv[((tau * n as f64).round() as usize).min(n)];
         let mut p = nalgebra::Matrix6::<f64>::zeros();
         let mut bt = nalgebra::SMatrix::<f64, 3, 6>::zeros(); // BᵀP
@@ -365,7 +364,7 @@ fn true_policy_critic_is_a_fixed_point() {
     let n = pv.len() - 1;
     let mut learner = QLearner::new(&params).unwrap();
     let wa = *learner.actor_weights();
-    learner.set_weights(&critic_of_policy(&plant, &w, k, &pv), &wa);
+    learner.set_weights(&critic_of_policy(&plant, &w, k, &pv), &wa).unwrap();
     let x0 = x0();
     let mut t = 0.0;
     // ∫‖K̂ − K_PI‖ / ∫‖K_PI‖ over the horizon, K_PI = −R⁻¹BᵀP_π(t) the
@@ -407,4 +406,46 @@ fn true_policy_critic_is_a_fixed_point() {
         err(&learner) < e_start + 0.03 && err(&learner) < 0.1,
         "Q_π is not (nearly) a fixed point of the critic"
     );
+}
+
+/// The off-policy correction −∫(u − û)ᵀQ̂_ux x̄ dτ is a trapezoid (½Δt per
+/// end): from the true Q_π of the PD law, with probing, the Bellman residual
+/// e_c1 in Q̄ coordinates is what it is in value–advantage coordinates (the
+/// same error, two parametrisations), and small. With the correction counted
+/// twice it is the size of (u − û)ᵀQ_ux x̄.
+#[test]
+fn off_policy_correction_is_a_trapezoid() {
+    let plant = Plant { b: 1.0, d: 0.0 };
+    let rms_e_c1 = |form: CriticForm| {
+        let params = LearningParams {
+            alpha_a: 1e-12,
+            alpha_c: 1e-12,
+            critic_form: form,
+            ..learning_params()
+        };
+        let w = weights(&params);
+        let k = [params.kp_init, params.kd_init];
+        let pv = policy_value(&plant, &w, k, params.horizon_s);
+        let mut learner = QLearner::new(&params).unwrap();
+        let wa = *learner.actor_weights();
+        learner.set_weights(&critic_of_policy(&plant, &w, k, &pv), &wa).unwrap();
+        learner.new_horizon(0.0);
+        let (mut sum, mut n) = (0.0, 0);
+        run(&plant, &w, &x0(), params.horizon_s, |i, x| {
+            let s = learner.step(i as f64 * DT, x, true, |u| u);
+            if s.learned {
+                sum += s.e_c1 * s.e_c1;
+                n += 1;
+            }
+            s.u
+        });
+        (sum / n as f64).sqrt()
+    };
+    let off = rms_e_c1(CriticForm::OffPolicy);
+    let va = rms_e_c1(CriticForm::ValueAdvantage);
+    eprintln!(
+        "rms e_c1 from the true Q_π with probing: Q̄ coordinates {off:.4}, value–advantage {va:.4}"
+    );
+    assert!((off - va).abs() < 0.05 * va.max(0.1), "{off} vs {va}");
+    assert!(va < 2.0, "{va}");
 }

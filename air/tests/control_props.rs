@@ -124,7 +124,8 @@ fn diverging_weights_trip_the_fallback() {
         tripped |= st.fallback;
     }
     assert!(tripped, "weights never exceeded the bound");
-    // a new waypoint clears it
+    // a new waypoint does not clear it (the fallback does not re-arm at
+    // every waypoint)
     tr.set_reference(Vector3::new(0.0, 0.0, 5.0), 20.0);
-    assert!(!tr.learner().fallback());
+    assert!(tr.learner().fallback());
 }

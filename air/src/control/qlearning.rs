@@ -56,6 +56,13 @@ pub type ActorWeights = [SMatrix<f64, N_X, N_IN>; N_NODES];
 pub type Gain = SMatrix<f64, N_IN, N_X>;
 pub type QBar = SMatrix<f64, N_AUG, N_AUG>;
 
+/// Weights that [`QLearner::set_weights`] refuses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum WeightsError {
+    #[error("critic node {node}: Q_uu is not positive definite")]
+    QuuNotPositiveDefinite { node: usize },
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Sample {
     t: f64,
@@ -112,6 +119,9 @@ pub struct QLearner {
     va_g: [Gain; N_NODES],
     va_s0: SMatrix<f64, N_XFEAT, N_NODES>,
     va_g0: [Gain; N_NODES],
+    /// Q_uu,j per node: R unless [`QLearner::set_weights`] supplied another
+    /// (the value–advantage update never changes it).
+    va_quu: [Matrix3<f64>; N_NODES],
     t_k: f64,
     started: bool,
     prev: Option<Sample>,
@@ -171,6 +181,7 @@ impl QLearner {
             va_g: va_g0,
             va_s0,
             va_g0,
+            va_quu: [r; N_NODES],
             t_k: 0.0,
             started: false,
             prev: None,
@@ -186,14 +197,22 @@ impl QLearner {
         &self.params
     }
 
-    /// Back to the initial weights (new waypoint), clear the fallback; the
-    /// next step starts a new horizon.
+    /// Back to the initial weights (the PD law) and clear the fallback; the
+    /// next step starts a new horizon. Algorithm 1 never does this between
+    /// waypoints (see [`QLearner::restart`]).
     pub fn reset_weights(&mut self) {
         self.wc = self.wc0;
         self.wa = self.wa0;
         self.va_s = self.va_s0;
         self.va_g = self.va_g0;
+        self.va_quu = [self.r; N_NODES];
         self.fallback = false;
+        self.restart();
+    }
+
+    /// Forget the horizon and the last sample, keeping every weight: the
+    /// next step starts a new horizon.
+    pub fn restart(&mut self) {
         self.started = false;
         self.prev = None;
     }
@@ -224,18 +243,34 @@ impl QLearner {
         &self.wa
     }
 
-    /// Replace the weights (warm start from a stored solution, analysis).
-    /// Non-finite or out-of-bound weights trip the fallback.
-    pub fn set_weights(&mut self, wc: &CriticWeights, wa: &ActorWeights) {
+    /// Replace the weights (warm start from a stored solution, analysis):
+    /// every block of each Q̄_j, Q_uu included, is taken as given. A Q_uu,j
+    /// that is not positive definite is refused (the greedy gain
+    /// −Q_uu⁻¹Q_ux would not exist) and nothing changes; non-finite or
+    /// out-of-bound weights trip the fallback.
+    pub fn set_weights(
+        &mut self,
+        wc: &CriticWeights,
+        wa: &ActorWeights,
+    ) -> Result<(), WeightsError> {
+        let mut quu = [Matrix3::zeros(); N_NODES];
+        for (j, q) in quu.iter_mut().enumerate() {
+            let qbar: QBar = smat(&(wc.column(j) * 2.0).into_owned());
+            *q = qbar.fixed_view::<3, 3>(6, 6).into_owned();
+            if q.cholesky().is_none() {
+                return Err(WeightsError::QuuNotPositiveDefinite { node: j });
+            }
+        }
         self.wc = *wc;
         self.wa = *wa;
+        self.va_quu = quu;
         // value–advantage coordinates of the same Q̄_j
         for (j, wa_j) in wa.iter().enumerate() {
             let q: QBar = smat(&(wc.column(j) * 2.0).into_owned());
             let g: Gain = q.fixed_view::<3, 6>(6, 0).into_owned();
             let k = wa_j.transpose();
             let qxx: Matrix6<f64> = q.fixed_view::<6, 6>(0, 0).into_owned();
-            let s_mat = qxx + k.transpose() * g + g.transpose() * k + k.transpose() * self.r * k;
+            let s_mat = qxx + k.transpose() * g + g.transpose() * k + k.transpose() * quu[j] * k;
             let col: SVector<f64, N_XFEAT> = svec(&s_mat) * 0.5;
             self.va_s.set_column(j, &col);
             self.va_g[j] = g;
@@ -243,6 +278,7 @@ impl QLearner {
         if !self.weights_ok() {
             self.trip();
         }
+        Ok(())
     }
 
     fn trip(&mut self) {
@@ -250,23 +286,25 @@ impl QLearner {
         self.wa = self.wa0;
         self.va_s = self.va_s0;
         self.va_g = self.va_g0;
+        self.va_quu = [self.r; N_NODES];
         self.fallback = true;
     }
 
-    /// Q̄_j = [[S_j − K_jᵀG_j − G_jᵀK_j − K_jᵀRK_j, G_jᵀ], [G_j, R]] with the
-    /// actor gain K_j = W_a,jᵀ: the critic matrix whose value along the actor
-    /// is ½x̄ᵀS_jx̄ and whose greedy gain is −R⁻¹G_j.
+    /// Q̄_j = [[S_j − K_jᵀG_j − G_jᵀK_j − K_jᵀQ_uu,jK_j, G_jᵀ], [G_j, Q_uu,j]]
+    /// with the actor gain K_j = W_a,jᵀ: the critic matrix whose value along
+    /// the actor is ½x̄ᵀS_jx̄ and whose greedy gain is −Q_uu,j⁻¹G_j.
     fn rebuild_critic_from_va(&mut self) {
         for j in 0..N_NODES {
             let s_mat: Matrix6<f64> = smat(&(self.va_s.column(j) * 2.0).into_owned());
             let g = self.va_g[j];
+            let quu = self.va_quu[j];
             let k = self.wa[j].transpose();
-            let qxx = s_mat - k.transpose() * g - g.transpose() * k - k.transpose() * self.r * k;
+            let qxx = s_mat - k.transpose() * g - g.transpose() * k - k.transpose() * quu * k;
             let mut q = QBar::zeros();
             q.fixed_view_mut::<6, 6>(0, 0).copy_from(&qxx);
             q.fixed_view_mut::<3, 6>(6, 0).copy_from(&g);
             q.fixed_view_mut::<6, 3>(0, 6).copy_from(&g.transpose());
-            q.fixed_view_mut::<3, 3>(6, 6).copy_from(&self.r);
+            q.fixed_view_mut::<3, 3>(6, 6).copy_from(&quu);
             let col: Feature = svec(&q) * 0.5;
             self.wc.set_column(j, &col);
         }
@@ -417,7 +455,7 @@ impl QLearner {
                     // trapezoidal with the applied u held over Δt
                     let c_prev = cross_feature(&prev.xbar, &(prev.u - prev.u_hat));
                     let c_now = cross_feature(xbar, &(prev.u - u_hat));
-                    sigma -= (c_prev * prev.b.transpose() + c_now * b.transpose()) * dt;
+                    sigma -= (c_prev * prev.b.transpose() + c_now * b.transpose()) * (0.5 * dt);
                 }
                 let mut e1 = self.wc.dot(&sigma) + integral;
                 if a.ec1_rate_form {
@@ -535,12 +573,19 @@ impl QLearner {
             let mut col = self.va_s.column_mut(j);
             col.axpy(a.alpha_c * s2 * dt * e2 / nf, &fx, 1.0);
         }
-        // actor (18), (21): greedy gain −Q̂_uu⁻¹Q̂_ux = −R⁻¹G(τ)
+        // actor (18), (21): greedy gain −Q̂_uu⁻¹Q̂_ux = −Q_uu(τ)⁻¹G(τ)
         let mut g_tau = Gain::zeros();
+        let mut quu_tau = Matrix3::zeros();
         for j in 0..N_NODES {
-            g_tau += self.va_g[j] * b[j];
+            if b[j] != 0.0 {
+                g_tau += self.va_g[j] * b[j];
+                quu_tau += self.va_quu[j] * b[j];
+            }
         }
-        let greedy = -(self.r_inv * g_tau);
+        let greedy = match quu_tau.cholesky() {
+            Some(c) => -c.solve(&g_tau),
+            None => -(self.r_inv * g_tau),
+        };
         let e_a = gain * xbar - greedy * xbar;
         let na = 1.0 + xbar.norm_squared();
         let dxe = xbar * e_a.transpose() * (-a.alpha_a * dt / na);
@@ -640,4 +685,37 @@ fn draw_probing(rng: &mut ChaCha8Rng) -> Probing {
         }
     }
     Probing { freq_hz, phase }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_weights_takes_the_supplied_quu() {
+        let params = LearningParams::default();
+        let mut l = QLearner::new(&params).unwrap();
+        let r = Matrix3::from_diagonal(&Vector3::from_column_slice(&params.r_diag));
+        let mut q = l.critic_matrix(0.3);
+        // Q_uu = 2R: the greedy gain halves
+        q.fixed_view_mut::<3, 3>(6, 6).copy_from(&(r * 2.0));
+        let col: Feature = svec(&q) * 0.5;
+        let mut wc = CriticWeights::zeros();
+        for j in 0..N_NODES {
+            wc.set_column(j, &col);
+        }
+        let wa = *l.actor_weights();
+        l.set_weights(&wc, &wa).unwrap();
+        let back = l.critic_matrix(0.3);
+        assert!((back - q).norm() < 1e-9 * q.norm(), "{}", (back - q).norm());
+        let g = l.critic_gain(0.3).unwrap();
+        assert!((g - l.initial_gain() * 0.5).norm() < 1e-9, "{g}");
+        // not positive definite: refused, nothing changes
+        let mut bad = q;
+        bad[(7, 7)] = -1.0;
+        let col: Feature = svec(&bad) * 0.5;
+        wc.set_column(2, &col);
+        assert_eq!(l.set_weights(&wc, &wa), Err(WeightsError::QuuNotPositiveDefinite { node: 2 }));
+        assert!((l.critic_matrix(0.3) - q).norm() < 1e-9 * q.norm());
+    }
 }

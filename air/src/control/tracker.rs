@@ -103,16 +103,16 @@ impl Tracker {
         self.reference
     }
 
-    /// A new waypoint (zero reference velocity): reset the weights to the
-    /// initial law and start a new horizon at `t_now`.
+    /// A new waypoint (zero reference velocity): start a new horizon at
+    /// `t_now`. The learned weights carry over (Algorithm 1 restarts only the
+    /// horizon clock t_k: the problem in x̄ is the same at every waypoint).
     pub fn set_reference(&mut self, p_ref_world: Vec3, t_now: f64) {
         self.set_reference_state(p_ref_world, Vec3::zeros(), t_now);
     }
 
-    /// A new reference with a velocity.
+    /// A new reference with a velocity; the weights carry over.
     pub fn set_reference_state(&mut self, p_ref_world: Vec3, v_ref_world: Vec3, t_now: f64) {
         self.reference = Some(Reference { p_world: p_ref_world, v_world: v_ref_world });
-        self.learner.reset_weights();
         self.learner.new_horizon(t_now);
     }
 
@@ -121,10 +121,11 @@ impl Tracker {
         self.set_reference(p_world, t_now);
     }
 
-    /// Forget everything: weights, horizon, reference, hover-thrust estimate.
-    /// The next update holds the position it sees.
+    /// Forget the flight: horizon, reference, hover-thrust estimate. The
+    /// learned weights stay (they are the vehicle's, not the flight's). The
+    /// next update holds the position it sees.
     pub fn reset(&mut self) {
-        self.learner.reset_weights();
+        self.learner.restart();
         self.thrust.reset();
         self.reference = None;
         self.last_t = None;
@@ -256,5 +257,41 @@ pub fn limit_force(f: &Vec3, limits: &LimitParams) -> Vec3 {
         out * (limits.max_accel / n)
     } else {
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    /// Algorithm 1: a new waypoint restarts the horizon clock only; the
+    /// learned weights carry over.
+    #[test]
+    fn weights_carry_over_to_the_next_waypoint() {
+        let mut params = TrackerParams::default();
+        params.learning.probing_amplitude = 1.0;
+        params.learning.probing_fraction = 1.0;
+        let mut tr = Tracker::new(params).unwrap();
+        tr.set_reference(Vec3::new(1.0, 0.0, 1.5), 0.0);
+        let state = |t: f64| StateEstimate {
+            p_world: Vec3::new(0.2 * t, 0.0, 1.5),
+            v_world: Vec3::new(0.2, 0.0, 0.0),
+            q_world_from_body: UnitQuaternion::identity(),
+        };
+        let mut t = 0.0;
+        for _ in 0..200 {
+            t += 0.008;
+            tr.update(t, &state(t));
+        }
+        let wa = *tr.learner().actor_weights();
+        let wc = *tr.learner().critic_weights();
+        assert!((wa[0] - tr.learner().initial_gain().transpose()).norm() > 1e-6, "it learned");
+        tr.set_reference(Vec3::new(-1.0, 0.0, 1.5), t);
+        assert_eq!(*tr.learner().actor_weights(), wa);
+        assert_eq!(*tr.learner().critic_weights(), wc);
+        assert_eq!(tr.learner().horizon_start(), t);
+        tr.reset();
+        assert_eq!(*tr.learner().actor_weights(), wa, "a reset keeps the weights");
     }
 }
