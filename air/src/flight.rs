@@ -7,8 +7,16 @@
 //! the vehicle interface, the planner thread and Zenoh, and never lets it
 //! wait on the planner: a goto is split into [`FlightCore::request`] (checks,
 //! then "plan this") and [`FlightCore::commit_goto`] (the path arrived).
+//!
+//! The tracker is told what each reference is for (a segment, a hold, a
+//! landing: [`TrackingMode`]) and keeps its learned weights across
+//! waypoints and flights. With a learned-weights store attached
+//! ([`FlightCore::attach_learned`], the one piece of I/O here, injected by
+//! the process) the weights are loaded at start and saved when the vehicle
+//! lands.
 
-use crate::control::{StateEstimate, Tracker, TrackerStatus};
+use crate::control::{StateEstimate, Tracker, TrackerStatus, TrackingMode};
+use crate::learned::{LearnedError, LearnedStore, LoadOutcome};
 use crate::mapping::{ObstacleMap, PointProblem};
 use crate::navigator::{NavCommand, Navigator, Rejection, VehicleView};
 use crate::tracking_figures::TrackingFigures;
@@ -59,6 +67,8 @@ pub struct FlightCore {
     land_on_arrival: Option<Vec3>,
     /// Tracking cost and error since the last takeoff.
     figures: TrackingFigures,
+    /// Where the learned weights are kept between flights.
+    learned: Option<LearnedStore>,
 }
 
 fn reject(r: Rejection) -> NavReply {
@@ -78,7 +88,35 @@ impl FlightCore {
             landing_spot: None,
             land_on_arrival: None,
             figures: TrackingFigures::default(),
+            learned: None,
         }
+    }
+
+    /// Keep the learned weights in `store`: load them now (a missing file
+    /// is created with the initial law; a refused one is an error and
+    /// nothing changes), save them whenever the vehicle lands. With
+    /// α_c = α_a = 0 the store is not used.
+    pub fn attach_learned(&mut self, mut store: LearnedStore) -> Result<LoadOutcome, LearnedError> {
+        let outcome = store.load_into(&mut self.tracker)?;
+        if outcome != LoadOutcome::NotLearning {
+            self.learned = Some(store);
+        }
+        Ok(outcome)
+    }
+
+    /// Save the learned weights now (also done at every landing).
+    pub fn save_learned(&mut self) -> Option<Result<(), LearnedError>> {
+        let store = self.learned.as_mut()?;
+        Some(store.save_from(&self.tracker))
+    }
+
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// The tracker's last update (None when it is not flying).
+    pub fn tracker_status(&self) -> Option<&TrackerStatus> {
+        self.status.as_ref()
     }
 
     pub fn navigator(&self) -> &Navigator {
@@ -133,6 +171,13 @@ impl FlightCore {
             }),
             ..Default::default()
         };
+        if out.command == Some(NavCommand::Disarm) {
+            // landed: the weights go to the learned-weights file
+            if let Some(Err(e)) = self.save_learned() {
+                tracing::warn!(error = %e, "learned weights not saved");
+                self.nav.note(format!("landed; {e}"));
+            }
+        }
         let navigating = self.nav.mode() == Mode::NavigateToPose;
         tick.navigation_ended = self.was_navigating && !navigating;
         self.was_navigating = navigating;
@@ -144,6 +189,12 @@ impl FlightCore {
             self.figures.pause();
             return tick;
         };
+        self.tracker.set_mode(match self.nav.mode() {
+            Mode::Loiter => TrackingMode::Hold,
+            Mode::NavigateToPose if self.nav.is_blocked() => TrackingMode::Hold,
+            Mode::Land => TrackingMode::Land,
+            _ => TrackingMode::Segment,
+        });
         if out.reference_changed || self.tracker.reference().is_none() {
             self.tracker.set_reference(reference, s.stamp_s);
         }
@@ -369,18 +420,23 @@ impl FlightCore {
         }
     }
 
-    /// The learning controller's last update, for telemetry.
+    /// The learning controller's last update and its diagnostics, for
+    /// telemetry (not per update: the gap and the norms read every node).
     pub fn learning_status(&self) -> Option<LearningStatus> {
         let s = self.status?;
         let p_ref = self.tracker.reference().map_or([0.0; 3], |r| r.p_world.into());
+        let learner = self.tracker.learner();
+        let (critic_norm, actor_norm) = learner.weight_norms();
+        let d = learner.diagnostics();
+        let finite = |v: f64| if v.is_finite() { v } else { -1.0 };
         Some(LearningStatus {
             stamp_s: s.t,
             q_hat: s.q_hat,
             x_bar: s.xbar.into(),
             u: s.u_world.into(),
             p_ref,
-            critic_norm: s.w_c.norm(),
-            actor_norm: s.w_a.iter().map(|m| m.norm_squared()).sum::<f64>().sqrt(),
+            critic_norm,
+            actor_norm,
             e_c1: s.e_c1,
             e_c2: s.e_c2,
             e_a: s.e_a.into(),
@@ -390,17 +446,30 @@ impl FlightCore {
             tracked_s: self.figures.tracked_s,
             update_us_p50: 0.0,
             update_us_p99: 0.0,
+            e_c1_rms: d.e_c1_rms,
+            e_a_rms: d.e_a_rms,
+            actor_critic_gap: finite(learner.actor_critic_gap()),
+            excitation_value: d.excitation_value,
+            excitation_advantage: d.excitation_advantage,
+            actor_drift: learner.actor_drift(),
+            converged: d.converged,
+            learning_active: s.learning,
+            hold: s.hold,
+            fallback_trips: learner.trips(),
+            disturbance: s.disturbance_world.into(),
+            probe: s.probe_world.into(),
         })
     }
 
     /// Every learned weight, for the (at most 1 Hz) weights telemetry.
     pub fn learning_weights(&self) -> Option<LearningWeights> {
         let s = self.status?;
+        let learner = self.tracker.learner();
         Some(LearningWeights {
             stamp_s: s.t,
-            w_c: s.w_c.iter().copied().collect(),
-            w_a: s
-                .w_a
+            w_c: learner.critic_weights().iter().copied().collect(),
+            w_a: learner
+                .actor_weights()
                 .iter()
                 .flat_map(|m| m.transpose().iter().copied().collect::<Vec<_>>())
                 .collect(),

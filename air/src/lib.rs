@@ -4,10 +4,12 @@
 //!   arguments).
 //! - [`control`]: the continuous-time Q-learning actor-critic and the
 //!   Mellinger conversion (pure: state, reference and time are arguments).
+//! - [`learned`]: the learned-weights file carried from flight to flight.
 
 pub mod config;
 pub mod control;
 pub mod flight;
+pub mod learned;
 pub mod mapping;
 pub mod navigator;
 pub mod planner;

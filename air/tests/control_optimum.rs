@@ -12,7 +12,7 @@
 use nalgebra::{Matrix2, Vector2, Vector3};
 use rrtqx_air::control::params::CriticForm;
 use rrtqx_air::control::qlearning::{Gain, XBar};
-use rrtqx_air::control::{LearningParams, QLearner};
+use rrtqx_air::control::{LearningParams, QLearner, StepGate};
 
 const DT: f64 = 0.008;
 const SUB: usize = 8;
@@ -175,7 +175,7 @@ fn evaluate(plant: Plant, params: LearningParams, episodes: usize) -> Outcome {
         learner.new_horizon(t);
         let t_k = t;
         run(&plant, &w, &x0, horizon, |i, x| {
-            let s = learner.step(t_k + i as f64 * DT, x, true, |u| u);
+            let s = learner.step(t_k + i as f64 * DT, x, StepGate::SEGMENT, |u| u);
             s.u
         });
         t = t_k + horizon;
@@ -184,8 +184,9 @@ fn evaluate(plant: Plant, params: LearningParams, episodes: usize) -> Outcome {
     learner.set_probing_enabled(false);
     learner.new_horizon(t);
     let t_k = t;
-    let j_learned =
-        run(&plant, &w, &x0, horizon, |i, x| learner.step(t_k + i as f64 * DT, x, true, |u| u).u);
+    let j_learned = run(&plant, &w, &x0, horizon, |i, x| {
+        learner.step(t_k + i as f64 * DT, x, StepGate::SEGMENT, |u| u).u
+    });
 
     let (mut ea, mut ea_max, mut ec, mut epd, mut nk) = (0.0, 0.0_f64, 0.0, 0.0, 0.0);
     let samples = 31;
@@ -221,10 +222,18 @@ fn report(name: &str, o: &Outcome) {
     );
 }
 
-/// The tracker's defaults plus probing over the whole horizon (persistence
-/// of excitation; the flight default is no probing).
+/// The tracker's defaults plus strong probing over the whole horizon
+/// (persistence of excitation; the flight default is 0.3 m/s², decaying,
+/// in the first 80 % of each horizon).
 fn learning_params() -> LearningParams {
-    LearningParams { probing_amplitude: 2.0, probing_fraction: 1.0, ..LearningParams::default() }
+    LearningParams {
+        probing_amplitude: 2.0,
+        probing_fraction: 1.0,
+        probing_decay_s: 1e9,
+        probing_min_hz: 0.3,
+        probing_max_hz: 2.5,
+        ..LearningParams::default()
+    }
 }
 
 const EPISODES: usize = 600;
@@ -387,7 +396,7 @@ fn true_policy_critic_is_a_fixed_point() {
         let t_k = t;
         let mut e = 0.0;
         run(&plant, &w, &x0, params.horizon_s, |i, x| {
-            let s = learner.step(t_k + i as f64 * DT, x, true, |u| u);
+            let s = learner.step(t_k + i as f64 * DT, x, StepGate::SEGMENT, |u| u);
             e += s.e_c1 * s.e_c1;
             s.u
         });
@@ -432,7 +441,7 @@ fn off_policy_correction_is_a_trapezoid() {
         learner.new_horizon(0.0);
         let (mut sum, mut n) = (0.0, 0);
         run(&plant, &w, &x0(), params.horizon_s, |i, x| {
-            let s = learner.step(i as f64 * DT, x, true, |u| u);
+            let s = learner.step(i as f64 * DT, x, StepGate::SEGMENT, |u| u);
             if s.learned {
                 sum += s.e_c1 * s.e_c1;
                 n += 1;

@@ -34,7 +34,7 @@ fn check_cmd(
     assert!(st.q_hat.is_finite() && st.e_c1.is_finite() && st.e_c2.is_finite());
     assert!(st.e_a.iter().all(|v| v.is_finite()));
     assert!(st.u_world.iter().all(|v| v.is_finite()));
-    assert!(st.w_c.iter().all(|v| v.is_finite()));
+    assert!(tr.learner().critic_weights().iter().all(|v| v.is_finite()));
 }
 
 proptest! {

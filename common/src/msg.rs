@@ -545,6 +545,31 @@ pub struct LearningStatus {
     /// Navigator + tracker update time over the last states (µs).
     pub update_us_p50: f64,
     pub update_us_p99: f64,
+    /// Running RMS (time constant T) of e_c1 and of ‖e_a‖.
+    pub e_c1_rms: f64,
+    pub e_a_rms: f64,
+    /// ‖K̂ − K_greedy‖ / ‖K_greedy‖ over the basis nodes: how far the actor
+    /// is from the critic's policy improvement (−1 if the critic has none).
+    pub actor_critic_gap: f64,
+    /// Excitation (λ_min of the running regressor Gram) of the value and
+    /// advantage blocks at the current basis node.
+    pub excitation_value: f64,
+    pub excitation_advantage: f64,
+    /// ‖Ŵ_a − Ŵ_a0‖: how far the actor has learned from the initial law.
+    pub actor_drift: f64,
+    /// The actor–critic gap and the change of Q̂_ux over the last horizon
+    /// are both small.
+    pub converged: bool,
+    /// Learning ran at this update (every gate open).
+    pub learning_active: bool,
+    /// The receding-horizon hold law flew.
+    pub hold: bool,
+    /// Fallback trips since air started.
+    pub fallback_trips: u32,
+    /// The horizontal disturbance estimate d̂ (m/s², world).
+    pub disturbance: [f64; 3],
+    /// The probing in u at this update (m/s², world).
+    pub probe: [f64; 3],
 }
 
 impl Message for LearningStatus {

@@ -6,24 +6,35 @@
 //! - [`svec`]: svec / smat and the symmetric Kronecker product.
 //! - [`bases`]: the time-varying hat bases ν(t), μ(t) over the horizon.
 //! - [`params`]: parameters with the seed's defaults (serde + validation).
-//! - [`qlearning`]: the actor-critic (13)–(21) with the active terminal error.
+//! - [`qlearning`]: the actor-critic (13)–(21) with the active terminal error,
+//!   learning in flight (weights kept across waypoints).
+//! - [`excitation`]: the excitation monitor (λ_min of running regressor Grams).
+//! - [`safety`]: projection onto stabilising gains, the fallback supervisor.
+//! - [`disturbance`]: the horizontal disturbance estimate (extended-state
+//!   observer).
 //! - [`mellinger`]: (22)–(24), force → attitude + collective thrust.
 //! - [`thrust`]: collective thrust → normalised throttle with an online
 //!   hover-throttle estimate.
 //! - [`tracker`]: the per-update pipeline and its status.
 
 pub mod bases;
+pub mod disturbance;
+pub mod excitation;
 pub mod mellinger;
 pub mod params;
 pub mod qlearning;
+pub mod safety;
 pub mod svec;
 pub mod thrust;
 pub mod tracker;
 
 pub use mellinger::{mellinger, MellingerOutput};
-pub use params::{LearningParams, LimitParams, ParamError, ThrustParams, TrackerParams};
-pub use qlearning::{LearnStep, QLearner, XBar};
+pub use params::{
+    DisturbanceParams, ExcitationParams, LearningParams, LimitParams, ParamError, SafetyParams,
+    ThrustParams, TrackerParams,
+};
+pub use qlearning::{Diagnostics, LearnStep, QLearner, StepGate, XBar};
 pub use thrust::ThrustMap;
 pub use tracker::{
-    limit_force, AttitudeThrustCmd, Reference, StateEstimate, Tracker, TrackerStatus,
+    limit_force, AttitudeThrustCmd, Reference, StateEstimate, Tracker, TrackerStatus, TrackingMode,
 };

@@ -1,6 +1,10 @@
 //! Tracker parameters with the seed's defaults, deserialisable from a config
 //! (serde, `deny_unknown_fields`, missing fields take the defaults) and
 //! validated by [`TrackerParams::validate`].
+//!
+//! `alpha_c = 0` with `alpha_a = 0` is a valid configuration whatever the
+//! other keys: the fixed initial law (no probing, no learned file), with the
+//! disturbance estimate still on — the baseline every comparison uses.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -44,13 +48,85 @@ pub enum CriticForm {
     ValueAdvantage,
 }
 
-/// The actor-critic (seed §2, §4.2).
+/// The excitation monitor: exponentially forgotten Gram matrices of the
+/// critic's regressors, per basis node and axis; a block learns only while
+/// the smallest eigenvalue of its Gram is above the threshold.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExcitationParams {
+    /// Forgetting time constant of the Gram matrices (s).
+    pub window_s: f64,
+    /// λ_min threshold of the value block's Gram ((m²/s)²).
+    pub value_threshold: f64,
+    /// λ_min threshold of the advantage block's Gram ((m/s² · m)²).
+    pub advantage_threshold: f64,
+}
+
+impl Default for ExcitationParams {
+    fn default() -> Self {
+        Self { window_s: 1.0, value_threshold: 1e-6, advantage_threshold: 1e-8 }
+    }
+}
+
+/// Safe adaptation (Ioannou & Sun): the set the actor is projected onto, the
+/// critic's dead-zone and the fallback supervisor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyParams {
+    /// Per axis, u_i = −k_p (p_i − p_r,i) − k_d (v_i − v_r,i) + cross terms:
+    /// k_p ∈ [kp_min, kp_max], k_d ∈ [kd_min, kd_max], k_d ≥ max_lag_s · k_p
+    /// (the double integrator behind a first-order lag shorter than
+    /// max_lag_s is then stable, Routh), |cross term| ≤ cross_gain_max.
+    pub kp_min: f64,
+    pub kp_max: f64,
+    pub kd_min: f64,
+    pub kd_max: f64,
+    pub max_lag_s: f64,
+    pub cross_gain_max: f64,
+    /// The critic does not learn while its normalised Bellman residual
+    /// |e_c1| / √(1 + σᵀσ) is below this (dead-zone against drift from noise,
+    /// attitude lag and thrust error).
+    pub dead_zone: f64,
+    /// Fallback: V = ½x̄ᵀP(T)x̄ above `trip_growth` × max(V at the start of
+    /// the horizon, V of a `trip_floor_m` position error) trips it.
+    pub trip_growth: f64,
+    pub trip_floor_m: f64,
+    /// The fallback (PD law, learning off, weights back to the last
+    /// segment flown without a trip) lasts at least this long (s) and until
+    /// the error is below the floor again; waypoints do not re-arm it.
+    pub rearm_s: f64,
+    /// The trip that makes this many ends learning until air restarts.
+    pub max_trips: u32,
+}
+
+impl Default for SafetyParams {
+    fn default() -> Self {
+        Self {
+            kp_min: 0.05,
+            kp_max: 6.0,
+            kd_min: 0.3,
+            kd_max: 6.0,
+            max_lag_s: 0.3,
+            cross_gain_max: 0.5,
+            dead_zone: 0.0,
+            trip_growth: 2.0,
+            trip_floor_m: 0.25,
+            rearm_s: 10.0,
+            max_trips: 3,
+        }
+    }
+}
+
+/// The actor-critic (seed §2, §4.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearningParams {
     /// Critic convergence rate α_c (20).
     pub alpha_c: f64,
-    /// Actor convergence rate α_a (21).
+    /// Actor convergence rate α_a (21) (the step is normalised by 1 + x̄ᵀx̄).
+    /// The seed's 0.5 is 2.0 here: on the rigid body, five flights of 1 m
+    /// steps reach 0.90 × the PD law's cost with 0.5, 0.81 × with 2.0
+    /// (tests/control_flights.rs, BENCHMARKS.md).
     pub alpha_a: f64,
     /// Finite horizon T, seconds.
     pub horizon_s: f64,
@@ -72,12 +148,16 @@ pub struct LearningParams {
     pub critic_form: CriticForm,
     /// Amplitude s of the critic bases, ν(t) = s b(τ) ⊗ I₄₅ (free in the
     /// paper). With the normalised law (20) the step along σ is
-    /// α_c s²|σ|²/(1 + s²|σ|²)², largest for s|σ| ≈ 1; weights and status are
-    /// reported in Q̄ units (½svec(Q̄) per node) whatever s.
+    /// α_c s²|σ|²/(1 + s²|σ|²)^p; weights and status are reported in Q̄
+    /// units (½svec(Q̄) per node) whatever s. 3 in flight: the value block
+    /// then converges within a few segments (1 learned 0.84 × the PD law's
+    /// cost in five flights, 3 learned 0.81 ×).
     pub critic_basis_scale: f64,
     /// Relative amplitude of the advantage (G = Q_ux) bases against the value
     /// bases in `ValueAdvantage` form (a diagonal basis scaling, i.e. a
-    /// preconditioner of (20) between the two decoupled blocks).
+    /// preconditioner of (20) between the two decoupled blocks). 1 in
+    /// flight: a larger one makes G follow the noise of the value block's
+    /// residual (2: 0.88 ×, 3: 1.18 × the PD law's cost after five flights).
     pub advantage_basis_scale: f64,
     /// Exponent of the normaliser in (20): 2 as printed, σ/(1 + σᵀσ)²; 1 is
     /// the classic normalised LMS, σ/(1 + σᵀσ) (default: with 2 the critic
@@ -90,29 +170,61 @@ pub struct LearningParams {
     /// Apply the terminal error e_c2 (17) (the reference code multiplied it by 0).
     pub terminal_error: bool,
     /// Probing-noise amplitude (m/s², per axis; 0 = off), for persistence of
-    /// excitation: a sum of three sinusoids with seeded random phases and
-    /// frequencies, re-drawn each horizon.
+    /// excitation (the RRT-Q^X recipe): a sum of three sinusoids with seeded
+    /// random phases and frequencies in [probing_min_hz, probing_max_hz],
+    /// re-drawn each horizon, decaying as e^(−(t − t_k)/probing_decay_s) and
+    /// windowed to the first `probing_fraction` of each horizon. Only while
+    /// learning (α_c or α_a > 0), on a segment (not in hold or land), above
+    /// `min_altitude_m`.
     pub probing_amplitude: f64,
     /// Fraction of each horizon during which probing is applied.
     pub probing_fraction: f64,
+    pub probing_decay_s: f64,
+    pub probing_min_hz: f64,
+    pub probing_max_hz: f64,
     /// Seed of the probing noise.
     pub probing_seed: u64,
+    /// The IRL interval Δt of (15)–(16) (s): the Bellman residual is taken
+    /// over this many seconds of samples (integrals by the trapezoid per
+    /// sample), and (20)–(21) step once per interval. 0 = every sample, as
+    /// Algorithm 1 (l. 9) has it. A longer interval divides the weight of
+    /// the measurement noise in σ by its length, but in flight it learned
+    /// less (0.04 s: 0.91 ×, 0.016 s: 0.88 ×, every sample: 0.81 × the PD
+    /// law's cost after five flights).
+    pub irl_interval_s: f64,
     /// Learning runs only above this altitude (m, world z).
     pub min_altitude_m: f64,
     /// Learning runs only for 0 < Δt < this (s).
     pub max_dt_s: f64,
     /// A critic weight with |w| above this trips the fallback to the initial law.
     pub weight_bound: f64,
-    /// An actor weight (a feedback gain, 1/s² or 1/s) with |w| above this
-    /// trips the fallback.
-    pub actor_weight_bound: f64,
+    pub excitation: ExcitationParams,
+    pub safety: SafetyParams,
+    /// The hold problem: with the seed's diagonal P(T) the optimal gain near
+    /// τ = 1 has no position feedback. In hold (loiter, blocked) the law is
+    /// the receding-horizon one, the actor's gain at τ = 0 (the first gain of
+    /// a horizon that starts now), and probing stops. The horizon a segment
+    /// started still learns to its end (off-policy: the receding law is a
+    /// deviation u − û like any other); a horizon that starts in hold does
+    /// not (x̄ ≈ 0 carries nothing but noise).
+    pub receding_hold: bool,
+    /// The actor–critic gap ‖K̂ − K_greedy‖/‖K_greedy‖ (over the nodes)
+    /// and the relative change of G over the last horizon below which the
+    /// learner reports itself converged.
+    pub converged_gap: f64,
+    pub converged_change: f64,
+    /// Learned-weights file ("" = none): loaded at start (a missing file is
+    /// created with the initial law), saved when the vehicle lands. A
+    /// relative path is taken from the config file's folder. Ignored with
+    /// α_c = α_a = 0.
+    pub learned_file: String,
 }
 
 impl Default for LearningParams {
     fn default() -> Self {
         Self {
             alpha_c: 10.0,
-            alpha_a: 0.5,
+            alpha_a: 2.0,
             horizon_s: 3.0,
             p_terminal_diag: [100.0, 100.0, 100.0, 10.0, 10.0, 10.0],
             r_diag: [20.0, 20.0, 20.0],
@@ -122,17 +234,26 @@ impl Default for LearningParams {
             ec1_rate_form: true,
             critic_form: CriticForm::ValueAdvantage,
             hold_quu: true,
-            critic_basis_scale: 1.0,
+            critic_basis_scale: 3.0,
             critic_normalisation_power: 1,
-            advantage_basis_scale: 3.0,
+            advantage_basis_scale: 1.0,
             terminal_error: true,
-            probing_amplitude: 0.0,
-            probing_fraction: 0.5,
+            probing_amplitude: 0.3,
+            probing_fraction: 0.8,
+            probing_decay_s: 1.5,
+            probing_min_hz: 0.5,
+            probing_max_hz: 2.0,
             probing_seed: 0x5eed,
+            irl_interval_s: 0.0,
             min_altitude_m: 0.6,
             max_dt_s: 0.1,
             weight_bound: 1.0e5,
-            actor_weight_bound: 50.0,
+            excitation: ExcitationParams::default(),
+            safety: SafetyParams::default(),
+            receding_hold: true,
+            converged_gap: 0.05,
+            converged_change: 0.02,
+            learned_file: String::new(),
         }
     }
 }
@@ -174,6 +295,9 @@ pub struct ThrustParams {
     pub estimator_s: f64,
     /// The estimator runs only above this altitude (m) and with Δt < max_dt.
     pub min_altitude_m: f64,
+    /// Below that altitude, with a climb commanded and no climb, the
+    /// estimate ramps up at this rate (1/s) until lift-off.
+    pub ground_ramp_per_s: f64,
 }
 
 impl Default for ThrustParams {
@@ -187,17 +311,42 @@ impl Default for ThrustParams {
             accel_filter_s: 0.1,
             estimator_s: 1.0,
             min_altitude_m: 0.1,
+            ground_ramp_per_s: 0.1,
         }
     }
 }
 
-/// All tracker parameters.
+/// The horizontal disturbance estimate (wind, drag, any unmodelled force):
+/// an extended-state observer on the measured velocity, the horizontal twin
+/// of the hover-throttle estimate; its output is subtracted from the
+/// learner's u.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceParams {
+    pub enabled: bool,
+    /// Observer bandwidth ω_o (rad/s): both observer poles at −ω_o.
+    pub bandwidth_rad_s: f64,
+    /// Bound of the estimate's norm (m/s²).
+    pub max_accel: f64,
+    /// The observer runs only above this altitude (m): on the ground the
+    /// contact force is not a disturbance.
+    pub min_altitude_m: f64,
+}
+
+impl Default for DisturbanceParams {
+    fn default() -> Self {
+        Self { enabled: true, bandwidth_rad_s: 4.0, max_accel: 5.0, min_altitude_m: 0.1 }
+    }
+}
+
+/// All tracker parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackerParams {
     pub learning: LearningParams,
     pub limits: LimitParams,
     pub thrust: ThrustParams,
+    pub disturbance: DisturbanceParams,
     /// Constant yaw set-point ψ_des, radians (ENU, from x east).
     pub yaw_rad: f64,
     /// Gravity, m/s².
@@ -210,6 +359,7 @@ impl Default for TrackerParams {
             learning: LearningParams::default(),
             limits: LimitParams::default(),
             thrust: ThrustParams::default(),
+            disturbance: DisturbanceParams::default(),
             yaw_rad: 0.0,
             gravity: 9.81,
         }
@@ -265,13 +415,67 @@ impl LearningParams {
         check("min_altitude_m", self.min_altitude_m, true, "must be finite")?;
         check("max_dt_s", self.max_dt_s, self.max_dt_s > 0.0, "must be > 0")?;
         check("weight_bound", self.weight_bound, self.weight_bound > 0.0, "must be > 0")?;
+        check("probing_decay_s", self.probing_decay_s, self.probing_decay_s > 0.0, "must be > 0")?;
         check(
-            "actor_weight_bound",
-            self.actor_weight_bound,
-            self.actor_weight_bound > self.kp_init.max(self.kd_init),
-            "must exceed the initial gains",
+            "probing_min_hz",
+            self.probing_min_hz,
+            self.probing_min_hz > 0.0 && self.probing_min_hz <= self.probing_max_hz,
+            "must be in (0, probing_max_hz]",
+        )?;
+        check("probing_max_hz", self.probing_max_hz, true, "must be finite")?;
+        check(
+            "irl_interval_s",
+            self.irl_interval_s,
+            self.irl_interval_s >= 0.0 && self.irl_interval_s < self.max_dt_s.min(self.horizon_s),
+            "must be in [0, min(max_dt_s, horizon_s))",
+        )?;
+        let e = &self.excitation;
+        check("excitation.window_s", e.window_s, e.window_s > 0.0, "must be > 0")?;
+        check(
+            "excitation.value_threshold",
+            e.value_threshold,
+            e.value_threshold >= 0.0,
+            "must be ≥ 0",
+        )?;
+        check(
+            "excitation.advantage_threshold",
+            e.advantage_threshold,
+            e.advantage_threshold >= 0.0,
+            "must be ≥ 0",
+        )?;
+        let s = &self.safety;
+        check("safety.kp_min", s.kp_min, s.kp_min >= 0.0, "must be ≥ 0")?;
+        check("safety.kp_max", s.kp_max, s.kp_max > s.kp_min, "must exceed kp_min")?;
+        check("safety.kd_min", s.kd_min, s.kd_min > 0.0, "must be > 0")?;
+        check("safety.kd_max", s.kd_max, s.kd_max > s.kd_min, "must exceed kd_min")?;
+        check("safety.max_lag_s", s.max_lag_s, s.max_lag_s >= 0.0, "must be ≥ 0")?;
+        check("safety.cross_gain_max", s.cross_gain_max, s.cross_gain_max >= 0.0, "must be ≥ 0")?;
+        check("safety.dead_zone", s.dead_zone, s.dead_zone >= 0.0, "must be ≥ 0")?;
+        check("safety.trip_growth", s.trip_growth, s.trip_growth > 1.0, "must be > 1")?;
+        check("safety.trip_floor_m", s.trip_floor_m, s.trip_floor_m > 0.0, "must be > 0")?;
+        check("safety.rearm_s", s.rearm_s, s.rearm_s >= 0.0, "must be ≥ 0")?;
+        let inside = (s.kp_min..=s.kp_max).contains(&self.kp_init)
+            && (s.kd_min..=s.kd_max).contains(&self.kd_init)
+            && self.kd_init >= s.max_lag_s * self.kp_init;
+        check(
+            "kp_init",
+            self.kp_init,
+            inside,
+            "the initial law must lie in the stabilising set (safety.kp_*, kd_*, max_lag_s)",
+        )?;
+        check("converged_gap", self.converged_gap, self.converged_gap > 0.0, "must be > 0")?;
+        check(
+            "converged_change",
+            self.converged_change,
+            self.converged_change > 0.0,
+            "must be > 0",
         )?;
         Ok(())
+    }
+
+    /// α_c = α_a = 0: the fixed initial law.
+    pub fn learning_off(&self) -> bool {
+        self.alpha_c == 0.0 && self.alpha_a == 0.0
     }
 }
 
@@ -321,6 +525,16 @@ impl TrackerParams {
         check("accel_filter_s", t.accel_filter_s, t.accel_filter_s > 0.0, "must be > 0")?;
         check("estimator_s", t.estimator_s, t.estimator_s >= 0.0, "must be ≥ 0")?;
         check("min_altitude_m", t.min_altitude_m, true, "must be finite")?;
+        check("ground_ramp_per_s", t.ground_ramp_per_s, t.ground_ramp_per_s >= 0.0, "must be ≥ 0")?;
+        let d = &self.disturbance;
+        check(
+            "disturbance.bandwidth_rad_s",
+            d.bandwidth_rad_s,
+            d.bandwidth_rad_s > 0.0,
+            "must be > 0",
+        )?;
+        check("disturbance.max_accel", d.max_accel, d.max_accel >= 0.0, "must be ≥ 0")?;
+        check("disturbance.min_altitude_m", d.min_altitude_m, true, "must be finite")?;
         check("yaw_rad", self.yaw_rad, true, "must be finite")?;
         check("gravity", self.gravity, self.gravity > 0.0, "must be > 0")?;
         Ok(())
@@ -336,7 +550,8 @@ mod tests {
         let p = TrackerParams::default();
         p.validate().unwrap();
         assert_eq!(p.learning.alpha_c, 10.0);
-        assert_eq!(p.learning.alpha_a, 0.5);
+        // the seed's 0.5 learns too slowly in flight (tests/control_flights.rs)
+        assert_eq!(p.learning.alpha_a, 2.0);
         assert_eq!(p.learning.horizon_s, 3.0);
         assert_eq!(p.learning.p_terminal_diag, [100.0, 100.0, 100.0, 10.0, 10.0, 10.0]);
         assert_eq!(p.learning.r_diag, [20.0; 3]);
@@ -348,7 +563,7 @@ mod tests {
         let p: TrackerParams =
             serde_json::from_str(r#"{"learning":{"alpha_c":5.0},"yaw_rad":0.5}"#).unwrap();
         assert_eq!(p.learning.alpha_c, 5.0);
-        assert_eq!(p.learning.alpha_a, 0.5);
+        assert_eq!(p.learning.alpha_a, LearningParams::default().alpha_a);
         assert_eq!(p.yaw_rad, 0.5);
         assert!(serde_json::from_str::<TrackerParams>(r#"{"learning":{"alpha_x":5.0}}"#).is_err());
         assert!(serde_json::from_str::<TrackerParams>(r#"{"bogus":1}"#).is_err());
@@ -365,5 +580,19 @@ mod tests {
         let mut p = TrackerParams::default();
         p.limits.max_tilt_deg = 95.0;
         assert!(p.validate().is_err());
+        let mut p = TrackerParams::default();
+        p.learning.safety.kd_max = 2.0;
+        assert_eq!(p.validate().unwrap_err().name, "kp_init", "the PD law outside the set");
+    }
+
+    #[test]
+    fn no_learning_is_valid_whatever_the_other_keys() {
+        let mut p = TrackerParams::default();
+        p.learning.alpha_c = 0.0;
+        p.learning.alpha_a = 0.0;
+        p.learning.probing_amplitude = 2.0;
+        p.learning.learned_file = "weights.json".into();
+        p.validate().unwrap();
+        assert!(p.learning.learning_off());
     }
 }

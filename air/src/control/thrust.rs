@@ -9,6 +9,13 @@
 //! low-passed with the same filter (a_z from successive v_z), and h follows
 //! their ratio with a slow first-order law. At steady state a_z = 0, so the
 //! estimate is exactly the throttle that holds altitude.
+//!
+//! On the ground the estimator cannot run (the ground carries the weight).
+//! A vehicle heavier than the initial estimate assumes would then never
+//! leave it: while a climb is commanded below the estimator's altitude and
+//! the vehicle does not rise, h ramps up at `ground_ramp_per_s` (PX4's
+//! takeoff ramp does the same) until it lifts off, and the estimator takes
+//! over from there.
 
 use super::params::ThrustParams;
 
@@ -64,6 +71,10 @@ impl ThrustMap {
         if !valid {
             self.last_vz = None;
             return;
+        }
+        let climb_commanded = self.last_throttle > 1.05 * self.hover;
+        if altitude <= p.min_altitude_m && climb_commanded && v_z.abs() < 0.05 {
+            self.hover = (self.hover + p.ground_ramp_per_s * dt).min(p.hover_throttle_max);
         }
         if let Some(last_vz) = self.last_vz {
             let a_z = (v_z - last_vz) / dt;
@@ -128,5 +139,44 @@ mod tests {
         }
         assert!((tm.hover_throttle() - h_true).abs() < 1e-3, "{}", tm.hover_throttle());
         assert!(tm.map(f64::NAN).is_finite());
+    }
+
+    /// A vehicle heavier than assumed: on the ground the estimate ramps up
+    /// while a climb is commanded, until the vehicle lifts off.
+    #[test]
+    fn a_heavy_vehicle_lifts_off() {
+        let p = ThrustParams::default();
+        let g = 9.81;
+        let mut tm = ThrustMap::new(&p, g);
+        let h_true = 0.7;
+        let (mut z, mut vz, dt) = (0.0_f64, 0.0_f64, 0.008);
+        let mut lift_off = None;
+        for i in 0..3000 {
+            tm.observe(dt, vz, 1.0, z, true);
+            // climb 1 m: PD on altitude
+            let c = g + 2.0 * (1.0 - z) - 3.0 * vz;
+            let thr = tm.map(c);
+            let a = thr * g / h_true - g;
+            if z <= 0.0 && a <= 0.0 {
+                vz = 0.0; // the ground carries it
+            } else {
+                vz += a * dt;
+                z = (z + vz * dt).max(0.0);
+            }
+            if z > 0.05 && lift_off.is_none() {
+                lift_off = Some(i as f64 * dt);
+            }
+        }
+        let t = lift_off.expect("it lifts off");
+        assert!(t < 5.0, "{t}");
+        assert!((z - 1.0).abs() < 0.02, "{z}");
+        assert!((tm.hover_throttle() - h_true).abs() < 0.01, "{}", tm.hover_throttle());
+        // without the ramp it never does
+        let mut stuck = ThrustMap::new(&ThrustParams { ground_ramp_per_s: 0.0, ..p }, g);
+        for _ in 0..3000 {
+            stuck.observe(dt, 0.0, 1.0, 0.0, true);
+            let thr = stuck.map(g + 2.0);
+            assert!(thr * g / h_true - g <= 0.0);
+        }
     }
 }

@@ -1,13 +1,19 @@
 //! The full per-update pipeline: x̄ from the state estimate and the reference,
-//! the Q-learning actor-critic, the tilt/thrust limits, the Mellinger
-//! conversion and the thrust map, plus a status value for telemetry.
+//! the Q-learning actor-critic, the horizontal disturbance estimate, the
+//! tilt/thrust limits, the Mellinger conversion and the thrust map, plus a
+//! status value for telemetry.
+//!
+//! u = u_learner − d̂: the learner solves the seed's problem on the
+//! compensated plant (a double integrator again), the disturbance observer
+//! ([`super::disturbance`]) removes the steady forces it has no term for.
 //!
 //! Pure: time and state are arguments; no threads, clocks or I/O; no heap
 //! allocation per update.
 
+use super::disturbance::DisturbanceObserver;
 use super::mellinger::mellinger;
 use super::params::{LimitParams, ParamError, TrackerParams};
-use super::qlearning::{ActorWeights, CriticWeights, QLearner, XBar};
+use super::qlearning::{QLearner, StepGate, XBar};
 use super::thrust::ThrustMap;
 use nalgebra::{UnitQuaternion, Vector3};
 use rrtqx_common::geometry::Vec3;
@@ -35,6 +41,20 @@ pub struct Reference {
     pub v_world: Vec3,
 }
 
+/// What the reference is for (the navigator's mode, as the tracker needs it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrackingMode {
+    /// A segment towards a waypoint (takeoff, navigate-to-pose): learning
+    /// and probing above the minimum altitude.
+    #[default]
+    Segment,
+    /// Position hold (loiter, blocked): the receding-horizon law, learning
+    /// and probing paused.
+    Hold,
+    /// Landing: the segment law, no learning, no probing (the ground is near).
+    Land,
+}
+
 /// Telemetry of one update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerStatus {
@@ -43,19 +63,27 @@ pub struct TrackerStatus {
     pub tau: f64,
     pub q_hat: f64,
     pub xbar: XBar,
-    /// Applied u (mass-normalised force minus gravity, world).
+    /// The learner's applied u (mass-normalised force minus gravity, world),
+    /// the input of the problem it solves: the commanded force minus
+    /// gravity plus the disturbance estimate.
     pub u_world: Vec3,
+    /// The probing in u at this update.
+    pub probe_world: Vec3,
+    /// The horizontal disturbance estimate d̂ (m/s²).
+    pub disturbance_world: Vec3,
     pub f_des_world: Vec3,
-    pub w_c: CriticWeights,
-    pub w_a: ActorWeights,
     pub e_c1: f64,
     pub e_c2: f64,
     pub e_a: Vec3,
-    /// Non-finite or diverging weights tripped the fallback to the initial law.
+    /// The supervisor tripped the fallback to the initial law.
     pub fallback: bool,
-    /// The weights were updated at this update (altitude and Δt gates open).
+    /// Learning is running at this update (every gate open).
     pub learning: bool,
+    /// An IRL interval completed and the weights were stepped.
+    pub learned: bool,
     pub new_horizon: bool,
+    /// The receding-horizon hold law flew.
+    pub hold: bool,
     /// The force limits changed the policy's output.
     pub saturated: bool,
     /// The state estimate was not finite: a level, hover-thrust command was sent.
@@ -71,8 +99,12 @@ pub struct Tracker {
     params: TrackerParams,
     learner: QLearner,
     thrust: ThrustMap,
+    disturbance: DisturbanceObserver,
     reference: Option<Reference>,
+    mode: TrackingMode,
     last_t: Option<f64>,
+    /// The collective c and the disturbance estimate of the last command.
+    last_command: Option<(f64, Vec3)>,
 }
 
 impl Tracker {
@@ -81,9 +113,12 @@ impl Tracker {
         Ok(Self {
             learner: QLearner::new(&params.learning)?,
             thrust: ThrustMap::new(&params.thrust, params.gravity),
+            disturbance: DisturbanceObserver::new(&params.disturbance),
             params,
             reference: None,
+            mode: TrackingMode::Segment,
             last_t: None,
+            last_command: None,
         })
     }
 
@@ -103,6 +138,20 @@ impl Tracker {
         self.reference
     }
 
+    pub fn mode(&self) -> TrackingMode {
+        self.mode
+    }
+
+    /// What the reference is for; takes effect at the next update.
+    pub fn set_mode(&mut self, mode: TrackingMode) {
+        self.mode = mode;
+    }
+
+    /// The horizontal disturbance estimate (m/s²).
+    pub fn disturbance(&self) -> Vec3 {
+        self.disturbance.estimate()
+    }
+
     /// A new waypoint (zero reference velocity): start a new horizon at
     /// `t_now`. The learned weights carry over (Algorithm 1 restarts only the
     /// horizon clock t_k: the problem in x̄ is the same at every waypoint).
@@ -113,22 +162,27 @@ impl Tracker {
     /// A new reference with a velocity; the weights carry over.
     pub fn set_reference_state(&mut self, p_ref_world: Vec3, v_ref_world: Vec3, t_now: f64) {
         self.reference = Some(Reference { p_world: p_ref_world, v_world: v_ref_world });
+        self.learner.new_segment(t_now);
+    }
+
+    /// Hold a position (a reference with zero velocity, hold mode; the new
+    /// horizon is a hold's, not a segment's: it does not learn).
+    pub fn hold(&mut self, p_world: Vec3, t_now: f64) {
+        self.mode = TrackingMode::Hold;
+        self.reference = Some(Reference { p_world, v_world: Vec3::zeros() });
         self.learner.new_horizon(t_now);
     }
 
-    /// Hold a position (a reference with zero velocity).
-    pub fn hold(&mut self, p_world: Vec3, t_now: f64) {
-        self.set_reference(p_world, t_now);
-    }
-
-    /// Forget the flight: horizon, reference, hover-thrust estimate. The
-    /// learned weights stay (they are the vehicle's, not the flight's). The
-    /// next update holds the position it sees.
+    /// Forget the flight: horizon, reference, hover-thrust and disturbance
+    /// estimates. The learned weights stay (they are the vehicle's, not the
+    /// flight's). The next update holds the position it sees.
     pub fn reset(&mut self) {
         self.learner.restart();
         self.thrust.reset();
+        self.disturbance.reset();
         self.reference = None;
         self.last_t = None;
+        self.last_command = None;
     }
 
     /// One update on a new state estimate.
@@ -161,23 +215,39 @@ impl Tracker {
         let dt_ok = dt > 0.0 && dt < self.params.learning.max_dt_s;
         self.last_t = Some(t_now);
 
-        let z_b_up = (state.q_world_from_body * Vector3::z()).z;
-        self.thrust.observe(dt, state.v_world.z, z_b_up, state.p_world.z, dt_ok);
+        let z_b = state.q_world_from_body * Vector3::z();
+        self.thrust.observe(dt, state.v_world.z, z_b.z, state.p_world.z, dt_ok);
+        self.disturbance.observe(dt, &state.v_world, state.p_world.z, dt_ok);
+        let d_hat = self.disturbance.estimate();
 
         let mut xbar = XBar::zeros();
         xbar.fixed_rows_mut::<3>(0).copy_from(&(state.p_world - reference.p_world));
         xbar.fixed_rows_mut::<3>(3).copy_from(&(state.v_world - reference.v_world));
 
         let limits = self.params.limits;
-        let learn_gate = state.p_world.z > self.params.learning.min_altitude_m;
+        let airborne = state.p_world.z > self.params.learning.min_altitude_m;
+        let gate = match self.mode {
+            TrackingMode::Segment => StepGate { learn: airborne, probe: airborne, hold: false },
+            TrackingMode::Hold => StepGate { learn: airborne, probe: false, hold: true },
+            TrackingMode::Land => StepGate { learn: false, probe: false, hold: false },
+        };
         let mut saturated = false;
-        let step = self.learner.step(t_now, &xbar, learn_gate, |u| {
-            let f = limit_force(&(u + Vector3::z() * g), &limits);
-            saturated = (f - (u + Vector3::z() * g)).norm() > 1e-9;
-            f - Vector3::z() * g
+        let gz = Vector3::z() * g;
+        if let (Some((c, d)), true) = (self.last_command, dt_ok) {
+            // the specific force that acted since the last update: the
+            // commanded collective along the measured body axis
+            self.learner.set_realised_input(z_b * c - gz + d);
+        }
+        let step = self.learner.step(t_now, &xbar, gate, |u| {
+            let f_raw = u - d_hat + gz;
+            let f = limit_force(&f_raw, &limits);
+            saturated = (f - f_raw).norm() > 1e-9;
+            f - gz + d_hat
         });
-        let f_des = step.u + Vector3::z() * g;
+        let f_des = step.u - d_hat + gz;
         let mel = mellinger(&f_des, self.params.yaw_rad, &state.q_world_from_body);
+        self.disturbance.command(mel.c, &z_b);
+        self.last_command = Some((mel.c, d_hat));
         let thrust = self.thrust.map(mel.c);
         let cmd = AttitudeThrustCmd {
             q_des_world_from_body: mel.q_des_world_from_body,
@@ -189,15 +259,17 @@ impl Tracker {
             q_hat: step.q_hat,
             xbar,
             u_world: step.u,
+            probe_world: step.probe,
+            disturbance_world: d_hat,
             f_des_world: f_des,
-            w_c: *self.learner.critic_weights(),
-            w_a: *self.learner.actor_weights(),
             e_c1: step.e_c1,
             e_c2: step.e_c2,
             e_a: step.e_a,
             fallback: step.fallback,
-            learning: step.learned,
+            learning: step.learning,
+            learned: step.learned,
             new_horizon: step.new_horizon,
+            hold: step.hold,
             saturated,
             invalid_input: false,
             c: mel.c,
@@ -208,6 +280,9 @@ impl Tracker {
 
     fn invalid_update(&mut self, t_now: f64) -> (AttitudeThrustCmd, TrackerStatus) {
         self.thrust.reset_history();
+        self.disturbance.reset_history();
+        self.learner.restart();
+        self.last_command = None;
         let g = self.params.gravity;
         let q = UnitQuaternion::from_euler_angles(
             0.0,
@@ -222,15 +297,17 @@ impl Tracker {
             q_hat: 0.0,
             xbar: XBar::zeros(),
             u_world: Vec3::zeros(),
+            probe_world: Vec3::zeros(),
+            disturbance_world: self.disturbance.estimate(),
             f_des_world: Vector3::z() * g,
-            w_c: *self.learner.critic_weights(),
-            w_a: *self.learner.actor_weights(),
             e_c1: 0.0,
             e_c2: 0.0,
             e_a: Vec3::zeros(),
             fallback: self.learner.fallback(),
             learning: false,
+            learned: false,
             new_horizon: false,
+            hold: false,
             saturated: false,
             invalid_input: true,
             c: g,
@@ -263,7 +340,6 @@ pub fn limit_force(f: &Vec3, limits: &LimitParams) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::UnitQuaternion;
 
     /// Algorithm 1: a new waypoint restarts the horizon clock only; the
     /// learned weights carry over.
@@ -275,23 +351,58 @@ mod tests {
         let mut tr = Tracker::new(params).unwrap();
         tr.set_reference(Vec3::new(1.0, 0.0, 1.5), 0.0);
         let state = |t: f64| StateEstimate {
-            p_world: Vec3::new(0.2 * t, 0.0, 1.5),
-            v_world: Vec3::new(0.2, 0.0, 0.0),
+            p_world: Vec3::new(0.5 * (1.3 * t).sin(), 0.0, 1.5),
+            v_world: Vec3::new(0.65 * (1.3 * t).cos(), 0.0, 0.0),
             q_world_from_body: UnitQuaternion::identity(),
         };
         let mut t = 0.0;
-        for _ in 0..200 {
+        for _ in 0..300 {
             t += 0.008;
             tr.update(t, &state(t));
         }
         let wa = *tr.learner().actor_weights();
-        let wc = *tr.learner().critic_weights();
+        let wc = tr.learner().critic_weights();
         assert!((wa[0] - tr.learner().initial_gain().transpose()).norm() > 1e-6, "it learned");
         tr.set_reference(Vec3::new(-1.0, 0.0, 1.5), t);
         assert_eq!(*tr.learner().actor_weights(), wa);
-        assert_eq!(*tr.learner().critic_weights(), wc);
+        assert_eq!(tr.learner().critic_weights(), wc);
         assert_eq!(tr.learner().horizon_start(), t);
         tr.reset();
         assert_eq!(*tr.learner().actor_weights(), wa, "a reset keeps the weights");
+    }
+
+    /// In hold the law is the actor's gain at τ = 0 whatever τ, and nothing
+    /// learns.
+    #[test]
+    fn hold_flies_the_receding_horizon_law() {
+        let mut tr = Tracker::new(TrackerParams::default()).unwrap();
+        // an actor whose gain at τ = 0 is half the PD law's
+        let wc = tr.learner().critic_weights();
+        let mut wa = *tr.learner().actor_weights();
+        wa[0] *= 0.5;
+        tr.learner_mut().set_weights(&wc, &wa).unwrap();
+        let p = Vec3::new(0.0, 0.0, 1.5);
+        tr.hold(p, 0.0);
+        let state = StateEstimate {
+            p_world: p + Vec3::new(0.05, 0.0, 0.0),
+            v_world: Vec3::zeros(),
+            q_world_from_body: UnitQuaternion::identity(),
+        };
+        let k0 = tr.learner().actor_gain(0.0);
+        for i in 0..400 {
+            let t = i as f64 * 0.008;
+            let (_, st) = tr.update(t, &state);
+            assert!(st.hold && !st.learning && st.probe_world == Vec3::zeros());
+            let expected = k0 * st.xbar;
+            assert!(
+                (st.u_world - expected).norm() < 1e-9,
+                "τ {}: {} vs {}",
+                st.tau,
+                st.u_world,
+                expected
+            );
+        }
+        assert_eq!(tr.learner().actor_gain(0.0), k0);
+        assert!((tr.learner().actor_gain(0.9) - k0).norm() > 0.5, "τ = 0.9 would fly another law");
     }
 }
