@@ -108,7 +108,7 @@ impl Default for SafetyParams {
             kd_max: 6.0,
             max_lag_s: 0.3,
             cross_gain_max: 0.5,
-            dead_zone: 0.0,
+            dead_zone: 0.5,
             trip_growth: 2.0,
             trip_floor_m: 0.25,
             rearm_s: 10.0,
