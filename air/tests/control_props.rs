@@ -34,7 +34,7 @@ fn check_cmd(
     assert!(st.q_hat.is_finite() && st.e_c1.is_finite() && st.e_c2.is_finite());
     assert!(st.e_a.iter().all(|v| v.is_finite()));
     assert!(st.u_world.iter().all(|v| v.is_finite()));
-    assert!(st.w_c.iter().all(|v| v.is_finite()));
+    assert!(tr.learner().critic_weights().iter().all(|v| v.is_finite()));
 }
 
 proptest! {
@@ -124,7 +124,8 @@ fn diverging_weights_trip_the_fallback() {
         tripped |= st.fallback;
     }
     assert!(tripped, "weights never exceeded the bound");
-    // a new waypoint clears it
+    // a new waypoint does not clear it (the fallback does not re-arm at
+    // every waypoint)
     tr.set_reference(Vector3::new(0.0, 0.0, 5.0), 20.0);
-    assert!(!tr.learner().fallback());
+    assert!(tr.learner().fallback());
 }
