@@ -39,6 +39,16 @@ fn pd_config() -> AirConfig {
 }
 
 /// The scenario's disturbances plus a 30 % mass error.
+/// The learner as it flies, with probing on: the flight default keeps it
+/// off for now (in the lab's 0.8 m corridors the deviation it causes
+/// outgrows the kinodynamic margin's 6 cm cap, which is the planner issue's
+/// to lift), so the flights that prove learning turn it on here.
+fn learning_config() -> AirConfig {
+    let mut c = AirConfig::default();
+    c.control.learning.probing_amplitude = 0.3;
+    c
+}
+
 fn heavy() -> Truth {
     Truth { mass_factor: 1.3, ..Truth::default() }
 }
@@ -167,7 +177,7 @@ fn five_metre_per_second_wind_takeoff_waypoints_and_hold() {
         }
     }
     let truth = Truth { wind: Some(Vec3::new(4.0, 3.0, 0.0)), gust_std: Some(0.5), ..heavy() };
-    for (name, config) in [("PD law", pd_config()), ("learner", AirConfig::default())] {
+    for (name, config) in [("PD law", pd_config()), ("learner", learning_config())] {
         let mut world = World::new(&scenario, &truth, 5, &config, None);
         world.settle_s = 3.0;
         world.fly_script(&scenario, 30.0).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -211,7 +221,7 @@ fn five_metre_per_second_wind_takeoff_waypoints_and_hold() {
 fn learning_carries_over_waypoints_and_flights() {
     let scenario = steps_scenario();
     let truth = heavy();
-    let config = AirConfig::default();
+    let config = learning_config();
     let pd = fly(&scenario, &truth, 7, &pd_config(), None);
     print("PD law", &pd, None);
     let file = temp_file("ci.json");
@@ -278,7 +288,7 @@ fn learning_carries_over_waypoints_and_flights() {
 fn five_flights_with_the_learned_file_beat_the_pd_law() {
     let scenario = steps_scenario();
     let truth = heavy();
-    let config = AirConfig::default();
+    let config = learning_config();
     for seed in [7, 3, 11] {
         let pd = fly(&scenario, &truth, seed, &pd_config(), None);
         print(&format!("seed {seed} PD law"), &pd, None);

@@ -175,7 +175,9 @@ pub struct LearningParams {
     /// re-drawn each horizon, decaying as e^(−(t − t_k)/probing_decay_s) and
     /// windowed to the first `probing_fraction` of each horizon. Only while
     /// learning (α_c or α_a > 0), on a segment (not in hold or land), above
-    /// `min_altitude_m`.
+    /// `min_altitude_m`. Off by default for now: at 0.3 m/s² it costs the
+    /// lab's corridors more than the 6 cm margin cap allows (contacts in
+    /// lab-box-drop and the maze); it comes on with a margin that follows it.
     pub probing_amplitude: f64,
     /// Fraction of each horizon during which probing is applied.
     pub probing_fraction: f64,
@@ -238,7 +240,7 @@ impl Default for LearningParams {
             critic_normalisation_power: 1,
             advantage_basis_scale: 1.0,
             terminal_error: true,
-            probing_amplitude: 0.3,
+            probing_amplitude: 0.0,
             probing_fraction: 0.8,
             probing_decay_s: 1.5,
             probing_min_hz: 0.5,
