@@ -1,7 +1,7 @@
 //! `rrtqx-ground demo [SCENARIO]`: one scenario flown end to end (see
-//! [`crate::flight`]), a summary, and every child stopped cleanly — also on
-//! Ctrl-C. Exit 0 when the scenario's `[expect]` holds, 1 when it does not,
-//! 2 on bad input.
+//! [`crate::flight`]), a summary (with where its Rerun recording and figures
+//! are), and every child stopped cleanly — also on Ctrl-C. Exit 0 when the
+//! scenario's `[expect]` holds, 1 when it does not, 2 on bad input.
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
@@ -31,6 +31,8 @@ pub struct DemoArgs {
     /// Run the sim in lockstep (as fast as air answers) instead of real time.
     #[arg(long)]
     pub lockstep: bool,
+    #[command(flatten)]
+    pub view: crate::record::live::ViewArgs,
 }
 
 pub fn run(scenario_path: &Path, options: &DemoArgs) -> i32 {
@@ -68,6 +70,7 @@ fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
             std::process::id(),
             options.seed
         )),
+        viewer: options.view.viewer(),
     };
     if !options.json {
         eprintln!(
@@ -93,18 +96,25 @@ fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
             "mavlink": s["mavlink"],
             "link": f.link_figures,
             "logs": work,
+            "recording": recording(&setup.work_dir),
         });
         if let (Some(r), Some(x)) = (report.as_object_mut(), extra.as_object()) {
             r.extend(x.clone());
         }
         println!("{report}");
     } else {
-        print_summary(scenario, &f, &work);
+        print_summary(scenario, &f, &work, recording(&setup.work_dir));
     }
     Ok(if f.pass { 0 } else { EXIT_REFUSED })
 }
 
-fn print_summary(scenario: &Scenario, f: &flight::Flight, work: &str) {
+/// The flight's recording, when it was written.
+fn recording(work: &Path) -> Option<String> {
+    let path = work.join(crate::record::flight::RECORDING_FILE);
+    path.exists().then(|| path.display().to_string())
+}
+
+fn print_summary(scenario: &Scenario, f: &flight::Flight, work: &str, recording: Option<String>) {
     let (r, s) = (&f.result, &f.summary);
     for e in &r.events {
         eprintln!("  {e}");
@@ -144,4 +154,8 @@ fn print_summary(scenario: &Scenario, f: &flight::Flight, work: &str) {
         f.link_figures["bytes_per_s"].as_f64().unwrap_or(0.0)
     );
     println!("logs           {work}");
+    match recording {
+        Some(r) => println!("recording      {r} (open it with: rerun {r})"),
+        None => println!("recording      - (none was written)"),
+    }
 }

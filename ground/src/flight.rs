@@ -44,8 +44,10 @@ pub struct FlightSetup {
     /// The sim and air binaries.
     pub sim_bin: PathBuf,
     pub air_bin: PathBuf,
-    /// Logs and the sim's summary go here.
+    /// Logs, the sim's summary, the recording and its figures go here.
     pub work_dir: PathBuf,
+    /// Stream the recording to a live viewer too.
+    pub viewer: Option<crate::record::live::Viewer>,
 }
 
 /// A flown scenario.
@@ -129,9 +131,13 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         std::thread::sleep(Duration::from_millis(50));
     }
     let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
+    let recording = crate::record::flight::FlightRecording::start(&link, &monitor, scenario, setup);
     let result = script::run(&link, &monitor, scenario, within_s, stop);
     air.stop(Duration::from_secs(5));
     sim.stop(Duration::from_secs(5));
+    if let Some(r) = recording {
+        r.finish(&result);
+    }
     let summary: Value = std::fs::read_to_string(&summary_path)
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())

@@ -1,8 +1,10 @@
 //! `rrtqx-ground`: the operator's side of rrtqx — goal dispatch, map
-//! editing, status, `demo` (one scenario flown end to end with the simulated
-//! vehicle and the airborne stack as child processes on loopback), `run`
-//! (scenarios × seeds in lockstep, N at a time, a result.json each) and
-//! `report` (result folders merged into one table).
+//! editing, status, `view` (a vehicle's telemetry in the Rerun viewer),
+//! `demo` (one scenario flown end to end with the simulated vehicle and the
+//! airborne stack as child processes on loopback), `run` (scenarios × seeds
+//! in lockstep, N at a time, a result.json each) and `report` (result
+//! folders merged into one table); `demo` and `run` record every flight
+//! (`record`).
 //!
 //! Exit codes: 0 done, 1 the vehicle refused (reason printed) or an
 //! expectation failed, 2 bad input, 4 no vehicle reachable, 130 a `run`
@@ -12,9 +14,11 @@ mod commands;
 mod demo;
 mod flight;
 mod procs;
+mod record;
 mod report;
 mod run;
 mod script;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -78,6 +82,9 @@ enum Command {
         #[command(flatten)]
         common: commands::Common,
     },
+    /// Show a vehicle's telemetry in a live Rerun viewer (and/or record it
+    /// to a .rrd file) until Ctrl-C.
+    View(view::ViewArgs),
     /// Edit or list the obstacle map.
     Map {
         #[command(subcommand)]
@@ -122,6 +129,7 @@ fn main() {
         Command::Status { json, common } => commands::status(&common, json),
         Command::Watch { json, common } => commands::watch(&common, json),
         Command::Map { action } => commands::map(action),
+        Command::View(args) => view::run(&args),
         Command::Demo { scenario, options } => demo::run(&scenario, &options),
         Command::Run(args) => run::run(&args),
         Command::Report(args) => report::run(&args),

@@ -1,7 +1,8 @@
 //! `rrtqx-ground run SCENARIO... [--seeds K] [--jobs N] [--out DIR] [--json]
-//! [--shard I/N] [--air-config FILE] [--link zenoh|mavlink]`: every scenario
-//! × seed 1..=K flown in lockstep, N at a time, each on its own loopback
-//! ports, with DIR/<name>-s<seed>/result.json (and the children's logs) per
+//! [--shard I/N] [--air-config FILE] [--link zenoh|mavlink] [--view]
+//! [--rerun-url URL]`: every scenario × seed 1..=K flown in lockstep, N at a
+//! time, each on its own loopback ports, with DIR/<name>-s<seed>/result.json
+//! (and the children's logs, the Rerun recording and its PNG figures) per
 //! run, a progress bar, and a summary table.
 //!
 //! Exit codes: 0 every expectation held, 1 one did not, 2 bad input (a
@@ -53,6 +54,8 @@ pub struct RunArgs {
     /// The link between air and the simulated vehicle.
     #[arg(long, value_enum, default_value = "zenoh")]
     pub link: VehicleLink,
+    #[command(flatten)]
+    pub view: crate::record::live::ViewArgs,
 }
 
 /// `I/N` with 1 ≤ I ≤ N.
@@ -232,6 +235,7 @@ fn fly_one(job: &Job, args: &RunArgs, sim_bin: &Path, air_bin: &Path, stop: &Ato
         sim_bin: sim_bin.to_path_buf(),
         air_bin: air_bin.to_path_buf(),
         work_dir: dir.clone(),
+        viewer: args.view.viewer(),
     };
     let result = match flight::fly(&job.scenario, &setup, stop) {
         Ok(f) => flight::result_json(&job.scenario, job.seed, &f),
