@@ -168,16 +168,25 @@ fn paths(chunks: &[Chunk]) -> BTreeSet<String> {
     chunks.iter().map(|c| c.entity_path().to_string().trim_start_matches('/').to_string()).collect()
 }
 
-/// Every path of the table, the obstacles of every kind, and `sim_time`.
+/// Every path of the table with data of its own (the static ones static,
+/// the others on `sim_time`: a plot's static series style alone does not
+/// count), the obstacles of every kind, and nothing off the timeline.
 fn check(chunks: &[Chunk]) {
-    let got = paths(chunks);
+    let statics = paths(&chunks.iter().filter(|c| c.is_static()).cloned().collect::<Vec<_>>());
+    let temporal = paths(&chunks.iter().filter(|c| !c.is_static()).cloned().collect::<Vec<_>>());
+    let fixed_static = [e::WORLD, e::ARENA, e::VEHICLE_BODY, e::VEHICLE_ARMS];
     for path in e::FIXED {
-        assert!(got.contains(path), "{path} was not logged; logged: {got:?}");
+        let (set, what) = if fixed_static.contains(&path) {
+            (&statics, "static")
+        } else {
+            (&temporal, "on sim_time")
+        };
+        assert!(set.contains(path), "{path} was not logged {what}; logged: {set:?}");
     }
     for id in ["box-01", "ball", "pillar", "mover", "drop-1"] {
         for parent in [e::OBSTACLES, e::OBSTACLES_INFLATED] {
             let p = format!("{parent}/{id}");
-            assert!(got.contains(&p), "{p} was not logged; logged: {got:?}");
+            assert!(temporal.contains(&p), "{p} was not logged; logged: {temporal:?}");
         }
     }
     for c in chunks.iter().filter(|c| !c.is_static()) {
@@ -187,11 +196,6 @@ fn check(chunks: &[Chunk]) {
             c.entity_path()
         );
     }
-    let statics: BTreeSet<String> =
-        paths(&chunks.iter().filter(|c| c.is_static()).cloned().collect::<Vec<_>>());
-    for path in [e::WORLD, e::ARENA, e::VEHICLE_BODY, e::VEHICLE_ARMS] {
-        assert!(statics.contains(path), "{path} is not static");
-    }
 }
 
 #[test]
@@ -200,8 +204,10 @@ fn every_entity_path_reaches_a_memory_sink() {
     let mut r = Recorder::new(rec);
     fly(&mut r);
     assert_eq!(r.log_errors(), 0);
-    let series = r.finish();
+    // Read before finishing: finishing swaps the sinks out, and a memory
+    // sink hands its backlog to the sink that replaces it.
     check(&chunks(&storage.take()));
+    let series = r.finish();
     assert!(
         series.position.len() > 50 && series.position.len() <= 101,
         "{}",
