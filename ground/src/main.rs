@@ -111,7 +111,10 @@ fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "warn,zenoh=error".into()),
+                // re_chunk warns (in debug builds) of out-of-order rows,
+                // which a recording has on purpose: the script's events
+                // are logged at their sim times after the flight.
+                .unwrap_or_else(|_| "warn,zenoh=error,re_chunk=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();

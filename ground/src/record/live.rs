@@ -136,14 +136,10 @@ pub fn open_stream(
     Ok(Opened { rec, viewer_error })
 }
 
-enum Inbox {
-    Message(Telemetry),
-    Stop,
-}
-
 /// A recorder fed by its own subscriptions, on its own thread.
 pub struct LiveRecorder {
-    tx: mpsc::Sender<Inbox>,
+    /// `None` tells the recorder thread to stop.
+    tx: mpsc::Sender<Option<Telemetry>>,
     thread: Option<JoinHandle<Recorder>>,
     subs: Vec<Subscription>,
 }
@@ -152,12 +148,12 @@ impl LiveRecorder {
     /// Subscribe to every telemetry key of `link`'s vehicle and record
     /// what arrives with `recorder`.
     pub fn start(link: &Link, recorder: Recorder) -> Result<LiveRecorder, LinkError> {
-        let (tx, rx) = mpsc::channel::<Inbox>();
+        let (tx, rx) = mpsc::channel::<Option<Telemetry>>();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
                 let mut recorder = recorder;
-                while let Ok(Inbox::Message(m)) = rx.recv() {
+                while let Ok(Some(m)) = rx.recv() {
                     recorder.on(m);
                 }
                 recorder
@@ -185,7 +181,7 @@ impl LiveRecorder {
         let tx = self.tx.clone();
         let sub = link.subscribe::<M, _>(key, move |m| {
             // A closed channel means the recorder finished: drop it.
-            let _ = tx.send(Inbox::Message(wrap(m)));
+            let _ = tx.send(Some(wrap(m)));
         })?;
         self.subs.push(sub);
         Ok(())
@@ -193,14 +189,14 @@ impl LiveRecorder {
 
     /// Record `m` as if it had arrived (a queried snapshot, an event).
     pub fn send(&self, m: Telemetry) {
-        let _ = self.tx.send(Inbox::Message(m));
+        let _ = self.tx.send(Some(m));
     }
 
     /// Stop listening, record what is queued and hand the recorder back
     /// (None if its thread panicked).
     pub fn stop(mut self) -> Option<Recorder> {
         self.subs.clear();
-        let _ = self.tx.send(Inbox::Stop);
+        let _ = self.tx.send(None);
         self.thread.take().and_then(|t| t.join().ok())
     }
 }
@@ -208,7 +204,7 @@ impl LiveRecorder {
 impl Drop for LiveRecorder {
     fn drop(&mut self) {
         self.subs.clear();
-        let _ = self.tx.send(Inbox::Stop);
+        let _ = self.tx.send(None);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }

@@ -537,6 +537,9 @@ impl Recorder {
     /// Log `o` (true and inflated) at `t` when it changed; moving ones at
     /// most every [`TRACKED_PERIOD_S`] unless `force`.
     fn put_obstacle(&mut self, t: f64, o: &Obstacle, tracked: bool, force: bool) {
+        // Air's map snapshots and the sim's tracked messages can disagree a
+        // little on the time: keep each obstacle's own timeline in order.
+        let t = self.obstacles.get(&o.id).map_or(t, |k| t.max(k.logged_s));
         if let Some(k) = self.obstacles.get(&o.id) {
             let same = k.obstacle.shape == o.shape
                 && k.obstacle.center == o.center
@@ -568,8 +571,8 @@ impl Recorder {
     }
 
     fn remove_obstacle(&mut self, t: f64, id: &str) {
-        if self.obstacles.remove(id).is_some() {
-            self.at(t);
+        if let Some(k) = self.obstacles.remove(id) {
+            self.at(t.max(k.logged_s));
             self.put(e::obstacle_path(e::OBSTACLES, id), &rerun::Clear::flat());
             self.put(e::obstacle_path(e::OBSTACLES_INFLATED, id), &rerun::Clear::flat());
         }
@@ -619,9 +622,9 @@ impl Recorder {
             );
         }
         for (path, name) in [
-            (e::PLOT_Q_HAT, "Q̂"),
-            (e::PLOT_CRITIC_NORM, "‖Ŵc‖"),
-            (e::PLOT_ACTOR_NORM, "‖Ŵa‖"),
+            (e::PLOT_Q_HAT, "Q_hat"),
+            (e::PLOT_CRITIC_NORM, "|W_c|"),
+            (e::PLOT_ACTOR_NORM, "|W_a|"),
             (e::PLOT_TRACKING_ERROR, "|p − p_r| (m)"),
             (e::PLOT_REPAIR_MS, "new path (ms)"),
         ] {

@@ -41,15 +41,16 @@ fn font() -> Result<(), PlotError> {
     }
 }
 
-/// `lo..hi` holding every value, padded by 10 % (and never empty).
-fn range(values: impl Iterator<Item = f64>, min_span: f64) -> Range<f64> {
+/// `lo..hi` holding every value, padded by `pad` of its span (at least
+/// `min_span` wide, never empty).
+fn range(values: impl Iterator<Item = f64>, pad: f64, min_span: f64) -> Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if lo > hi {
         return 0.0..1.0;
     }
-    let pad = ((hi - lo) * 0.1).max(min_span / 2.0);
+    let pad = ((hi - lo) * pad).max((min_span - (hi - lo)).max(0.0) / 2.0);
     (lo - pad)..(hi + pad)
 }
 
@@ -67,7 +68,7 @@ pub fn position_png(path: &Path, series: &Series) -> Result<(), PlotError> {
     let err = draw_error(path);
     let e = |x: &dyn std::fmt::Display| err(x.to_string());
     let times = series.position.iter().map(|(t, _)| *t).chain(series.setpoint.iter().map(|s| s.0));
-    let t = range(times, 1.0);
+    let t = range(times, 0.0, 1.0);
     let root = BitMapBackend::new(path, (1200, 1000)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let title = if series.position.is_empty() {
@@ -80,7 +81,7 @@ pub fn position_png(path: &Path, series: &Series) -> Result<(), PlotError> {
         let name = ["x", "y", "z"][i];
         let p = finite(series.position.iter().map(|(t, p)| (*t, p[i])));
         let r = finite(series.setpoint.iter().map(|(t, p)| (*t, p[i])));
-        let y = range(p.iter().chain(&r).map(|(_, v)| *v), 0.2);
+        let y = range(p.iter().chain(&r).map(|(_, v)| *v), 0.1, 0.2);
         let mut chart = ChartBuilder::on(area)
             .margin(12)
             .x_label_area_size(40)
@@ -126,11 +127,13 @@ pub fn q_hat_png(path: &Path, series: &Series) -> Result<(), PlotError> {
     let err = draw_error(path);
     let e = |x: &dyn std::fmt::Display| err(x.to_string());
     let q = finite(series.q_hat.iter().copied());
-    let t = range(q.iter().map(|(t, _)| *t), 1.0);
-    let y = range(q.iter().map(|(_, v)| *v), 1.0);
+    let t = range(q.iter().map(|(t, _)| *t), 0.0, 1.0);
+    let y = range(q.iter().map(|(_, v)| *v), 0.1, 1.0);
     let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
-    let caption = if q.is_empty() { "Q̂ (no data)" } else { "Q̂ (the seed's Fig. 6)" };
+    // "Q-hat": the font has no precomposed Q̂ and ab_glyph does not
+    // compose the combining circumflex.
+    let caption = if q.is_empty() { "Q-hat (no data)" } else { "Q-hat (the seed's Fig. 6)" };
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, (FONT, 26))
         .margin(12)
@@ -141,7 +144,7 @@ pub fn q_hat_png(path: &Path, series: &Series) -> Result<(), PlotError> {
     chart
         .configure_mesh()
         .x_desc("sim time (s)")
-        .y_desc("Q̂")
+        .y_desc("Q-hat")
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
         .draw()
