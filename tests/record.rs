@@ -1,0 +1,140 @@
+//! `rrtqx-ground run` records each flight without any Rerun viewer on the
+//! machine: DIR/<name>-s<seed>/recording.rrd, decoded here with the SDK's
+//! own decoder, holds every entity path of ARCHITECTURE.md's table (the
+//! contract other tools read), on the `sim_time` timeline; position.png and
+//! q_hat.png beside it are real figures. The scenario has boxes and a
+//! tracked (moving) sphere.
+
+mod support;
+
+use rerun::log::{Chunk, LogMsg};
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::time::Duration;
+use support::{ground_cmd, repo_path, said, text};
+
+/// ARCHITECTURE.md's entity paths, besides `world/obstacles/<id>` and
+/// `world/obstacles_inflated/<id>`.
+const FIXED: [&str; 22] = [
+    "world",
+    "world/arena",
+    "world/tree",
+    "world/path",
+    "world/waypoints",
+    "world/vehicle",
+    "world/vehicle/body",
+    "world/vehicle/arms",
+    "world/trail",
+    "world/setpoint",
+    "plots/position/x",
+    "plots/position/y",
+    "plots/position/z",
+    "plots/setpoint/x",
+    "plots/setpoint/y",
+    "plots/setpoint/z",
+    "plots/q_hat",
+    "plots/critic_norm",
+    "plots/actor_norm",
+    "plots/tracking_error",
+    "plots/repair_ms",
+    "events",
+];
+
+/// The paths of FIXED that are logged once, static.
+const STATIC: [&str; 4] = ["world", "world/arena", "world/vehicle/body", "world/vehicle/arms"];
+
+/// The chunks of a finished .rrd (it must end with its stream footer).
+fn chunks(file: &Path) -> Vec<Chunk> {
+    use re_log_encoding::{Decodable, StreamFooter};
+    let bytes = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let n = StreamFooter::ENCODED_SIZE_BYTES;
+    assert!(
+        bytes.len() > n && StreamFooter::from_rrd_bytes(&bytes[bytes.len() - n..]).is_ok(),
+        "{} has no footer: the recording was not finished",
+        file.display()
+    );
+    re_log_encoding::DecoderApp::decode_lazy(&bytes[..])
+        .map(|m| m.unwrap_or_else(|e| panic!("{} does not decode: {e}", file.display())))
+        .filter_map(|m| match m {
+            LogMsg::ArrowMsg(_, arrow) => Some(Chunk::from_arrow_msg(&arrow).expect("a chunk")),
+            _ => None,
+        })
+        .collect()
+}
+
+/// (width, height, share of pixels that are not white) of a PNG.
+fn png_figure(file: &Path) -> (u32, u32, f64) {
+    let bytes = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{} is not a PNG", file.display());
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
+    let info = reader.next_frame(&mut buf).expect("a frame");
+    let step = info.color_type.samples();
+    let px = &buf[..info.buffer_size()];
+    let inked = px.chunks_exact(step).filter(|p| p[..3] != [255, 255, 255]).count();
+    (info.width, info.height, inked as f64 / (px.len() / step) as f64)
+}
+
+#[test]
+fn run_records_every_flight_and_draws_its_figures() {
+    let out = std::env::temp_dir().join(format!("rrtqx-record-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scenario = repo_path("scenarios/lab-crossing.toml").display().to_string();
+    let args: Vec<String> = ["run", &scenario, "--json", "--out", &out.display().to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let o = ground_cmd(&args, Duration::from_secs(300));
+    let all = said(&o);
+    let results: serde_json::Value =
+        serde_json::from_str(text(&o.stdout).trim()).unwrap_or_else(|_| panic!("{all}"));
+    let outcome = results[0]["outcome"].as_str().unwrap_or("?").to_string();
+    assert!(!["error", "aborted"].contains(&outcome.as_str()), "the flight did not fly: {all}");
+
+    let dir = out.join("lab-crossing-s1");
+    assert!(dir.join("result.json").exists(), "{all}");
+    let chunks = chunks(&dir.join("recording.rrd"));
+    let paths = |is_static: bool| -> BTreeSet<String> {
+        chunks
+            .iter()
+            .filter(|c| c.is_static() == is_static)
+            .map(|c| c.entity_path().to_string().trim_start_matches('/').into())
+            .collect()
+    };
+    let (statics, temporal) = (paths(true), paths(false));
+    // Each path has data of its own: the static ones static, the others
+    // on sim_time (a plot's static series style alone does not count).
+    for path in FIXED {
+        let (set, what) =
+            if STATIC.contains(&path) { (&statics, "static") } else { (&temporal, "on sim_time") };
+        assert!(set.contains(path), "{path} is not in the recording {what}; it has {set:?}");
+    }
+    for parent in ["world/obstacles", "world/obstacles_inflated"] {
+        for id in ["box-01", "crosser"] {
+            let p = format!("{parent}/{id}");
+            assert!(temporal.contains(&p), "{p} is not in the recording; it has {temporal:?}");
+        }
+    }
+    for c in chunks.iter().filter(|c| !c.is_static()) {
+        assert!(
+            c.timelines().keys().any(|t| t.as_str() == "sim_time"),
+            "{} is logged off the sim_time timeline",
+            c.entity_path()
+        );
+    }
+    // The vehicle moved on the recording's timeline.
+    let vehicle_rows: usize = chunks
+        .iter()
+        .filter(|c| c.entity_path().to_string() == "/world/vehicle")
+        .map(|c| c.num_rows())
+        .sum();
+    assert!(vehicle_rows > 100, "only {vehicle_rows} vehicle poses");
+
+    let (w, h, inked) = png_figure(&dir.join("position.png"));
+    assert!(w >= 800 && h >= 600, "position.png is {w}x{h}");
+    assert!(inked > 0.02, "position.png is nearly blank ({inked:.3} inked)");
+    let (w, _, inked) = png_figure(&dir.join("q_hat.png"));
+    assert!(w >= 800, "q_hat.png is {w} wide");
+    assert!(inked > 0.01, "q_hat.png is nearly blank ({inked:.3} inked)");
+    let _ = std::fs::remove_dir_all(&out);
+}
