@@ -546,7 +546,7 @@ impl Message for TreeQuery {
 }
 
 /// The learning controller's internals (`learning`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LearningStatus {
     pub stamp_s: f64,
     pub q_hat: f64,

@@ -27,7 +27,7 @@ use rrtqx_common::mavlink_link::{
 use rrtqx_common::msg::{self, AttitudeThrust, TrackedObstacles, VehicleState};
 use rrtqx_common::scenario::Scenario;
 use rrtqx_sim::px4::Px4Autopilot;
-use rrtqx_sim::{Simulator, StateSample, VehicleCommand};
+use rrtqx_sim::{Simulator, VehicleCommand};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -235,7 +235,7 @@ fn run(args: Args) -> Result<()> {
                 (t * 1e3).round() as u64
             }
             _ => {
-                if let Err(e) = state_pub.put(&to_msg(seq, &sample)) {
+                if let Err(e) = state_pub.put(&sample.to_msg(seq)) {
                     tracing::warn!(error = %e, "could not publish the vehicle state");
                 }
                 seq
@@ -392,22 +392,6 @@ fn apply_edit(sim: &mut Simulator, edit: msg::MapEdit) {
         msg::MapEdit::Clear | msg::MapEdit::Snapshot(_) => {
             tracing::warn!("clear/snapshot edits are not applied to the simulated world");
         }
-    }
-}
-
-fn to_msg(seq: u64, s: &StateSample) -> VehicleState {
-    let q = s.q_world_from_body.quaternion();
-    VehicleState {
-        seq,
-        stamp_s: s.stamp_s,
-        p_world: s.p_world.into(),
-        v_world: s.v_world.into(),
-        q_world_from_body: [q.w, q.i, q.j, q.k],
-        omega_body: s.omega_body.into(),
-        armed: s.armed,
-        landed: s.landed,
-        offboard_loss: s.offboard_loss,
-        battery: s.battery_fraction,
     }
 }
 

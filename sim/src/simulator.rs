@@ -63,6 +63,25 @@ pub struct StateSample {
     pub battery_fraction: f64,
 }
 
+impl StateSample {
+    /// The `vehicle/state` message of this sample, numbered `seq`.
+    pub fn to_msg(&self, seq: u64) -> rrtqx_common::msg::VehicleState {
+        let q = self.q_world_from_body.quaternion();
+        rrtqx_common::msg::VehicleState {
+            seq,
+            stamp_s: self.stamp_s,
+            p_world: self.p_world.into(),
+            v_world: self.v_world.into(),
+            q_world_from_body: [q.w, q.i, q.j, q.k],
+            omega_body: self.omega_body.into(),
+            armed: self.armed,
+            landed: self.landed,
+            offboard_loss: self.offboard_loss,
+            battery: self.battery_fraction,
+        }
+    }
+}
+
 /// The run's figures, as written by `--summary-json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {

@@ -17,7 +17,7 @@ use rrtqx_air::learned::{LearnedStore, LoadOutcome};
 use rrtqx_air::mapping::ObstacleMap;
 use rrtqx_air::navigator::Navigator;
 use rrtqx_common::geometry::Vec3;
-use rrtqx_common::msg::{Mode, NavReply, NavRequest, VehicleCommand as MsgCommand, VehicleState};
+use rrtqx_common::msg::{Mode, NavReply, NavRequest, VehicleCommand as MsgCommand};
 use rrtqx_common::scenario::{Command, Scenario};
 use rrtqx_sim::params::{SimParams, VehicleParams};
 use rrtqx_sim::simulator::{Simulator, VehicleCommand};
@@ -195,19 +195,7 @@ impl World {
     /// commands → the sim advances.
     pub fn step(&mut self) -> Option<TrackerStatus> {
         let s = self.sim.measured_state();
-        let q = s.q_world_from_body.quaternion();
-        let state = VehicleState {
-            seq: self.seq,
-            stamp_s: s.stamp_s,
-            p_world: s.p_world.into(),
-            v_world: s.v_world.into(),
-            q_world_from_body: [q.w, q.i, q.j, q.k],
-            omega_body: s.omega_body.into(),
-            armed: s.armed,
-            landed: s.landed,
-            offboard_loss: s.offboard_loss,
-            battery: s.battery_fraction,
-        };
+        let state = s.to_msg(self.seq);
         self.seq += 1;
         let tick = self.core.on_state(&state);
         if let Some(sp) = &tick.setpoint {

@@ -67,6 +67,7 @@ fn learning(t: f64, p_ref: [f64; 3]) -> LearningStatus {
         tracked_s: t,
         update_us_p50: 20.0,
         update_us_p99: 40.0,
+        ..Default::default()
     }
 }
 
@@ -75,6 +76,18 @@ fn obstacle(id: &str, shape: Shape, c: [f64; 3]) -> Obstacle {
 }
 
 const GOAL: [f64; 3] = [4.0, 4.6, 1.0];
+
+fn plan(t: f64, waypoints: Vec<[f64; 3]>, cost: f64, replan_ms: f64) -> Plan {
+    Plan {
+        stamp_s: t,
+        goal: GOAL,
+        waypoints,
+        cost: Some(cost),
+        tree_nodes: 800,
+        replan_ms,
+        compute_us: 1e3 * replan_ms,
+    }
+}
 
 /// A two-second flight with every kind of message.
 fn fly(r: &mut Recorder) {
@@ -105,14 +118,7 @@ fn fly(r: &mut Recorder) {
         ],
         removed: vec![],
     }));
-    r.on(Telemetry::Plan(Plan {
-        stamp_s: 0.3,
-        goal: GOAL,
-        waypoints: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], GOAL],
-        cost: Some(6.2),
-        tree_nodes: 800,
-        replan_ms: 0.8,
-    }));
+    r.on(Telemetry::Plan(plan(0.3, vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], GOAL], 6.2, 0.8)));
     r.on(Telemetry::Status(status(0.4, Mode::NavigateToPose, Some(GOAL), 1, false)));
     for i in 0..250 {
         let t = i as f64 * 0.008;
@@ -139,14 +145,7 @@ fn fly(r: &mut Recorder) {
         upserts: vec![(3, [[2.0, 1.0, 1.0], [3.0, 2.0, 1.0]])],
         removed: vec![1],
     }));
-    r.on(Telemetry::Plan(Plan {
-        stamp_s: 1.5,
-        goal: GOAL,
-        waypoints: vec![[1.0, 0.1, 1.0], [2.0, 0.5, 1.0], GOAL],
-        cost: Some(5.9),
-        tree_nodes: 900,
-        replan_ms: 2.5,
-    }));
+    r.on(Telemetry::Plan(plan(1.5, vec![[1.0, 0.1, 1.0], [2.0, 0.5, 1.0], GOAL], 5.9, 2.5)));
     r.on(Telemetry::Status(status(1.6, Mode::NavigateToPose, Some(GOAL), 2, false)));
     r.on(Telemetry::Edit(MapEdit::Remove { id: "pillar".into() }));
     r.script_events(
