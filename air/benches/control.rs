@@ -1,5 +1,7 @@
-//! One full tracker update (critic + actor + control + limits + Mellinger +
-//! thrust map) on a moving state, learning active.
+//! One full tracker update (disturbance observer + critic + excitation
+//! monitor + actor + projection + supervisor + limits + Mellinger + thrust
+//! map) on a moving state, learning and probing active (the flight
+//! defaults); and one in hold (the receding-horizon law, learning paused).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -7,9 +9,7 @@ use rrtqx_air::control::{StateEstimate, Tracker, TrackerParams};
 use std::hint::black_box;
 
 fn bench_update(c: &mut Criterion) {
-    let mut params = TrackerParams::default();
-    params.learning.probing_amplitude = 0.3;
-    let mut tr = Tracker::new(params).unwrap();
+    let mut tr = Tracker::new(TrackerParams::default()).unwrap();
     tr.set_reference(Vector3::new(1.0, 2.0, 1.5), 0.0);
     let mut i: u64 = 0;
     c.bench_function("tracker_update", |b| {
@@ -27,5 +27,24 @@ fn bench_update(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_update);
+fn bench_hold(c: &mut Criterion) {
+    let mut tr = Tracker::new(TrackerParams::default()).unwrap();
+    tr.hold(Vector3::new(1.0, 2.0, 1.5), 0.0);
+    let mut i: u64 = 0;
+    c.bench_function("tracker_update_hold", |b| {
+        b.iter(|| {
+            i += 1;
+            let t = i as f64 * 0.008;
+            let s = (t * 0.7).sin();
+            let state = StateEstimate {
+                p_world: Vector3::new(1.0 + 0.02 * s, 2.0, 1.5),
+                v_world: Vector3::new(0.02, -0.01 * s, 0.0),
+                q_world_from_body: UnitQuaternion::from_euler_angles(0.01 * s, -0.02, 0.0),
+            };
+            black_box(tr.update(black_box(t), black_box(&state)))
+        })
+    });
+}
+
+criterion_group!(benches, bench_update, bench_hold);
 criterion_main!(benches);

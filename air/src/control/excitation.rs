@@ -93,6 +93,28 @@ impl ExcitationMonitor {
     pub fn advantage_level(&self, j: usize) -> f64 {
         self.advantage[j].iter().map(min_eig2).fold(0.0, f64::max)
     }
+
+    /// `value_level(j) ≥ threshold`, without an eigenvalue: some axis's
+    /// Gram minus threshold · I is positive definite (Sylvester).
+    pub fn value_exciting(&self, j: usize, threshold: f64) -> bool {
+        self.value[j].iter().any(|a| {
+            let [a00, a01, a02, a11, a12, a22] = *a;
+            let (b00, b11, b22) = (a00 - threshold, a11 - threshold, a22 - threshold);
+            b00 > 0.0
+                && b00 * b11 - a01 * a01 > 0.0
+                && b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+                    + a02 * (a01 * a12 - b11 * a02)
+                    > 0.0
+        })
+    }
+
+    /// `advantage_level(j) ≥ threshold`, without an eigenvalue.
+    pub fn advantage_exciting(&self, j: usize, threshold: f64) -> bool {
+        self.advantage[j].iter().any(|a| {
+            let (b00, b11) = (a[0] - threshold, a[2] - threshold);
+            b00 > 0.0 && b00 * b11 - a[1] * a[1] > 0.0
+        })
+    }
 }
 
 fn min_eig2(a: &Sym2) -> f64 {
@@ -179,6 +201,12 @@ mod tests {
         }
         assert!(m.value_level(1) > 0.05, "{}", m.value_level(1));
         assert!(m.advantage_level(1) > 0.1, "{}", m.advantage_level(1));
+        // the gate agrees with the eigenvalue
+        for thr in [0.0, 0.01, 0.05, 0.1, 0.2, 1.0] {
+            assert_eq!(m.value_exciting(1, thr), m.value_level(1) > thr, "{thr}");
+            assert_eq!(m.advantage_exciting(1, thr), m.advantage_level(1) > thr, "{thr}");
+        }
+        assert!(!m.value_exciting(3, 0.0) && !m.advantage_exciting(3, 0.0));
         assert_eq!((m.value_level(3), m.advantage_level(3)), (0.0, 0.0));
         // forgetting: silence for a few windows
         sig_s.fill(0.0);

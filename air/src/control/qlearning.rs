@@ -49,7 +49,7 @@
 use super::bases::{hat_basis, N_NODES};
 use super::excitation::ExcitationMonitor;
 use super::params::{CriticForm, LearningParams, ParamError};
-use super::safety::{gain_in_set, project_gain, Supervisor, SupervisorEvent};
+use super::safety::{project_gain, Supervisor, SupervisorEvent};
 use super::svec::{quad_feature, smat, svec};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -232,6 +232,8 @@ pub struct QLearner {
     /// A horizon was started outside `step` (a new segment); the next step
     /// reports it.
     fresh_horizon: bool,
+    /// The basis node the last IRL interval ended on (for the diagnostics).
+    excitation_node: usize,
     /// The input that acted over the sample interval ending at the next
     /// step, when the caller measured it.
     realised: Option<Vector3<f64>>,
@@ -314,6 +316,7 @@ impl QLearner {
             horizon_learned: false,
             last_e_c1: 0.0,
             fresh_horizon: false,
+            excitation_node: 0,
             realised: None,
             horizon_in_hold: false,
             segment_started_horizon: false,
@@ -572,8 +575,15 @@ impl QLearner {
         (wc, wa)
     }
 
+    /// The running diagnostics; the excitation levels (eigenvalues, not
+    /// computed per update) are those of the node the last interval ended on.
     pub fn diagnostics(&self) -> Diagnostics {
-        self.diag
+        let j = self.excitation_node;
+        Diagnostics {
+            excitation_value: self.excitation.value_level(j),
+            excitation_advantage: self.excitation.advantage_level(j),
+            ..self.diag
+        }
     }
 
     /// The weights a learned-weights file should keep: the learned ones, or
@@ -674,9 +684,10 @@ impl QLearner {
             u = Vector3::zeros();
         }
 
-        let q_hat = self.q_value(&b, xbar, &u);
+        let fx: SVector<f64, N_XFEAT> = quad_feature(xbar);
+        let q_hat = self.q_value(&b, xbar, &fx, &u);
         let e_c2 = 0.5 * (xbar.transpose() * self.p_terminal * xbar)[0]
-            - self.value_at_node(N_NODES - 1, xbar);
+            - self.value_at_node(N_NODES - 1, xbar, &fx);
 
         let dt = self.prev.map_or(0.0, |p| t - p.t);
         let realised = self.realised.take();
@@ -753,7 +764,13 @@ impl QLearner {
 
     /// Q̂(x̄; u; τ) = Σ_j b_j Q̂_j: in value–advantage coordinates
     /// ½x̄ᵀS_jx̄ + d_jᵀ(G_j + Q_uu,jK_j)x̄ + ½d_jᵀQ_uu,jd_j, d_j = u − K_jx̄.
-    fn q_value(&self, b: &SVector<f64, N_NODES>, xbar: &XBar, u: &Vector3<f64>) -> f64 {
+    fn q_value(
+        &self,
+        b: &SVector<f64, N_NODES>,
+        xbar: &XBar,
+        fx: &SVector<f64, N_XFEAT>,
+        u: &Vector3<f64>,
+    ) -> f64 {
         let mut q = 0.0;
         for j in 0..N_NODES {
             if b[j] == 0.0 {
@@ -764,7 +781,7 @@ impl QLearner {
                     let k = self.w.wa[j].transpose();
                     let d = u - k * xbar;
                     let quu = &self.w.va_quu[j];
-                    self.value_at_node(j, xbar)
+                    self.value_at_node(j, xbar, fx)
                         + (d.transpose() * (self.w.va_g[j] + quu * k) * xbar)[0]
                         + 0.5 * (d.transpose() * quu * d)[0]
                 } else {
@@ -777,11 +794,11 @@ impl QLearner {
         q
     }
 
-    /// Q̂_j(x̄; û_j(x̄)) = ½x̄ᵀS_jx̄, the critic's value along the actor at node j.
-    fn value_at_node(&self, j: usize, xbar: &XBar) -> f64 {
+    /// Q̂_j(x̄; û_j(x̄)) = ½x̄ᵀS_jx̄, the critic's value along the actor at
+    /// node j (`fx` = svec(x̄x̄ᵀ)).
+    fn value_at_node(&self, j: usize, xbar: &XBar, fx: &SVector<f64, N_XFEAT>) -> f64 {
         if self.params.critic_form == CriticForm::ValueAdvantage {
-            let fx: SVector<f64, N_XFEAT> = quad_feature(xbar);
-            self.w.va_s.column(j).dot(&fx)
+            self.w.va_s.column(j).dot(fx)
         } else {
             let mut aug = AugState::zeros();
             aug.fixed_rows_mut::<6>(0).copy_from(xbar);
@@ -922,9 +939,7 @@ impl QLearner {
             }
             self.note_e_c1(e1, dt);
             self.excitation.observe(dt, &sig_s, &sig_g);
-            let j_now = dominant_node(b);
-            self.diag.excitation_value = self.excitation.value_level(j_now);
-            self.diag.excitation_advantage = self.excitation.advantage_level(j_now);
+            self.excitation_node = dominant_node(b);
             let nsig =
                 sig_s.norm_squared() + sg2 * sig_g.iter().map(|g| g.norm_squared()).sum::<f64>();
             let in_dead_zone = e1.abs() / (1.0 + s2 * nsig).sqrt() < safety.dead_zone;
@@ -939,12 +954,12 @@ impl QLearner {
                     if !touched {
                         continue;
                     }
-                    if self.excitation.value_level(j) >= exc.value_threshold {
+                    if self.excitation.value_exciting(j, exc.value_threshold) {
                         let mut col = self.w.va_s.column_mut(j);
                         col.axpy(k1, &sig_s.column(j), 1.0);
                         value_step = true;
                     }
-                    if self.excitation.advantage_level(j) >= exc.advantage_threshold {
+                    if self.excitation.advantage_exciting(j, exc.advantage_threshold) {
                         self.w.va_g[j] += sig_g[j] * (k1 * sg2);
                         advantage_step = true;
                     }
@@ -1059,16 +1074,17 @@ impl QLearner {
         self.diag.e_c1_rms = if v.is_finite() { v.sqrt() } else { self.diag.e_c1_rms };
     }
 
+    /// Every weight finite and within the bound (the actor is inside the
+    /// stabilising set by construction: it is projected after every step).
     fn weights_ok(&self) -> bool {
         let bound = self.params.weight_bound;
         let ok = |w: &f64| w.is_finite() && w.abs() <= bound;
-        self.w.va_s.iter().all(ok)
-            && self.w.va_g.iter().all(|m| m.iter().all(ok))
-            && self.w.wc.iter().all(ok)
-            && self.w.wa.iter().all(|m| {
-                let k = m.transpose();
-                k.iter().all(ok) && gain_in_set(&k, &self.params.safety)
-            })
+        let critic = if self.params.critic_form == CriticForm::ValueAdvantage {
+            self.w.va_s.iter().all(ok) && self.w.va_g.iter().all(|m| m.iter().all(ok))
+        } else {
+            self.w.wc.iter().all(ok)
+        };
+        critic && self.w.wa.iter().all(|m| m.iter().all(ok))
     }
 }
 
@@ -1155,6 +1171,7 @@ fn draw_probing(rng: &mut ChaCha8Rng, p: &LearningParams) -> Probing {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::safety::gain_in_set;
 
     #[test]
     fn set_weights_takes_the_supplied_quu() {
