@@ -303,3 +303,30 @@ fn five_flights_with_the_learned_file_beat_the_pd_law() {
         let _ = std::fs::remove_file(&file);
     }
 }
+
+/// The trend past five flights (figures only; BENCHMARKS.md): twelve flights
+/// with the file carried, in the scenario's wind with the mass error and in
+/// calm air. Asserts safety only (no collision, no fallback): in wind k_p at
+/// τ = 0 keeps falling past the Riccati gain's 0.80 while k_d stays near
+/// 3.1, and the cost rises again after the fifth or sixth flight; in calm
+/// air it levels off at about 0.95 × the PD law's.
+#[test]
+#[ignore = "24 flights, run with --ignored --nocapture"]
+fn twelve_flights_trend() {
+    let scenario = steps_scenario();
+    let config = AirConfig::default();
+    for (name, truth) in
+        [("wind, 30 % mass error", heavy()), ("calm", Truth { calm: true, ..Truth::default() })]
+    {
+        let pd = fly(&scenario, &truth, 7, &pd_config(), None);
+        print(&format!("{name}: PD law"), &pd, None);
+        let file = temp_file("trend.json");
+        for k in 1..=12 {
+            let f = fly(&scenario, &truth, 7, &config, Some(&file));
+            print(&format!("{name}: flight {k}"), &f, Some(&pd));
+            assert!(f.report.landed && f.report.collisions == 0);
+            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
+        }
+        let _ = std::fs::remove_file(&file);
+    }
+}

@@ -126,7 +126,7 @@ pub struct LearningParams {
     /// Actor convergence rate α_a (21) (the step is normalised by 1 + x̄ᵀx̄).
     /// The seed's 0.5 is 2.0 here: on the rigid body, five flights of 1 m
     /// steps reach 0.90 × the PD law's cost with 0.5, 0.81 × with 2.0
-    /// (tests/control_flights.rs, BENCHMARKS.md).
+    /// (the five-flight test of tests/control_flights.rs, BENCHMARKS.md).
     pub alpha_a: f64,
     /// Finite horizon T, seconds.
     pub horizon_s: f64,
@@ -157,7 +157,7 @@ pub struct LearningParams {
     /// bases in `ValueAdvantage` form (a diagonal basis scaling, i.e. a
     /// preconditioner of (20) between the two decoupled blocks). 1 in
     /// flight: a larger one makes G follow the noise of the value block's
-    /// residual (2: 0.88 ×, 3: 1.18 × the PD law's cost after five flights).
+    /// residual (2: 0.88 × the PD law's cost after five flights, 1: 0.81 ×).
     pub advantage_basis_scale: f64,
     /// Exponent of the normaliser in (20): 2 as printed, σ/(1 + σᵀσ)²; 1 is
     /// the classic normalised LMS, σ/(1 + σᵀσ) (default: with 2 the critic
