@@ -200,6 +200,7 @@ impl FlightCore {
         }
         let estimate =
             StateEstimate { p_world: view.p_world, v_world: view.v_world, q_world_from_body: q };
+        self.tracker.set_armed(s.armed);
         let (cmd, status) = self.tracker.update(s.stamp_s, &estimate);
         let lp = &self.tracker.params().learning;
         let (m, r, max_dt) = (lp.m_diag, lp.r_diag, lp.max_dt_s);

@@ -15,7 +15,9 @@
 //! leave it: while a climb is commanded below the estimator's altitude and
 //! the vehicle does not rise, h ramps up at `ground_ramp_per_s` (PX4's
 //! takeoff ramp does the same) until it lifts off, and the estimator takes
-//! over from there.
+//! over from there. Only while the motors run (the caller says so,
+//! [`ThrustMap::set_motors_running`]): an autopilot that is still being
+//! switched to offboard or armed does not climb either.
 
 use super::params::ThrustParams;
 
@@ -30,6 +32,7 @@ pub struct ThrustMap {
     num_f: f64,
     den_f: f64,
     primed: bool,
+    motors_running: bool,
 }
 
 impl ThrustMap {
@@ -43,7 +46,13 @@ impl ThrustMap {
             num_f: 0.0,
             den_f: 0.0,
             primed: false,
+            motors_running: true,
         }
+    }
+
+    /// Whether the motors run (armed): the ground ramp waits for them.
+    pub fn set_motors_running(&mut self, on: bool) {
+        self.motors_running = on;
     }
 
     /// Current hover-throttle estimate.
@@ -59,7 +68,9 @@ impl ThrustMap {
 
     /// Back to the initial estimate.
     pub fn reset(&mut self) {
+        let running = self.motors_running;
         *self = Self::new(&self.params, self.gravity);
+        self.motors_running = running;
     }
 
     /// Feed one measurement: Δt since the last one, world vertical velocity,
@@ -73,7 +84,11 @@ impl ThrustMap {
             return;
         }
         let climb_commanded = self.last_throttle > 1.05 * self.hover;
-        if altitude <= p.min_altitude_m && climb_commanded && v_z.abs() < 0.05 {
+        if self.motors_running
+            && altitude <= p.min_altitude_m
+            && climb_commanded
+            && v_z.abs() < 0.05
+        {
             self.hover = (self.hover + p.ground_ramp_per_s * dt).min(p.hover_throttle_max);
         }
         if let Some(last_vz) = self.last_vz {
@@ -171,6 +186,14 @@ mod tests {
         assert!(t < 5.0, "{t}");
         assert!((z - 1.0).abs() < 0.02, "{z}");
         assert!((tm.hover_throttle() - h_true).abs() < 0.01, "{}", tm.hover_throttle());
+        // disarmed (the autopilot is still being switched over), no ramp
+        let mut waiting = ThrustMap::new(&p, g);
+        waiting.set_motors_running(false);
+        for _ in 0..500 {
+            waiting.observe(dt, 0.0, 1.0, 0.0, true);
+            waiting.map(g + 2.0);
+        }
+        assert_eq!(waiting.hover_throttle(), p.hover_throttle_init);
         // without the ramp it never does
         let mut stuck = ThrustMap::new(&ThrustParams { ground_ramp_per_s: 0.0, ..p }, g);
         for _ in 0..3000 {

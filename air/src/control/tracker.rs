@@ -147,6 +147,12 @@ impl Tracker {
         self.mode = mode;
     }
 
+    /// Whether the vehicle is armed (its motors run); the hover estimate's
+    /// ground ramp waits for it. True until told otherwise.
+    pub fn set_armed(&mut self, armed: bool) {
+        self.thrust.set_motors_running(armed);
+    }
+
     /// The horizontal disturbance estimate (m/s²).
     pub fn disturbance(&self) -> Vec3 {
         self.disturbance.estimate()
