@@ -198,6 +198,8 @@ impl FlightCore {
         if out.reference_changed || self.tracker.reference().is_none() {
             self.tracker.set_reference(reference, s.stamp_s);
         }
+        let edge = self.nav.current_edge();
+        self.tracker.set_line_from(edge.map(|(from, _)| from));
         let estimate =
             StateEstimate { p_world: view.p_world, v_world: view.v_world, q_world_from_body: q };
         self.tracker.set_armed(s.armed);
@@ -213,7 +215,7 @@ impl FlightCore {
             q_world_from_body: [qd.w, qd.i, qd.j, qd.k],
             thrust: cmd.thrust_normalised,
         });
-        tick.flown_edge = self.nav.current_edge().map(|(a, b)| (view.p_world, a, b));
+        tick.flown_edge = edge.map(|(a, b)| (view.p_world, a, b));
         tick
     }
 

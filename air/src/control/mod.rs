@@ -10,6 +10,8 @@
 //!   learning in flight (weights kept across waypoints).
 //! - [`excitation`]: the excitation monitor (λ_min of running regressor Grams).
 //! - [`safety`]: projection onto stabilising gains, the fallback supervisor.
+//! - [`guidance`]: the position error the law flies on (look-ahead on the
+//!   edge, capped).
 //! - [`disturbance`]: the horizontal disturbance estimate (extended-state
 //!   observer).
 //! - [`mellinger`]: (22)–(24), force → attitude + collective thrust.
@@ -20,6 +22,7 @@
 pub mod bases;
 pub mod disturbance;
 pub mod excitation;
+pub mod guidance;
 pub mod mellinger;
 pub mod params;
 pub mod qlearning;

@@ -83,6 +83,9 @@ pub struct SafetyParams {
     pub kd_max: f64,
     pub max_lag_s: f64,
     pub cross_gain_max: f64,
+    /// Restrict the set to isotropic gains [k_p I, k_d I] (no cross terms),
+    /// so a step is flown along its line (see `control::safety`).
+    pub isotropic: bool,
     /// The critic does not learn while its normalised Bellman residual
     /// |e_c1| / √(1 + σᵀσ) is below this (dead-zone against drift from noise,
     /// attitude lag and thrust error).
@@ -108,6 +111,7 @@ impl Default for SafetyParams {
             kd_max: 6.0,
             max_lag_s: 0.3,
             cross_gain_max: 0.5,
+            isotropic: true,
             dead_zone: 0.5,
             trip_growth: 2.0,
             trip_floor_m: 0.25,
@@ -124,8 +128,9 @@ pub struct LearningParams {
     /// Critic convergence rate α_c (20).
     pub alpha_c: f64,
     /// Actor convergence rate α_a (21) (the step is normalised by 1 + x̄ᵀx̄).
-    /// The seed's 0.5 is 2.0 here: on the rigid body, five flights of 1 m
-    /// steps reach 0.90 × the PD law's cost with 0.5, 0.81 × with 2.0
+    /// The seed's 0.5 is 3.0 here: on the rigid body, five flights of 1 m
+    /// steps reach 0.90 × the PD law's cost with 0.5 and per-axis gains;
+    /// with the isotropic set (`safety.isotropic`) 0.78–0.85 × with 3.0
     /// (the five-flight test of tests/control_flights.rs, BENCHMARKS.md).
     pub alpha_a: f64,
     /// Finite horizon T, seconds.
@@ -175,9 +180,9 @@ pub struct LearningParams {
     /// re-drawn each horizon, decaying as e^(−(t − t_k)/probing_decay_s) and
     /// windowed to the first `probing_fraction` of each horizon. Only while
     /// learning (α_c or α_a > 0), on a segment (not in hold or land), above
-    /// `min_altitude_m`. Off by default for now: at 0.3 m/s² it costs the
-    /// lab's corridors more than the 6 cm margin cap allows (contacts in
-    /// lab-box-drop and the maze); it comes on with a margin that follows it.
+    /// `min_altitude_m`. 0.3 m/s² by default: with the isotropic gains and
+    /// the look-ahead on the edge it costs clearance, not contacts (every
+    /// shipped scenario, seeds 1–3, ≥ 1.6 cm; BENCHMARKS.md).
     pub probing_amplitude: f64,
     /// Fraction of each horizon during which probing is applied.
     pub probing_fraction: f64,
@@ -226,7 +231,7 @@ impl Default for LearningParams {
     fn default() -> Self {
         Self {
             alpha_c: 10.0,
-            alpha_a: 2.0,
+            alpha_a: 3.0,
             horizon_s: 3.0,
             p_terminal_diag: [100.0, 100.0, 100.0, 10.0, 10.0, 10.0],
             r_diag: [20.0, 20.0, 20.0],
@@ -240,7 +245,7 @@ impl Default for LearningParams {
             critic_normalisation_power: 1,
             advantage_basis_scale: 1.0,
             terminal_error: true,
-            probing_amplitude: 0.0,
+            probing_amplitude: 0.3,
             probing_fraction: 0.8,
             probing_decay_s: 1.5,
             probing_min_hz: 0.5,
@@ -270,11 +275,15 @@ pub struct LimitParams {
     pub min_accel_z: f64,
     /// Largest ‖f_des‖.
     pub max_accel: f64,
+    /// Largest position error the law sees (m): a farther waypoint is flown
+    /// to as if it were this far, which bounds the speed (about
+    /// k_p / k_d × this) and keeps long steps on their line.
+    pub max_position_error_m: f64,
 }
 
 impl Default for LimitParams {
     fn default() -> Self {
-        Self { max_tilt_deg: 35.0, min_accel_z: 2.0, max_accel: 18.0 }
+        Self { max_tilt_deg: 35.0, min_accel_z: 2.0, max_accel: 18.0, max_position_error_m: 1.5 }
     }
 }
 
@@ -498,6 +507,12 @@ impl TrackerParams {
             "must be in (0, g)",
         )?;
         check("max_accel", l.max_accel, l.max_accel > self.gravity, "must exceed g")?;
+        check(
+            "max_position_error_m",
+            l.max_position_error_m,
+            l.max_position_error_m > 0.0,
+            "must be positive",
+        )?;
         let t = &self.thrust;
         check(
             "hover_throttle_min",
@@ -553,7 +568,7 @@ mod tests {
         p.validate().unwrap();
         assert_eq!(p.learning.alpha_c, 10.0);
         // the seed's 0.5 learns too slowly in flight (tests/control_flights.rs)
-        assert_eq!(p.learning.alpha_a, 2.0);
+        assert_eq!(p.learning.alpha_a, 3.0);
         assert_eq!(p.learning.horizon_s, 3.0);
         assert_eq!(p.learning.p_terminal_diag, [100.0, 100.0, 100.0, 10.0, 10.0, 10.0]);
         assert_eq!(p.learning.r_diag, [20.0; 3]);

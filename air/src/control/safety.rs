@@ -9,6 +9,17 @@
 //!   [kd_min, kd_max], k_d ≥ max_lag_s · k_p;
 //! - every other entry (cross-axis terms) in [−cross_gain_max, cross_gain_max].
 //!
+//! With `isotropic` (the default) the set is further restricted to
+//! K = [k_p I, k_d I]: one pair for all three axes and no cross terms. The
+//! planner checks straight edges, and only an isotropic law flies a step
+//! along its line — with a softer k_p learned on x and y than on z (z's
+//! regressor is excited less) the vehicle climbs ahead of its edge and
+//! leaves it by twice the navigator's tolerance (forest-200, seeds 2 and 3:
+//! contacts). The problem (7) is the same on every axis (M, R, P(T) are),
+//! so its optimum is in the restricted set too. The projection onto it
+//! averages the three diagonal pairs (the Frobenius-nearest isotropic gain)
+//! and projects that pair onto the polygon below.
+//!
 //! For the double integrator behind a first-order lag τ_a (the inner loop),
 //! s²(τ_a s + 1) + k_d s + k_p is Hurwitz iff k_p > 0, k_d > 0 and
 //! k_d > τ_a k_p (Routh), so with kp_min > 0 every gain in the set
@@ -33,6 +44,18 @@ use nalgebra::Matrix6;
 
 /// Project `k` onto the stabilising set of `s` (in place).
 pub fn project_gain(k: &mut Gain, s: &SafetyParams) {
+    if s.isotropic {
+        let finite_or = |v: f64, d: f64| if v.is_finite() { v } else { d };
+        let kp = (0..3).map(|i| finite_or(-k[(i, i)], s.kp_min)).sum::<f64>() / 3.0;
+        let kd = (0..3).map(|i| finite_or(-k[(i, i + 3)], s.kd_max)).sum::<f64>() / 3.0;
+        let (kp, kd) = project_pd(kp, kd, s);
+        k.fill(0.0);
+        for i in 0..3 {
+            k[(i, i)] = -kp;
+            k[(i, i + 3)] = -kd;
+        }
+        return;
+    }
     for i in 0..3 {
         for c in 0..6 {
             if c != i && c != i + 3 {
@@ -172,7 +195,7 @@ mod tests {
 
     #[test]
     fn projection_is_onto_the_stabilising_set() {
-        let s = SafetyParams::default();
+        let s = SafetyParams { isotropic: false, ..SafetyParams::default() };
         // inside: unchanged
         let k = pd(2.07, 3.0);
         assert!(gain_in_set(&k, &s));
@@ -210,6 +233,37 @@ mod tests {
         k[(2, 3)] = -3.0;
         project_gain(&mut k, &s);
         assert_eq!((k[(0, 1)], k[(2, 3)]), (s.cross_gain_max, -s.cross_gain_max));
+    }
+
+    /// The isotropic set: one (k_p, k_d) for every axis, no cross terms;
+    /// the projection is the nearest such gain in the Frobenius norm.
+    #[test]
+    fn isotropic_projection_is_the_nearest_isotropic_gain() {
+        let s = SafetyParams::default();
+        assert!(s.isotropic);
+        let mut k = pd(2.0, 3.0);
+        k[(0, 0)] = -0.9; // x learned a softer k_p than y and z
+        k[(2, 5)] = -2.4;
+        k[(0, 1)] = 0.3;
+        let raw = k;
+        project_gain(&mut k, &s);
+        let (kp, kd) = ((0.9 + 2.0 + 2.0) / 3.0, (3.0 + 3.0 + 2.4) / 3.0);
+        assert!((k - pd(kp, kd)).norm() < 1e-12, "{k}");
+        assert!(gain_in_set(&k, &s));
+        // no isotropic gain of the set is nearer
+        let d = (k - raw).norm();
+        for a in 0..=300 {
+            for b in 0..=300 {
+                let (q, e) = (a as f64 * 0.02, b as f64 * 0.02);
+                if q >= s.kp_min && q <= s.kp_max && e >= s.kd_min && e <= s.kd_max {
+                    assert!((pd(q, e) - raw).norm() >= d - 1e-9, "{q} {e}");
+                }
+            }
+        }
+        // the per-axis bounds still apply to the common pair
+        let mut k = pd(50.0, 0.0);
+        project_gain(&mut k, &s);
+        assert!(gain_in_set(&k, &s) && -k[(1, 4)] >= s.max_lag_s * -k[(1, 1)] - 1e-12);
     }
 
     /// Every gain of the set stabilises the double integrator behind a lag

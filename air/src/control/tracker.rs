@@ -11,6 +11,7 @@
 //! allocation per update.
 
 use super::disturbance::DisturbanceObserver;
+use super::guidance::guided_error;
 use super::mellinger::mellinger;
 use super::params::{LimitParams, ParamError, TrackerParams};
 use super::qlearning::{QLearner, StepGate, XBar};
@@ -101,6 +102,8 @@ pub struct Tracker {
     thrust: ThrustMap,
     disturbance: DisturbanceObserver,
     reference: Option<Reference>,
+    /// Start of the edge flown to the reference ([`super::guidance`]).
+    line_from: Option<Vec3>,
     mode: TrackingMode,
     last_t: Option<f64>,
     /// The collective c and the disturbance estimate of the last command.
@@ -116,6 +119,7 @@ impl Tracker {
             disturbance: DisturbanceObserver::new(&params.disturbance),
             params,
             reference: None,
+            line_from: None,
             mode: TrackingMode::Segment,
             last_t: None,
             last_command: None,
@@ -158,6 +162,12 @@ impl Tracker {
         self.disturbance.estimate()
     }
 
+    /// The edge to the reference starts at `from` (None: fly straight to
+    /// the reference); see [`super::guidance`]. Takes effect at the next update.
+    pub fn set_line_from(&mut self, from: Option<Vec3>) {
+        self.line_from = from;
+    }
+
     /// A new waypoint (zero reference velocity): start a new horizon at
     /// `t_now`. The learned weights carry over (Algorithm 1 restarts only the
     /// horizon clock t_k: the problem in x̄ is the same at every waypoint).
@@ -175,6 +185,7 @@ impl Tracker {
     /// horizon is a hold's, not a segment's: it does not learn).
     pub fn hold(&mut self, p_world: Vec3, t_now: f64) {
         self.mode = TrackingMode::Hold;
+        self.line_from = None;
         self.reference = Some(Reference { p_world, v_world: Vec3::zeros() });
         self.learner.new_horizon(t_now);
     }
@@ -187,6 +198,7 @@ impl Tracker {
         self.thrust.reset();
         self.disturbance.reset();
         self.reference = None;
+        self.line_from = None;
         self.last_t = None;
         self.last_command = None;
     }
@@ -227,7 +239,13 @@ impl Tracker {
         let d_hat = self.disturbance.estimate();
 
         let mut xbar = XBar::zeros();
-        xbar.fixed_rows_mut::<3>(0).copy_from(&(state.p_world - reference.p_world));
+        let e_world = guided_error(
+            &state.p_world,
+            self.line_from.as_ref(),
+            &reference.p_world,
+            self.params.limits.max_position_error_m,
+        );
+        xbar.fixed_rows_mut::<3>(0).copy_from(&e_world);
         xbar.fixed_rows_mut::<3>(3).copy_from(&(state.v_world - reference.v_world));
 
         let limits = self.params.limits;
@@ -246,7 +264,7 @@ impl Tracker {
         }
         let step = self.learner.step(t_now, &xbar, gate, |u| {
             let f_raw = u - d_hat + gz;
-            let f = limit_force(&f_raw, &limits);
+            let f = limit_force(&f_raw, &gz, &limits);
             saturated = (f - f_raw).norm() > 1e-9;
             f - gz + d_hat
         });
@@ -323,29 +341,78 @@ impl Tracker {
     }
 }
 
-/// Bound f_des (world, m/s², gravity included): non-finite → hover;
-/// f_z ≥ min_accel_z; tilt ≤ max_tilt; ‖f‖ ≤ max_accel.
-pub fn limit_force(f: &Vec3, limits: &LimitParams) -> Vec3 {
+/// Bound f_des (world, m/s², gravity included) to f_z ≥ min_accel_z,
+/// tilt ≤ max_tilt and ‖f‖ ≤ max_accel by shortening the commanded
+/// acceleration `f − hover` along its own direction, so a saturated step
+/// still accelerates along the line to the waypoint (clipping the
+/// horizontal part alone bends the flight towards the vertical). Non-finite
+/// → hover. `hover` must satisfy the bounds (validated parameters do).
+pub fn limit_force(f: &Vec3, hover: &Vec3, limits: &LimitParams) -> Vec3 {
     if !f.iter().all(|v| v.is_finite()) {
         return Vec3::new(0.0, 0.0, limits.min_accel_z.max(1e-3));
     }
-    let fz = f.z.max(limits.min_accel_z);
-    let max_h = fz * limits.max_tilt_deg.to_radians().tan();
-    let h = Vector3::new(f.x, f.y, 0.0);
-    let hn = h.norm();
-    let h = if hn > max_h { h * (max_h / hn) } else { h };
-    let out = Vec3::new(h.x, h.y, fz);
-    let n = out.norm();
-    if n > limits.max_accel {
-        out * (limits.max_accel / n)
-    } else {
-        out
+    let tan_tilt = limits.max_tilt_deg.to_radians().tan();
+    let within = |f: &Vec3| {
+        f.z >= limits.min_accel_z
+            && f.xy().norm() <= f.z * tan_tilt + 1e-12
+            && f.norm() <= limits.max_accel + 1e-12
+    };
+    if within(f) {
+        return *f;
     }
+    // f(s) = hover + s·a: each bound holds on an interval [0, s_max] of s
+    // (the bounded set is convex and holds hover), so take the smallest.
+    let a = f - hover;
+    let mut s = 1.0_f64;
+    if a.z < 0.0 {
+        s = s.min((hover.z - limits.min_accel_z) / -a.z);
+    }
+    let tilt_rate = a.xy().norm() - tan_tilt * a.z;
+    if tilt_rate > 0.0 {
+        s = s.min((tan_tilt * hover.z - hover.xy().norm()).max(0.0) / tilt_rate);
+    }
+    let (aa, ha, hh) = (a.norm_squared(), hover.dot(&a), hover.norm_squared());
+    let m2 = limits.max_accel * limits.max_accel;
+    if aa > 0.0 && hh + 2.0 * ha + aa > m2 {
+        s = s.min((-ha + (ha * ha - aa * (hh - m2)).max(0.0).sqrt()) / aa);
+    }
+    hover + a * s.clamp(0.0, 1.0)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A saturated command keeps its direction from hover: the flight
+    /// stays on the line to the waypoint.
+    #[test]
+    fn a_saturated_force_keeps_its_direction() {
+        let limits = LimitParams::default();
+        let hover = Vec3::new(0.0, 0.0, 9.81);
+        let tan_tilt = limits.max_tilt_deg.to_radians().tan();
+        for a in [
+            Vec3::new(8.0, 6.0, 6.0),
+            Vec3::new(-20.0, 3.0, -2.0),
+            Vec3::new(0.0, 1.0, -30.0),
+            Vec3::new(1.0, 0.0, 40.0),
+        ] {
+            let f = limit_force(&(hover + a), &hover, &limits);
+            let got = f - hover;
+            assert!(got.cross(&a).norm() < 1e-9 * a.norm() * got.norm().max(1.0), "{a} -> {got}");
+            assert!(got.dot(&a) > 0.0 && got.norm() < a.norm(), "{a} -> {got}");
+            assert!(f.z >= limits.min_accel_z - 1e-9, "{f}");
+            assert!(f.xy().norm() <= f.z * tan_tilt + 1e-9, "{f}");
+            assert!(f.norm() <= limits.max_accel + 1e-9, "{f}");
+            // the largest such: a little more breaks a bound
+            let more = hover + got * 1.001;
+            let broken = more.z < limits.min_accel_z
+                || more.xy().norm() > more.z * tan_tilt
+                || more.norm() > limits.max_accel;
+            assert!(broken, "{a}: not the largest");
+        }
+        let inside = hover + Vec3::new(1.0, -1.0, 0.5);
+        assert_eq!(limit_force(&inside, &hover, &limits), inside);
+    }
 
     /// Algorithm 1: a new waypoint restarts the horizon clock only; the
     /// learned weights carry over.
