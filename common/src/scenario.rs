@@ -77,6 +77,11 @@ pub struct SimSpec {
     pub velocity_noise_mps: f64,
     /// Added latency of published states (ms).
     pub latency_ms: f64,
+    /// The mass (kg) the airframe's thrust curve and inertia are sized for;
+    /// absent: `vehicle.mass_kg`. A vehicle heavier than its airframe hovers
+    /// at a higher throttle than the one the controller starts from — a real
+    /// mass error (with it equal, a heavier vehicle is only a bigger one).
+    pub airframe_mass_kg: Option<f64>,
 }
 
 impl Default for SimSpec {
@@ -90,6 +95,7 @@ impl Default for SimSpec {
             position_noise_m: 0.0,
             velocity_noise_mps: 0.0,
             latency_ms: 0.0,
+            airframe_mass_kg: None,
         }
     }
 }
@@ -372,6 +378,11 @@ impl Scenario {
         }
         if !(v.mass_kg.is_finite() && v.mass_kg > 0.0) {
             return Err(("vehicle.mass_kg".into(), format!("must be positive, got {}", v.mass_kg)));
+        }
+        if let Some(m) = file.sim.airframe_mass_kg {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(("sim.airframe_mass_kg".into(), format!("must be positive, got {m}")));
+            }
         }
         let start = Vec3::from(v.start);
         if !arena.contains(&start, 0.0) {

@@ -83,6 +83,13 @@ impl VehicleParams {
         }
     }
 
+    /// The same airframe (thrust curve, drag) carrying `mass_kg` in all,
+    /// its inertia scaled with the mass.
+    pub fn loaded_to(self, mass_kg: f64) -> VehicleParams {
+        let scale = mass_kg / self.mass_kg;
+        VehicleParams { mass_kg, inertia_kgm2: self.inertia_kgm2 * scale, ..self }
+    }
+
     /// Weight (N).
     pub fn weight_n(&self) -> f64 {
         self.mass_kg * self.gravity_mps2
@@ -165,7 +172,8 @@ impl SimParams {
         let v = &scenario.file.vehicle;
         let s = &scenario.file.sim;
         SimParams {
-            vehicle: VehicleParams::for_mass(v.mass_kg, v.radius),
+            vehicle: VehicleParams::for_mass(s.airframe_mass_kg.unwrap_or(v.mass_kg), v.radius)
+                .loaded_to(v.mass_kg),
             battery: BatteryParams {
                 sag_per_min: s.battery_sag_per_min.max(0.0),
                 min_fraction: s.battery_min_fraction.clamp(0.0, 1.0),

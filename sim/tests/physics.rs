@@ -35,6 +35,31 @@ half_extents = [0.5, 0.5, 1.0]
     Scenario::parse(&text, Path::new("<physics test>")).expect("test scenario")
 }
 
+/// `[sim] airframe_mass_kg` below the vehicle's mass is a real mass error:
+/// the same airframe hovers at a higher throttle (without the key a heavier
+/// vehicle is a bigger airframe and hovers at 0.5 like the nominal one).
+#[test]
+fn a_vehicle_heavier_than_its_airframe_hovers_higher() {
+    let heavy = |extra: &str| {
+        let text = format!(
+            "name = \"m\"\n[arena]\nmin = [0.0, 0.0, 0.0]\nmax = [5.0, 5.0, 3.0]\n\
+             [vehicle]\nradius = 0.2\nstart = [1.0, 1.0, 0.0]\nmass_kg = 0.949\n{extra}"
+        );
+        let s = Scenario::parse(&text, Path::new("<mass test>")).expect("test scenario");
+        Simulator::with_params(&s, SimParams::from_scenario(&s).calm(), 0)
+    };
+    let bigger = heavy("");
+    assert!((bigger.hover_throttle() - 0.5).abs() < 1e-9, "{}", bigger.hover_throttle());
+    let loaded = heavy("[sim]\nairframe_mass_kg = 0.73\n");
+    let u = loaded.hover_throttle();
+    assert!((u - 0.623).abs() < 0.002, "hover throttle {u}");
+    assert!((loaded.params().vehicle.mass_kg - 0.949).abs() < 1e-12);
+    let bad = "name = \"m\"\n[arena]\nmin = [0.0, 0.0, 0.0]\nmax = [5.0, 5.0, 3.0]\n\
+               [vehicle]\nradius = 0.2\nstart = [1.0, 1.0, 0.0]\n[sim]\nairframe_mass_kg = -1.0\n";
+    let err = Scenario::parse(bad, Path::new("<mass test>")).unwrap_err().to_string();
+    assert!(err.contains("sim.airframe_mass_kg"), "{err}");
+}
+
 /// Calm air, no sag, no noise, no latency.
 fn calm_sim(seed: u64) -> Simulator {
     let s = scenario("");

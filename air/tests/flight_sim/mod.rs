@@ -52,11 +52,8 @@ impl Default for Truth {
 pub fn sim_params(scenario: &Scenario, truth: &Truth) -> SimParams {
     let mut p = SimParams::from_scenario(scenario);
     let nominal = VehicleParams::for_mass(scenario.file.vehicle.mass_kg, scenario.vehicle_radius());
-    p.vehicle = VehicleParams {
-        mass_kg: nominal.mass_kg * truth.mass_factor,
-        inertia_kgm2: nominal.inertia_kgm2 * truth.mass_factor,
-        ..nominal
-    };
+    let mass_kg = nominal.mass_kg * truth.mass_factor;
+    p.vehicle = nominal.loaded_to(mass_kg);
     if let Some(w) = truth.wind {
         p.wind.steady_world = w;
     }
