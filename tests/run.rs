@@ -152,3 +152,56 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+fn flights_in(file: &std::path::Path) -> u64 {
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let v: serde_json::Value = serde_json::from_str(&text).expect("learned file is JSON");
+    v["flights"].as_u64().unwrap_or_else(|| panic!("no flights in {v}"))
+}
+
+/// Issue 9's warm start through `run --air-config`: a single run reads and
+/// writes the config's `control.learning.learned_file` (relative to the
+/// config), so runs in a row chain it; several runs each fly from their own
+/// copy in their folder and leave it alone.
+#[test]
+fn run_chains_the_learned_weights_of_its_air_config() {
+    let out = std::env::temp_dir().join(format!("rrtqx-run-learned-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let config = out.join("air.toml");
+    std::fs::write(&config, "[control.learning]\nlearned_file = \"weights.json\"\n").unwrap();
+    let weights = out.join("weights.json");
+    let scenario = repo_path("scenarios/goal-in-obstacle.toml").display().to_string();
+    let run = |seeds: &str, dir: &str| {
+        let args: Vec<String> = [
+            "run",
+            &scenario,
+            "--seeds",
+            seeds,
+            "--jobs",
+            "2",
+            "--json",
+            "--air-config",
+            &config.display().to_string(),
+            "--out",
+            &out.join(dir).display().to_string(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let (code, v, all) = ground(&args);
+        assert_eq!(code, Some(0), "{all}");
+        assert!(v.as_array().is_some_and(|a| a.iter().all(|r| r["pass"] == true)), "{v}");
+    };
+    run("1", "first");
+    assert_eq!(flights_in(&weights), 1, "created, then saved at the landing");
+    run("1", "second");
+    assert_eq!(flights_in(&weights), 2, "the second run starts from the first's");
+    run("2", "several");
+    assert_eq!(flights_in(&weights), 2, "several runs leave the configured file alone");
+    for seed in [1, 2] {
+        let copy = out.join(format!("several/goal-in-obstacle-s{seed}/learned.json"));
+        assert_eq!(flights_in(&copy), 3, "each run flew from its own copy");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

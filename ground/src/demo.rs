@@ -61,6 +61,7 @@ fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
         scenario_path: path.to_path_buf(),
         seed: options.seed,
         air_config: options.air_config.clone(),
+        learned: None,
         link: options.link,
         lockstep: options.lockstep,
         sim_bin: sibling("rrtqx-sim")?,

@@ -40,6 +40,8 @@ pub struct FlightSetup {
     pub scenario_path: PathBuf,
     pub seed: u64,
     pub air_config: Option<PathBuf>,
+    /// `--learned` for air (a run's own copy of the learned weights).
+    pub learned: Option<PathBuf>,
     pub link: VehicleLink,
     pub lockstep: bool,
     /// The sim and air binaries.
@@ -89,6 +91,9 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
     air_args.extend(["--vehicle-id".into(), vid.into(), "--seed".into(), setup.seed.to_string()]);
     if let Some(c) = &setup.air_config {
         air_args.extend(["--config".into(), c.display().to_string()]);
+    }
+    if let Some(l) = &setup.learned {
+        air_args.extend(["--learned".into(), l.display().to_string()]);
     }
     if setup.link == VehicleLink::Mavlink {
         let mav = format!("127.0.0.1:{}", free_udp_port()?);

@@ -48,7 +48,10 @@ pub struct RunArgs {
     /// by seed, go round-robin, run j (from 0) to shard (j mod N) + 1.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
-    /// Air parameter file passed to every rrtqx-air.
+    /// Air parameter file passed to every rrtqx-air. Its
+    /// `control.learning.learned_file` (learned tracker weights) is read and
+    /// written by a single run, so runs in a row chain the weights; with
+    /// several runs each flies from its own copy, `<run dir>/learned.json`.
     #[arg(long, value_name = "FILE")]
     pub air_config: Option<PathBuf>,
     /// The link between air and the simulated vehicle.
@@ -132,13 +135,17 @@ pub fn run(args: &RunArgs) -> i32 {
             return EXIT_BAD_INPUT;
         }
     };
-    if let Some(c) = &args.air_config {
-        if let Err(e) = std::fs::read_to_string(c) {
-            eprintln!("rrtqx-ground run: --air-config {}: {e}", c.display());
-            return EXIT_BAD_INPUT;
-        }
-    }
-    match fly_all(args, &scenarios) {
+    let learned = match &args.air_config {
+        Some(c) => match configured_learned_file(c) {
+            Ok(file) => file,
+            Err(e) => {
+                eprintln!("rrtqx-ground run: --air-config {}: {e}", c.display());
+                return EXIT_BAD_INPUT;
+            }
+        },
+        None => None,
+    };
+    match fly_all(args, &scenarios, learned.as_deref()) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rrtqx-ground run: {e:#}");
@@ -147,8 +154,46 @@ pub fn run(args: &RunArgs) -> i32 {
     }
 }
 
-fn fly_all(args: &RunArgs, scenarios: &[(PathBuf, Arc<Scenario>)]) -> anyhow::Result<i32> {
+/// The learned-weights file an air config names (`control.learning.
+/// learned_file`, relative to the config's folder), as air resolves it.
+fn configured_learned_file(config: &Path) -> Result<Option<PathBuf>, String> {
+    let text = std::fs::read_to_string(config).map_err(|e| e.to_string())?;
+    let doc: toml::Table = toml::from_str(&text).map_err(|e| e.to_string())?;
+    let value = doc
+        .get("control")
+        .and_then(|c| c.get("learning"))
+        .and_then(|l| l.get("learned_file"))
+        .and_then(|f| f.as_str())
+        .unwrap_or("");
+    if value.is_empty() {
+        return Ok(None);
+    }
+    let base = config.parent().unwrap_or(Path::new(""));
+    Ok(Some(base.join(value)))
+}
+
+/// Give a run of several its own copy of the learned weights in its folder
+/// (none when the configured file does not exist yet: air creates it).
+fn learned_copy(source: &Path, run_dir: &Path) -> anyhow::Result<PathBuf> {
+    let copy = run_dir.join("learned.json");
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    if source.exists() {
+        std::fs::copy(source, &copy)
+            .with_context(|| format!("copying {} to {}", source.display(), copy.display()))?;
+    } else if copy.exists() {
+        std::fs::remove_file(&copy).with_context(|| format!("removing {}", copy.display()))?;
+    }
+    Ok(copy)
+}
+
+fn fly_all(
+    args: &RunArgs,
+    scenarios: &[(PathBuf, Arc<Scenario>)],
+    learned: Option<&Path>,
+) -> anyhow::Result<i32> {
     let jobs = plan(scenarios, args.seeds, args.shard);
+    // A single run uses the configured file itself (air resolves it).
+    let copied_from = learned.filter(|_| jobs.len() > 1).map(Path::to_path_buf);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -169,6 +214,7 @@ fn fly_all(args: &RunArgs, scenarios: &[(PathBuf, Arc<Scenario>)]) -> anyhow::Re
         .map(|_| {
             let (queue, done_tx, stop) = (queue.clone(), done_tx.clone(), stop.clone());
             let (sim_bin, air_bin, args) = (sim_bin.clone(), air_bin.clone(), args.clone());
+            let copied_from = copied_from.clone();
             std::thread::spawn(move || loop {
                 if stop.load(Ordering::SeqCst) {
                     break;
@@ -176,7 +222,8 @@ fn fly_all(args: &RunArgs, scenarios: &[(PathBuf, Arc<Scenario>)]) -> anyhow::Re
                 let Some(job) = queue.lock().unwrap_or_else(|p| p.into_inner()).pop_front() else {
                     break;
                 };
-                let result = fly_one(&job, &args, &sim_bin, &air_bin, &stop);
+                let result =
+                    fly_one(&job, &args, &sim_bin, &air_bin, copied_from.as_deref(), &stop);
                 if done_tx.send((job.order, result)).is_err() {
                     break;
                 }
@@ -224,34 +271,18 @@ fn fly_all(args: &RunArgs, scenarios: &[(PathBuf, Arc<Scenario>)]) -> anyhow::Re
 
 /// Fly one job and write its result.json; a harness failure is an `error`
 /// outcome with its reason.
-fn fly_one(job: &Job, args: &RunArgs, sim_bin: &Path, air_bin: &Path, stop: &AtomicBool) -> Value {
+fn fly_one(
+    job: &Job,
+    args: &RunArgs,
+    sim_bin: &Path,
+    air_bin: &Path,
+    learned_from: Option<&Path>,
+    stop: &AtomicBool,
+) -> Value {
     let dir = flight::run_dir(&args.out, &job.scenario, job.seed);
-    let setup = FlightSetup {
-        scenario_path: job.path.clone(),
-        seed: job.seed,
-        air_config: args.air_config.clone(),
-        link: args.link,
-        lockstep: true,
-        sim_bin: sim_bin.to_path_buf(),
-        air_bin: air_bin.to_path_buf(),
-        work_dir: dir.clone(),
-        viewer: args.view.viewer(),
-    };
-    let result = match flight::fly(&job.scenario, &setup, stop) {
-        Ok(f) => {
-            let events = dir.join("events.txt");
-            if let Err(e) = std::fs::write(&events, flight::events_text(&f)) {
-                eprintln!("rrtqx-ground run: writing {}: {e}", events.display());
-            }
-            flight::result_json(&job.scenario, job.seed, &f)
-        }
-        Err(e) => json!({
-            "scenario": job.scenario.name(),
-            "seed": job.seed,
-            "outcome": if stop.load(Ordering::SeqCst) { "aborted" } else { "error" },
-            "pass": false,
-            "error": format!("{e:#}"),
-        }),
+    let result = match learned_from.map(|source| learned_copy(source, &dir)).transpose() {
+        Ok(learned) => fly_in(job, args, sim_bin, air_bin, learned, &dir, stop),
+        Err(e) => error_result(job, &format!("{e:#}"), stop),
     };
     let text = format!("{result:#}\n");
     if let Err(e) =
@@ -260,6 +291,50 @@ fn fly_one(job: &Job, args: &RunArgs, sim_bin: &Path, air_bin: &Path, stop: &Ato
         eprintln!("rrtqx-ground run: writing {}: {e}", dir.display());
     }
     result
+}
+
+/// Fly one job in `dir`; a harness failure is an `error` outcome.
+fn fly_in(
+    job: &Job,
+    args: &RunArgs,
+    sim_bin: &Path,
+    air_bin: &Path,
+    learned: Option<PathBuf>,
+    dir: &Path,
+    stop: &AtomicBool,
+) -> Value {
+    let setup = FlightSetup {
+        learned,
+        scenario_path: job.path.clone(),
+        seed: job.seed,
+        air_config: args.air_config.clone(),
+        link: args.link,
+        lockstep: true,
+        sim_bin: sim_bin.to_path_buf(),
+        air_bin: air_bin.to_path_buf(),
+        work_dir: dir.to_path_buf(),
+        viewer: args.view.viewer(),
+    };
+    match flight::fly(&job.scenario, &setup, stop) {
+        Ok(f) => {
+            let events = dir.join("events.txt");
+            if let Err(e) = std::fs::write(&events, flight::events_text(&f)) {
+                eprintln!("rrtqx-ground run: writing {}: {e}", events.display());
+            }
+            flight::result_json(&job.scenario, job.seed, &f)
+        }
+        Err(e) => error_result(job, &format!("{e:#}"), stop),
+    }
+}
+
+fn error_result(job: &Job, error: &str, stop: &AtomicBool) -> Value {
+    json!({
+        "scenario": job.scenario.name(),
+        "seed": job.seed,
+        "outcome": if stop.load(Ordering::SeqCst) { "aborted" } else { "error" },
+        "pass": false,
+        "error": error,
+    })
 }
 
 fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {

@@ -78,6 +78,11 @@ pub struct FlyArgs {
     /// ground's steps land between the same two states on every run.
     #[arg(long, requires = "lockstep")]
     pub paced: bool,
+    /// File of the learned tracker weights (JSON): loaded at start (created
+    /// with the initial law if missing), saved at every landing. Overrides
+    /// `control.learning.learned_file`; unused while learning is off.
+    #[arg(long, value_name = "FILE")]
+    pub learned: Option<PathBuf>,
     #[command(flatten)]
     pub link: LinkArgs,
 }
@@ -144,9 +149,20 @@ pub fn run(args: FlyArgs) -> Result<()> {
         scenario.vehicle_radius(),
         &scenario.obstacles,
     )));
+    let learned_path = rrtqx_air::learned::resolve_path(
+        args.learned.as_deref(),
+        &config.control.learning.learned_file,
+        args.config.as_deref(),
+    );
     let tracker = Tracker::new(config.control).map_err(|e| BadInput(format!("control: {e}")))?;
-    let core =
-        Arc::new(Mutex::new(FlightCore::new(Navigator::new(config.navigator.clone()), tracker)));
+    let mut flight_core = FlightCore::new(Navigator::new(config.navigator.clone()), tracker);
+    if let Some(path) = learned_path {
+        let outcome = flight_core
+            .attach_learned(rrtqx_air::learned::LearnedStore::new(&path))
+            .map_err(|e| BadInput(e.to_string()))?;
+        tracing::info!(file = %path.display(), ?outcome, "learned weights");
+    }
+    let core = Arc::new(Mutex::new(flight_core));
 
     // Lockstep: no message may be dropped (what a run reports must not
     // depend on a queue).
@@ -353,7 +369,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     );
     let mut control = Control::new(
         core,
-        map,
+        map.clone(),
         planner,
         vehicle,
         clock,
@@ -363,7 +379,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
         args.paced,
     );
     control.run(&input_rx, &stop);
-    tracing::info!(figures = control.vehicle.figures(), "rrtqx-air stopping");
+    let max_deviation_m = map.lock().map(|m| m.max_deviation_m()).unwrap_or(f64::NAN);
+    tracing::info!(figures = control.vehicle.figures(), max_deviation_m, "rrtqx-air stopping");
     // Every sender to the planner goes before joining its thread.
     drop((_nav_service, _tree_service, _edit_sub, _tracked_sub, _pace_sub));
     drop(control);
