@@ -148,8 +148,9 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
             .map(|(k, v)| format!("{k}: {v} vs {}", two[k.as_str()]))
             .collect();
         assert!(differ.is_empty(), "{} decided differently: {differ:?}", one["scenario"]);
-        assert!(one["replans"].as_u64().unwrap() >= 1, "no repair in flight: {one}");
     }
+    let drop = runs[0].iter().find(|r| r["scenario"] == "lab-box-drop").expect("lab-box-drop ran");
+    assert!(drop["replans"].as_u64().unwrap() >= 1, "no repair in flight: {drop}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

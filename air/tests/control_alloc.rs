@@ -93,7 +93,9 @@ fn update_does_not_allocate() {
                 tr.set_mode(TrackingMode::Segment);
                 tr.set_reference(Vector3::new(-1.0, 0.0, 2.2), t);
             }
-            5001 => state.p_world.z = 40.0,
+            // (the position error the law sees is capped, so a vehicle
+            // running away shows in its velocity)
+            5001 => state.v_world.z = 30.0,
             _ => {}
         }
     }

@@ -201,6 +201,7 @@ fn run(args: Args) -> Result<()> {
     let mut lockstep_timeouts: u64 = 0;
     let mut sample = sim.measured_state();
     let mut started = false;
+    let mut clock_started: Option<Instant> = None;
     let mut seq_published = None;
     loop {
         if stop.load(Ordering::SeqCst) {
@@ -269,6 +270,7 @@ fn run(args: Args) -> Result<()> {
                 }
             }
             started = true;
+            clock_started.get_or_insert_with(Instant::now);
         } else {
             let due = wall_start + Duration::from_secs_f64((seq + 1) as f64 * period);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
@@ -285,6 +287,9 @@ fn run(args: Args) -> Result<()> {
     let mut json = serde_json::to_value(&summary)?;
     json["lockstep_resends"] = lockstep_resends.into();
     json["lockstep_timeouts"] = lockstep_timeouts.into();
+    // Sim seconds per wall second since the clock started (lockstep only).
+    json["lockstep_speed"] =
+        clock_started.map(|t| summary.sim_time_s / t.elapsed().as_secs_f64().max(1e-9)).into();
     if let (Some(px4), Some(mav)) = (&px4, &mavlink) {
         let c = &mav.counters;
         json["mavlink"] = serde_json::json!({
