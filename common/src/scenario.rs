@@ -12,6 +12,11 @@ use crate::msg::RejectReason;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// A goto is reached within this distance of its goal (the seed's 0.1 m):
+/// air's navigator default (`navigator.goal_tolerance_m`) and what the
+/// ground's script judges a goto by when no air config says otherwise.
+pub const GOAL_TOLERANCE_M: f64 = 0.1;
+
 /// A scenario problem: which file, which field, and why.
 #[derive(Debug, thiserror::Error)]
 #[error("{file}: {field}: {reason}")]

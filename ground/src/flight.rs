@@ -149,8 +149,12 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         std::thread::sleep(Duration::from_millis(50));
     }
     let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
+    let goal_tolerance_m = crate::air_config::AirConfigKeys::read(setup.air_config.as_deref())
+        .map_err(|e| anyhow::anyhow!("the air config: {e}"))?
+        .goal_tolerance_m;
     let recording = crate::record::flight::FlightRecording::start(&link, &monitor, scenario, setup);
-    let result = script::run(&link, &monitor, scenario, within_s, setup.lockstep, stop);
+    let judge = script::Judge { within_s, goal_tolerance_m };
+    let result = script::run(&link, &monitor, scenario, judge, setup.lockstep, stop);
     if setup.lockstep {
         // Air now holds its last status, so nothing new goes out; let what
         // it sent before (on lower priorities than the status) arrive, so

@@ -10,6 +10,7 @@
 //! expectation failed, 2 bad input, 4 no vehicle reachable, 130 a `run`
 //! interrupted.
 
+mod air_config;
 mod commands;
 mod demo;
 mod flight;

@@ -9,6 +9,7 @@
 //! scenario file, a duplicate scenario name, an argument) before anything
 //! flies, 130 interrupted (the results written so far are kept).
 
+use crate::air_config::AirConfigKeys;
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
 use crate::procs::sibling;
@@ -135,15 +136,13 @@ pub fn run(args: &RunArgs) -> i32 {
             return EXIT_BAD_INPUT;
         }
     };
-    let learned = match &args.air_config {
-        Some(c) => match configured_learned_file(c) {
-            Ok(file) => file,
-            Err(e) => {
-                eprintln!("rrtqx-ground run: --air-config {}: {e}", c.display());
-                return EXIT_BAD_INPUT;
-            }
-        },
-        None => None,
+    let learned = match AirConfigKeys::read(args.air_config.as_deref()) {
+        Ok(keys) => keys.learned_file,
+        Err(e) => {
+            let c = args.air_config.as_deref().unwrap_or(Path::new("")).display();
+            eprintln!("rrtqx-ground run: --air-config {c}: {e}");
+            return EXIT_BAD_INPUT;
+        }
     };
     match fly_all(args, &scenarios, learned.as_deref()) {
         Ok(code) => code,
@@ -152,24 +151,6 @@ pub fn run(args: &RunArgs) -> i32 {
             EXIT_REFUSED
         }
     }
-}
-
-/// The learned-weights file an air config names (`control.learning.
-/// learned_file`, relative to the config's folder), as air resolves it.
-fn configured_learned_file(config: &Path) -> Result<Option<PathBuf>, String> {
-    let text = std::fs::read_to_string(config).map_err(|e| e.to_string())?;
-    let doc: toml::Table = toml::from_str(&text).map_err(|e| e.to_string())?;
-    let value = doc
-        .get("control")
-        .and_then(|c| c.get("learning"))
-        .and_then(|l| l.get("learned_file"))
-        .and_then(|f| f.as_str())
-        .unwrap_or("");
-    if value.is_empty() {
-        return Ok(None);
-    }
-    let base = config.parent().unwrap_or(Path::new(""));
-    Ok(Some(base.join(value)))
 }
 
 /// Give a run of several its own copy of the learned weights in its folder

@@ -185,13 +185,24 @@ impl Pace {
     }
 }
 
-/// Run the script until it ends, `within_s` of sim time passes (plus a
-/// margin), or `stop` is raised. `paced`: air holds every status for us.
+/// How the script judges its steps.
+#[derive(Debug, Clone, Copy)]
+pub struct Judge {
+    /// The script ends after this much sim time (plus a margin).
+    pub within_s: f64,
+    /// A goto is done only with the vehicle this close to its goal (air's
+    /// navigator tolerance).
+    pub goal_tolerance_m: f64,
+}
+
+/// Run the script until it ends, the judge's `within_s` of sim time passes
+/// (plus a margin), or `stop` is raised. `paced`: air holds every status
+/// for us.
 pub fn run(
     link: &Link,
     monitor: &Monitor,
     scenario: &Scenario,
-    within_s: f64,
+    judge: Judge,
     paced: bool,
     stop: &AtomicBool,
 ) -> RunResult {
@@ -220,7 +231,7 @@ pub fn run(
     let mut outcome: Option<String> = None;
     let mut flight_start: Option<f64> = None;
     let mut flight_end: Option<f64> = None;
-    let wall_limit = Instant::now() + Duration::from_secs_f64(within_s * 3.0 + 30.0);
+    let wall_limit = Instant::now() + Duration::from_secs_f64(judge.within_s * 3.0 + 30.0);
     let mut status = pace.next(monitor, stop, wall_limit);
     // Paced, the vehicle's clock is the status's; unpaced, the last state's.
     let clock = |status: Option<&NavStatus>| {
@@ -249,7 +260,7 @@ pub fn run(
         }
         let now = clock(status.as_ref()).unwrap_or(t0);
         let elapsed = now - t0;
-        if elapsed > within_s + 5.0 || Instant::now() > wall_limit {
+        if elapsed > judge.within_s + 5.0 || Instant::now() > wall_limit {
             if outcome.is_none() || index < ordered.len() {
                 outcome = Some(if blocked_since.is_some() { "blocked" } else { "timeout" }.into());
             }
@@ -330,7 +341,8 @@ pub fn run(
                     Command::Takeoff { .. } => mode == Some(Mode::Loiter),
                     Command::Goto { position } => {
                         let at_goal = status.as_ref().is_some_and(|s| {
-                            (Vec3::from(s.position) - position).norm() < 0.15 && s.goal.is_none()
+                            (Vec3::from(s.position) - position).norm() <= judge.goal_tolerance_m
+                                && s.goal.is_none()
                         });
                         mode == Some(Mode::Loiter) && at_goal
                     }

@@ -38,7 +38,7 @@ impl Default for NavParams {
             takeoff_speed_tolerance_mps: 0.3,
             waypoint_tolerance_m: 0.1,
             waypoint_speed_tolerance_mps: 0.3,
-            goal_tolerance_m: 0.1,
+            goal_tolerance_m: rrtqx_common::scenario::GOAL_TOLERANCE_M,
             goal_speed_tolerance_mps: 0.1,
             land_push_m: 0.3,
             touchdown_height_m: 0.05,
