@@ -152,9 +152,12 @@ impl MavStack {
     }
 
     fn fly_to(&self, args: &[&str], mode: &str, within: Duration) {
+        // A status from before the command (a goto from loiter to loiter)
+        // must not count: only one stamped well after the last one seen.
+        let before = self.status().map_or(f64::NEG_INFINITY, |s| s.stamp_s);
         self.ground(args);
         assert!(
-            self.wait(within, |s| s.mode.as_str() == mode),
+            self.wait(within, |s| s.mode.as_str() == mode && s.stamp_s > before + 0.2),
             "{args:?} did not end in {mode}: {:?}",
             self.status()
         );
