@@ -414,6 +414,40 @@ mod tests {
         assert_eq!(limit_force(&inside, &hover, &limits), inside);
     }
 
+    /// Flown on a point mass (v̇ = f_des − g), a vehicle starting 0.3 m off
+    /// a 10 m edge comes back onto it with the edge's start given, and
+    /// heads straight for the waypoint (0.15 m off at mid-edge) without.
+    #[test]
+    fn the_edge_pulls_a_vehicle_back_onto_its_line() {
+        let fly = |line: bool| {
+            let mut params = TrackerParams::default();
+            params.learning.alpha_c = 0.0;
+            params.learning.alpha_a = 0.0;
+            let mut tr = Tracker::new(params).unwrap();
+            let (a, b) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(10.0, 0.0, 1.0));
+            tr.set_reference(b, 0.0);
+            tr.set_line_from(line.then_some(a));
+            let (mut p, mut v) = (Vec3::new(0.0, 0.3, 1.0), Vec3::zeros());
+            let dt = 0.008;
+            for i in 0..5000 {
+                let q = UnitQuaternion::identity();
+                let (_, st) = tr.update(
+                    i as f64 * dt,
+                    &StateEstimate { p_world: p, v_world: v, q_world_from_body: q },
+                );
+                v += (st.f_des_world - Vec3::z() * 9.81) * dt;
+                p += v * dt;
+                if p.x >= 5.0 {
+                    return p.y.abs();
+                }
+            }
+            panic!("never reached mid-edge: {p}");
+        };
+        let (with, without) = (fly(true), fly(false));
+        assert!(with < 0.03, "with the edge: {with} m off at mid-edge");
+        assert!(without > 0.1, "without: {without} m");
+    }
+
     /// Algorithm 1: a new waypoint restarts the horizon clock only; the
     /// learned weights carry over.
     #[test]
