@@ -92,12 +92,17 @@ struct Pending {
     what: &'static str,
     sent_at: f64,
     tries: u32,
+    /// MAV_RESULT_IN_PROGRESS answers so far: each extends the wait by one
+    /// `ack_timeout_s`, at most `command_tries` times.
+    in_progress: u32,
 }
 
 /// What was ignored, for logs and tests.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct AgentCounters {
     pub other_systems: u64,
+    /// Messages of the autopilot's system from another component.
+    pub other_components: u64,
     pub unsupported_frames: u64,
     pub states: u64,
     pub setpoints: u64,
@@ -122,6 +127,8 @@ pub struct Agent {
     stream: Option<(f64, f64)>,
     /// The autopilot took control back while we had it.
     taken_over: bool,
+    /// A disarm waits for the autopilot to report the ground.
+    disarm_when_landed: bool,
     lost_reported: bool,
     seq: u64,
     landed: Option<bool>,
@@ -149,6 +156,7 @@ impl Agent {
             pending: None,
             stream: None,
             taken_over: false,
+            disarm_when_landed: false,
             lost_reported: false,
             seq: 0,
             landed: None,
@@ -224,6 +232,14 @@ impl Agent {
                 self.request_intervals(now);
             }
         }
+        let from_autopilot =
+            self.autopilot.as_ref().is_some_and(|a| a.component_id == header.component_id);
+        if !from_autopilot && !matches!(msg, MavMessage::HEARTBEAT(_)) {
+            // Same system, another component (a camera, a VIO bridge
+            // behind a router): not the vehicle's state, not our ACKs.
+            self.counters.other_components += 1;
+            return incoming;
+        }
         match msg {
             MavMessage::HEARTBEAT(hb) => self.on_heartbeat(hb, header.component_id, now),
             MavMessage::ODOMETRY(o) => {
@@ -232,7 +248,7 @@ impl Agent {
             MavMessage::ATTITUDE_QUATERNION(a) => self.on_attitude(a),
             MavMessage::LOCAL_POSITION_NED(p) => incoming.state = self.on_local_position(p, now),
             MavMessage::SYS_STATUS(s) => self.on_sys_status(s),
-            MavMessage::EXTENDED_SYS_STATE(e) => self.on_extended_state(e),
+            MavMessage::EXTENDED_SYS_STATE(e) => self.on_extended_state(e, now),
             MavMessage::COMMAND_ACK(ack) => self.on_ack(ack.command, ack.result, now),
             _ => {}
         }
@@ -256,6 +272,10 @@ impl Agent {
             if a.armed {
                 self.taken_over = true;
                 self.events.push(Event::LeftOffboard { mode: a.mode_name() });
+            } else if self.landed != Some(true) {
+                // Disarmed under us (a kill switch, a failsafe): say so, or
+                // the navigator would go on commanding a dead vehicle.
+                self.events.push(Event::LeftOffboard { mode: "disarmed by the autopilot".into() });
             }
         }
     }
@@ -303,13 +323,18 @@ impl Agent {
             self.counters.unsupported_frames += 1;
             return None;
         };
-        self.last_odometry = Some(now);
         let raw_v = Vec3::new(o.vx.into(), o.vy.into(), o.vz.into());
         let v_ned = match o.child_frame_id {
             // Older PX4: velocity in the body frame.
             MavFrame::MAV_FRAME_BODY_FRD => q * raw_v,
-            _ => raw_v,
+            MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_LOCAL_FRD => raw_v,
+            _ => {
+                // A velocity frame we cannot place: refused, not guessed.
+                self.counters.unsupported_frames += 1;
+                return None;
+            }
         };
+        self.last_odometry = Some(now);
         let p = Vec3::new(o.x.into(), o.y.into(), o.z.into());
         let w = Vec3::new(o.rollspeed.into(), o.pitchspeed.into(), o.yawspeed.into());
         self.vehicle_state(o.time_usec as f64 * 1e-6, p, v_ned, q, w)
@@ -342,12 +367,16 @@ impl Agent {
         }
     }
 
-    fn on_extended_state(&mut self, e: &EXTENDED_SYS_STATE_DATA) {
+    fn on_extended_state(&mut self, e: &EXTENDED_SYS_STATE_DATA, now: f64) {
         self.landed = match e.landed_state {
             MavLandedState::MAV_LANDED_STATE_ON_GROUND => Some(true),
             MavLandedState::MAV_LANDED_STATE_UNDEFINED => None,
             _ => Some(false),
         };
+        if self.disarm_when_landed && self.landed != Some(false) && self.pending.is_none() {
+            self.disarm_when_landed = false;
+            self.send_command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7], "disarm", now);
+        }
     }
 
     /// Lockstep with nothing to command: a TIMESYNC request whose `ts1`
@@ -422,7 +451,8 @@ impl Agent {
         let message = self.command_long(command, params);
         self.outbox.push(message.clone());
         self.counters.commands_sent += 1;
-        self.pending = Some(Pending { command, message, what, sent_at: now, tries: 1 });
+        self.pending =
+            Some(Pending { command, message, what, sent_at: now, tries: 1, in_progress: 0 });
     }
 
     fn request_intervals(&mut self, now: f64) {
@@ -434,7 +464,7 @@ impl Agent {
             (EXTENDED_SYS_STATE_DATA::ID, rate(5.0)),
             (SYS_STATUS_DATA::ID, rate(1.0)),
         ];
-        if self.interval_requests > 0 {
+        if self.interval_requests > 1 {
             // Still no ODOMETRY after the first request: the fallback pair too.
             requests.push((LOCAL_POSITION_NED_DATA::ID, rate(self.params.state_rate_hz)));
             requests.push((ATTITUDE_QUATERNION_DATA::ID, rate(self.params.state_rate_hz)));
@@ -452,13 +482,21 @@ impl Agent {
     pub fn command(&mut self, cmd: VehicleCommand, now: f64) {
         match cmd {
             VehicleCommand::Arm => {
+                self.disarm_when_landed = false;
                 if self.control == Control::Idle {
                     self.control = Control::Wanted;
                     self.taken_over = false;
                 }
             }
+            VehicleCommand::Disarm if self.landed == Some(false) => {
+                // The autopilot still sees the vehicle in the air: disarm
+                // when it reports the ground (only a kill disarms in the air).
+                self.control = Control::Idle;
+                self.disarm_when_landed = true;
+            }
             VehicleCommand::Disarm | VehicleCommand::Kill => {
                 self.control = Control::Idle;
+                self.disarm_when_landed = false;
                 let p2 = if cmd == VehicleCommand::Kill { FORCE_DISARM } else { 0.0 };
                 let what = if cmd == VehicleCommand::Kill { "kill" } else { "disarm" };
                 self.send_command(
@@ -478,8 +516,15 @@ impl Agent {
         }
         match result {
             MavResult::MAV_RESULT_ACCEPTED => {}
-            MavResult::MAV_RESULT_IN_PROGRESS => {
+            MavResult::MAV_RESULT_IN_PROGRESS if p.in_progress < self.params.command_tries => {
+                p.in_progress += 1;
                 p.sent_at = now;
+                return;
+            }
+            MavResult::MAV_RESULT_IN_PROGRESS => {
+                let (what, n) = (p.what, p.in_progress + 1);
+                self.pending = None;
+                self.refuse(what, format!("still MAV_RESULT_IN_PROGRESS after {n} answers"));
                 return;
             }
             refused => {
@@ -557,6 +602,11 @@ impl Agent {
                 if p.tries < self.params.command_tries {
                     p.tries += 1;
                     p.sent_at = now;
+                    // A retransmission counts up `confirmation` (MAVLink's
+                    // command protocol), so the autopilot can tell it apart.
+                    if let MavMessage::COMMAND_LONG(c) = &mut p.message {
+                        c.confirmation = c.confirmation.saturating_add(1);
+                    }
                     self.outbox.push(p.message.clone());
                     self.counters.commands_sent += 1;
                 } else {

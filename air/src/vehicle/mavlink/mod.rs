@@ -146,13 +146,14 @@ impl VehicleInterface for MavlinkVehicle {
         let c = &self.link.counters;
         let a = lock(&self.agent).counters.clone();
         format!(
-            "MAVLink: {} frames in ({} B), {} B out, ignored: {} garbage, {} MAVLink 1, {} from other systems, {} unsupported; {} states, {} set-points, {} commands",
+            "MAVLink: {} frames in ({} B), {} B out, ignored: {} garbage, {} MAVLink 1, {} from other systems, {} from other components, {} unsupported; {} states, {} set-points, {} commands",
             MavCounters::get(&c.frames),
             MavCounters::get(&c.bytes_in),
             MavCounters::get(&c.bytes_out),
             MavCounters::get(&c.garbage),
             MavCounters::get(&c.mavlink1_frames),
             a.other_systems,
+            a.other_components,
             a.unsupported_frames,
             a.states,
             a.setpoints,

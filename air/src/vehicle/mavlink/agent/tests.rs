@@ -297,3 +297,152 @@ fn setpoints_echo_the_state_stamp_and_go_to_ned() {
     assert!(r.abs() < 1e-6 && p.abs() < 1e-6 && (y - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
     assert_eq!(sp.type_mask.bits(), 1 | 2 | 4);
 }
+
+fn extended_state(landed: MavLandedState) -> MavMessage {
+    MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        landed_state: landed,
+        ..Default::default()
+    })
+}
+
+/// An agent armed in OFFBOARD and in control, as after a takeoff.
+fn flying_px4_agent() -> Agent {
+    let mut a = px4_agent();
+    a.command(VehicleCommand::Arm, 0.0);
+    stream(&mut a, 0.0, 1.5);
+    a.poll(0.1);
+    a.on_message(
+        &header(PX4_SYS),
+        &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
+        0.2,
+    );
+    a.on_message(
+        &header(PX4_SYS),
+        &ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED),
+        0.3,
+    );
+    a.on_message(
+        &header(PX4_SYS),
+        &heartbeat(MavAutopilot::MAV_AUTOPILOT_PX4, true, px4::OFFBOARD),
+        0.4,
+    );
+    assert!(a.in_control());
+    a.take_outbox();
+    a.take_events();
+    a
+}
+
+#[test]
+fn the_fallback_pair_is_asked_for_only_when_odometry_does_not_come() {
+    let mut a = px4_agent();
+    let first = commands(&a.take_outbox());
+    let asked = |c: &[(MavCmd, f32, f32)], id: u32| c.iter().any(|c| c.1 == id as f32);
+    assert!(asked(&first, ODOMETRY_DATA::ID));
+    assert!(!asked(&first, LOCAL_POSITION_NED_DATA::ID), "{first:?}");
+    a.on_message(&header(PX4_SYS), &heartbeat(MavAutopilot::MAV_AUTOPILOT_PX4, false, 0), 5.5);
+    a.poll(5.5);
+    let second = commands(&a.take_outbox());
+    assert!(
+        asked(&second, LOCAL_POSITION_NED_DATA::ID) && asked(&second, ATTITUDE_QUATERNION_DATA::ID)
+    );
+}
+
+#[test]
+fn in_progress_extends_the_wait_a_bounded_number_of_times() {
+    let mut a = px4_agent();
+    a.command(VehicleCommand::Arm, 0.0);
+    stream(&mut a, 0.0, 1.5);
+    a.poll(0.1);
+    let busy = ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_IN_PROGRESS);
+    for i in 0..3 {
+        a.on_message(&header(PX4_SYS), &busy, 0.5 + f64::from(i));
+        assert!(a.take_events().is_empty(), "answer {i}");
+    }
+    a.on_message(&header(PX4_SYS), &busy, 3.5);
+    assert_eq!(
+        a.take_events(),
+        vec![Event::Refused {
+            action: "OFFBOARD mode".into(),
+            result: "still MAV_RESULT_IN_PROGRESS after 4 answers".into()
+        }]
+    );
+    assert!(!a.in_control());
+}
+
+#[test]
+fn a_retried_command_counts_up_its_confirmation() {
+    let mut a = px4_agent();
+    a.command(VehicleCommand::Arm, 0.0);
+    stream(&mut a, 0.0, 1.5);
+    a.take_outbox();
+    let px4_heartbeat = heartbeat(MavAutopilot::MAV_AUTOPILOT_PX4, false, 0);
+    let mut confirmations = Vec::new();
+    for now in [0.1, 1.15, 2.2] {
+        a.on_message(&header(PX4_SYS), &px4_heartbeat, now);
+        a.poll(now);
+        for m in a.take_outbox() {
+            if let MavMessage::COMMAND_LONG(c) = m {
+                confirmations.push(c.confirmation);
+            }
+        }
+    }
+    assert_eq!(confirmations, vec![0, 1, 2]);
+}
+
+#[test]
+fn an_autopilot_that_disarms_in_flight_is_reported() {
+    let mut a = flying_px4_agent();
+    a.on_message(&header(PX4_SYS), &extended_state(MavLandedState::MAV_LANDED_STATE_IN_AIR), 1.0);
+    a.on_message(
+        &header(PX4_SYS),
+        &heartbeat(MavAutopilot::MAV_AUTOPILOT_PX4, false, px4::OFFBOARD),
+        1.1,
+    );
+    assert_eq!(
+        a.take_events(),
+        vec![Event::LeftOffboard { mode: "disarmed by the autopilot".into() }]
+    );
+    assert!(!a.in_control());
+}
+
+#[test]
+fn a_disarm_waits_until_the_autopilot_reports_the_ground_and_a_kill_does_not() {
+    let mut a = flying_px4_agent();
+    a.on_message(&header(PX4_SYS), &extended_state(MavLandedState::MAV_LANDED_STATE_IN_AIR), 1.0);
+    a.command(VehicleCommand::Disarm, 1.0);
+    assert!(commands(&a.take_outbox()).is_empty(), "disarmed in the air");
+    a.on_message(&header(PX4_SYS), &extended_state(MavLandedState::MAV_LANDED_STATE_LANDING), 1.5);
+    assert!(commands(&a.take_outbox()).is_empty());
+    a.on_message(
+        &header(PX4_SYS),
+        &extended_state(MavLandedState::MAV_LANDED_STATE_ON_GROUND),
+        2.0,
+    );
+    assert_eq!(commands(&a.take_outbox()), vec![(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 0.0)]);
+    // A kill disarms at once, in the air too.
+    let mut b = flying_px4_agent();
+    b.on_message(&header(PX4_SYS), &extended_state(MavLandedState::MAV_LANDED_STATE_IN_AIR), 1.0);
+    b.command(VehicleCommand::Kill, 1.0);
+    assert_eq!(
+        commands(&b.take_outbox()),
+        vec![(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0)]
+    );
+}
+
+#[test]
+fn another_component_of_the_autopilots_system_is_not_the_vehicle() {
+    let mut a = px4_agent();
+    let o = odometry(1_000, MavFrame::MAV_FRAME_LOCAL_NED, [0.0; 3], [1.0, 0.0, 0.0, 0.0]);
+    let bridge = MavHeader { system_id: PX4_SYS, component_id: 197, sequence: 0 };
+    assert!(a.on_message(&bridge, &o, 0.1).state.is_none());
+    assert_eq!(a.counters.other_components, 1);
+    assert!(a.on_message(&header(PX4_SYS), &o, 0.1).state.is_some());
+}
+
+#[test]
+fn an_odometry_velocity_frame_we_cannot_place_is_refused() {
+    let mut a = px4_agent();
+    let o = odometry(1_000, MavFrame::MAV_FRAME_GLOBAL, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]);
+    assert!(a.on_message(&header(PX4_SYS), &o, 0.1).state.is_none());
+    assert_eq!(a.counters.unsupported_frames, 1);
+}
