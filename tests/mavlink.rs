@@ -81,7 +81,10 @@ impl Drop for Relay {
 }
 
 /// sim (lockstep, PX4 over MAVLink) + air (`--vehicle mavlink`), a test
-/// peer on Zenoh, and optionally a relay on the MAVLink path.
+/// peer on Zenoh, and optionally a relay on the MAVLink path. Air runs in
+/// lockstep too unless a test needs its wall-clock failsafes: a real-time
+/// air flying a sim that runs 50x faster plans 50x too slowly, and the
+/// vehicle outruns its plan (a garbage test once hit three boxes so).
 struct MavStack {
     sim: Option<ChildGuard>,
     air: Option<ChildGuard>,
@@ -95,7 +98,7 @@ struct MavStack {
 }
 
 impl MavStack {
-    fn start(with_relay: bool, lockstep_timeout_ms: u64) -> MavStack {
+    fn start(with_relay: bool, lockstep_timeout_ms: u64, air_lockstep: bool) -> MavStack {
         let (sim_port, air_port) = (free_port(), free_port());
         let air_mavlink: SocketAddr = format!("127.0.0.1:{}", free_udp_port()).parse().unwrap();
         let relay_port = free_udp_port();
@@ -116,6 +119,9 @@ impl MavStack {
         let mut air_args: Vec<String> = vec!["--scenario".into(), scenario];
         air_args.extend(["--vehicle".into(), format!("mavlink:udpin:{air_mavlink}")]);
         air_args.extend(link_flags(Some(air_port), &[sim_port]));
+        if air_lockstep {
+            air_args.push("--lockstep".into());
+        }
         let air = ChildGuard::spawn_logged("rrtqx-air", &air_args, &air_log);
         let link = test_link(None, &[air_port, sim_port]);
         let stack = MavStack {
@@ -272,7 +278,7 @@ fn offboard_is_refused_until_setpoints_have_streamed_then_granted() {
 #[test]
 fn cutting_the_link_mid_flight_trips_the_sims_failsafe_and_air_reports_vehicle_lost() {
     let _one = serial();
-    let mut stack = MavStack::start(true, 10);
+    let mut stack = MavStack::start(true, 10, false);
     stack.fly_to(&["takeoff"], "loiter", Duration::from_secs(60));
     stack.relay.as_ref().unwrap().cut.store(true, Ordering::Relaxed);
     assert!(
@@ -329,7 +335,7 @@ fn other_dialect_frame(sequence: u8) -> Vec<u8> {
 #[test]
 fn garbage_on_the_mavlink_port_is_ignored_and_the_flight_goes_on() {
     let _one = serial();
-    let mut stack = MavStack::start(false, 100);
+    let mut stack = MavStack::start(false, 100, true);
     let stop = Arc::new(AtomicBool::new(false));
     let (flag, to) = (stop.clone(), stack.air_mavlink);
     let spray = std::thread::spawn(move || {
@@ -350,7 +356,7 @@ fn garbage_on_the_mavlink_port_is_ignored_and_the_flight_goes_on() {
     let sent = spray.join().unwrap();
     let (summary, log) = stack.finish();
     assert!(sent > 200, "only {sent} garbage datagrams");
-    assert_eq!(summary["collisions"], 0, "{summary}");
+    assert_eq!(summary["collisions"], 0, "{summary}\nair's log:\n{log}");
     let figures =
         log.lines().find(|l| l.contains("rrtqx-air stopping")).unwrap_or_else(|| panic!("{log}"));
     let count = |what: &str| -> u64 {

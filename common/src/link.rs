@@ -43,6 +43,17 @@ pub struct LinkArgs {
     /// what a run reports); real-time flights keep dropping stale control.
     #[arg(long)]
     pub lossless: bool,
+    /// A lockstep session (set by `--lockstep`, not a flag of its own):
+    /// Zenoh's low-latency unicast transport, which writes each message
+    /// from the caller's thread on one in-order stream. A lockstep state's
+    /// round trip is two hops, so this is most of a run's speed (lab
+    /// flight ~19× → ~23× real time). It has no priorities (one stream
+    /// keeps the send order, which lockstep needs more) and no
+    /// fragmentation: a message must fit one 64 KiB batch (the largest,
+    /// a tree snapshot of 2 000 edges, is ~35 kB). Real-time flights keep
+    /// the default transport and its priorities.
+    #[arg(skip)]
+    pub lockstep: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -124,6 +135,10 @@ pub fn config(args: &LinkArgs) -> Result<zenoh::Config, LinkError> {
     }
     if !args.listen.is_empty() || !args.connect.is_empty() {
         set(&mut config, "scouting/multicast/enabled", "false")?;
+    }
+    if args.lockstep {
+        set(&mut config, "transport/unicast/lowlatency", "true")?;
+        set(&mut config, "transport/unicast/qos/enabled", "false")?;
     }
     Ok(config)
 }

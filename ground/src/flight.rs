@@ -113,6 +113,7 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         connect: vec![loopback(air_port), loopback(sim_port)],
         vehicle_id: vid.into(),
         lossless: setup.lockstep,
+        lockstep: setup.lockstep,
         ..Default::default()
     })
     .context("opening the ground's Zenoh session")?;
@@ -123,7 +124,9 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
     // session heard it, an older release asks for it again.
     let ask_again: Publisher<Release> = link.publisher(&link.keys().pace(), Qos::Command)?;
     let ready = Instant::now();
-    let mut asked = Instant::now();
+    // At once (air's first status may have gone out before we subscribed),
+    // then again while no status comes.
+    let mut asked: Option<Instant> = None;
     loop {
         if stop.load(Ordering::SeqCst) {
             anyhow::bail!("interrupted");
@@ -136,8 +139,8 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
                 anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
             }
         }
-        if setup.lockstep && asked.elapsed() > Duration::from_secs(1) {
-            asked = Instant::now();
+        if setup.lockstep && asked.is_none_or(|t| t.elapsed() > Duration::from_millis(250)) {
+            asked = Some(Instant::now());
             let _ = ask_again.put(&Release { stamp_s: -1.0 });
         }
         if ready.elapsed() > Duration::from_secs(30) {
@@ -146,7 +149,7 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
                 work.display()
             );
         }
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(5));
     }
     let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
     let goal_tolerance_m = crate::air_config::AirConfigKeys::read(setup.air_config.as_deref())

@@ -17,6 +17,7 @@
 pub mod attitude;
 pub mod commands;
 pub mod judge;
+pub mod mavlink_gate;
 pub mod mixer;
 pub mod obstacles;
 pub mod params;

@@ -12,8 +12,9 @@
 //!
 //! With `--mavlink ADDRESS` the vehicle is a PX4 autopilot on that MAVLink
 //! link ([`rrtqx_sim::px4`]): states, commands and set-points go over
-//! MAVLink; Zenoh still carries the moving obstacles, the operator's map
-//! edits and the liveliness token. In lockstep a set-point answers the
+//! MAVLink; Zenoh still carries the states as the judge sees them (for
+//! ground), the moving obstacles, the operator's map edits and the
+//! liveliness token. In lockstep a set-point answers the
 //! state whose ODOMETRY `time_usec` it echoes in `time_boot_ms`.
 
 use anyhow::{Context, Result};
@@ -26,10 +27,11 @@ use rrtqx_common::mavlink_link::{
 };
 use rrtqx_common::msg::{self, AttitudeThrust, TrackedObstacles, VehicleState};
 use rrtqx_common::scenario::Scenario;
+use rrtqx_sim::mavlink_gate::MavlinkGate;
 use rrtqx_sim::px4::Px4Autopilot;
 use rrtqx_sim::{Simulator, VehicleCommand};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -134,7 +136,11 @@ fn run(args: Args) -> Result<()> {
     let mut sim = Simulator::from_scenario(&scenario, args.seed);
     // Lockstep: no message may be dropped (what a run reports must not
     // depend on a queue).
-    let link_args = LinkArgs { lossless: args.link.lossless || args.lockstep, ..args.link.clone() };
+    let link_args = LinkArgs {
+        lossless: args.link.lossless || args.lockstep,
+        lockstep: args.lockstep,
+        ..args.link.clone()
+    };
     let link = Link::open(&link_args).context("opening the Zenoh session")?;
     let keys = link.keys().clone();
     let _alive = link.declare_alive(Role::Sim)?;
@@ -143,9 +149,12 @@ fn run(args: Args) -> Result<()> {
 
     let shared: Shared = Arc::new((Mutex::new(Inbox::default()), Condvar::new()));
     let stop = Arc::new(AtomicBool::new(false));
+    let mavlink_ignored = Arc::new(AtomicU64::new(0));
     let mut px4 = args.mavlink.as_ref().map(|_| Px4Autopilot::new(sim.state_period_s()));
     let mavlink = match &args.mavlink {
-        Some(address) => Some(open_mavlink(address, args.mavlink_system_id, &shared, &stop)?),
+        Some(address) => {
+            Some(open_mavlink(address, args.mavlink_system_id, &shared, &stop, &mavlink_ignored)?)
+        }
         None => None,
     };
     let mut zenoh_control = Vec::new();
@@ -182,9 +191,14 @@ fn run(args: Args) -> Result<()> {
         lock(&inbox.0).edits.push(e);
     })?;
 
-    let flag = stop.clone();
-    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-        .context("installing the SIGINT/SIGTERM handler")?;
+    let (flag, waiting) = (stop.clone(), shared.clone());
+    ctrlc::set_handler(move || {
+        flag.store(true, Ordering::SeqCst);
+        // Wake a lockstep wait for an answer at once (it can be seconds).
+        let _held = lock(&waiting.0);
+        waiting.1.notify_all();
+    })
+    .context("installing the SIGINT/SIGTERM handler")?;
 
     let period = sim.state_period_s();
     let resend_after = Duration::from_millis(args.lockstep_resend_ms);
@@ -199,9 +213,13 @@ fn run(args: Args) -> Result<()> {
     let mut seq: u64 = 0;
     let mut lockstep_resends: u64 = 0;
     let mut lockstep_timeouts: u64 = 0;
+    // Wall time spent waiting for the flight stack's answers (lockstep).
+    let mut lockstep_wait = Duration::ZERO;
     let mut sample = sim.measured_state();
     let mut started = false;
     let mut clock_started: Option<Instant> = None;
+    // The wall instant and sim time of the last answered state.
+    let mut last_answered: Option<(Instant, f64)> = None;
     let mut seq_published = None;
     loop {
         if stop.load(Ordering::SeqCst) {
@@ -224,7 +242,12 @@ fn run(args: Args) -> Result<()> {
                 }
             }
         }
-        // Then the state for `seq`, for the flight stack to answer.
+        // Then the state for `seq`: on Zenoh always (the judge's view that
+        // ground watches, also when air flies us over MAVLink), and over
+        // MAVLink for the flight stack to answer.
+        if let Err(e) = state_pub.put(&sample.to_msg(seq)) {
+            tracing::warn!(error = %e, "could not publish the vehicle state");
+        }
         let token = match (&mavlink, &mut px4) {
             (Some(mav), Some(px4)) => {
                 let t = sim.time_s();
@@ -235,12 +258,7 @@ fn run(args: Args) -> Result<()> {
                 }
                 (t * 1e3).round() as u64
             }
-            _ => {
-                if let Err(e) = state_pub.put(&sample.to_msg(seq)) {
-                    tracing::warn!(error = %e, "could not publish the vehicle state");
-                }
-                seq
-            }
+            _ => seq,
         };
         seq_published = Some(seq);
         if args.lockstep {
@@ -253,7 +271,12 @@ fn run(args: Args) -> Result<()> {
                 (true, Some(t)) => t.min(resend_after),
                 (true, None) => resend_after,
             };
-            if !wait_for_answer(&shared, token, wait, &stop) {
+            let asked = Instant::now();
+            let answered = wait_for_answer(&shared, token, wait, &stop);
+            if started {
+                lockstep_wait += asked.elapsed();
+            }
+            if !answered {
                 if !started || stop.load(Ordering::SeqCst) {
                     continue;
                 }
@@ -270,7 +293,9 @@ fn run(args: Args) -> Result<()> {
                 }
             }
             started = true;
-            clock_started.get_or_insert_with(Instant::now);
+            let now = Instant::now();
+            clock_started.get_or_insert(now);
+            last_answered = Some((now, sim.time_s()));
         } else {
             let due = wall_start + Duration::from_secs_f64((seq + 1) as f64 * period);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
@@ -287,9 +312,13 @@ fn run(args: Args) -> Result<()> {
     let mut json = serde_json::to_value(&summary)?;
     json["lockstep_resends"] = lockstep_resends.into();
     json["lockstep_timeouts"] = lockstep_timeouts.into();
-    // Sim seconds per wall second since the clock started (lockstep only).
-    json["lockstep_speed"] =
-        clock_started.map(|t| summary.sim_time_s / t.elapsed().as_secs_f64().max(1e-9)).into();
+    json["lockstep_wait_s"] = lockstep_wait.as_secs_f64().into();
+    // Sim seconds per wall second from the first answered state to the
+    // last (lockstep only): the flight, not the wait for the stop.
+    json["lockstep_speed"] = clock_started
+        .zip(last_answered)
+        .map(|(t0, (t1, sim_t))| sim_t / (t1 - t0).as_secs_f64().max(1e-9))
+        .into();
     if let (Some(px4), Some(mav)) = (&px4, &mavlink) {
         let c = &mav.counters;
         json["mavlink"] = serde_json::json!({
@@ -299,6 +328,7 @@ fn run(args: Args) -> Result<()> {
             "bytes_out": MavCounters::get(&c.bytes_out),
             "garbage": MavCounters::get(&c.garbage),
             "mavlink1_frames": MavCounters::get(&c.mavlink1_frames),
+            "not_addressed_to_us": mavlink_ignored.load(Ordering::Relaxed),
         });
     }
     let json = serde_json::to_string(&json)?;
@@ -407,13 +437,16 @@ fn open_mavlink(
     system_id: u8,
     shared: &Shared,
     stop: &Arc<AtomicBool>,
+    ignored: &Arc<AtomicU64>,
 ) -> Result<Arc<MavLink>> {
     let link = Arc::new(
         MavLink::open(address, system_id, 1)
             .with_context(|| format!("opening the MAVLink link {address}"))?,
     );
     let listening = address.kind == AddressKind::UdpIn;
-    let (reader, shared, stop) = (link.clone(), shared.clone(), stop.clone());
+    let (reader, shared, stop, ignored) =
+        (link.clone(), shared.clone(), stop.clone(), ignored.clone());
+    let mut gate = MavlinkGate::new(system_id);
     std::thread::Builder::new().name("mavlink-rx".into()).spawn(move || {
         while !stop.load(Ordering::Relaxed) {
             let Some(r) = reader.recv() else { continue };
@@ -421,6 +454,10 @@ fn open_mavlink(
                 if let Some(from) = r.from {
                     reader.set_peer(from);
                 }
+            }
+            if !gate.admit(r.header.system_id, &r.message) {
+                ignored.store(gate.ignored, Ordering::Relaxed);
+                continue;
             }
             let (lock, cv) = &*shared;
             let mut ib = lock.lock().unwrap_or_else(|p| p.into_inner());

@@ -106,6 +106,19 @@ pub struct Control<S: PlannerSink> {
     pending_tracked: Vec<TrackedObstacles>,
     deferred: VecDeque<VehicleState>,
     pub update_times: UpdateTimes,
+    /// Where the wall time of the states went.
+    pub wall: WallSplit,
+}
+
+/// Where the control thread's wall time went, summed over the states:
+/// up to the answer, after it (planner work in lockstep, telemetry), held
+/// for ground's release (`--paced`), and the rest waiting for a state.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WallSplit {
+    pub states: u64,
+    pub to_answer_s: f64,
+    pub after_answer_s: f64,
+    pub held_s: f64,
 }
 
 /// When each periodic action last ran (vehicle clock).
@@ -174,6 +187,7 @@ impl<S: PlannerSink> Control<S> {
             pending_tracked: Vec::new(),
             deferred: VecDeque::new(),
             update_times: UpdateTimes::new(),
+            wall: WallSplit::default(),
             epoch: Instant::now(),
         }
     }
@@ -285,6 +299,7 @@ impl<S: PlannerSink> Control<S> {
         self.last_stamp = Some(s.stamp_s);
         self.clock.set(s.stamp_s);
         self.last_state_wall = Instant::now();
+        let entered = self.last_state_wall;
         self.vehicle_link.store(true, Ordering::SeqCst);
         let now_s = s.stamp_s;
         // Tracked obstacles sensed before this state (by their stamp, so
@@ -311,8 +326,10 @@ impl<S: PlannerSink> Control<S> {
             due(&mut self.last.status_wall_s, wall_s, self.periods.status_s)
         };
         let hold = self.paced && status_due;
+        let mut answered = None;
         if !hold {
             self.answer(&tick, &s);
+            answered = Some(Instant::now());
         }
 
         if let Some((p, a, b)) = tick.flown_edge {
@@ -351,10 +368,16 @@ impl<S: PlannerSink> Control<S> {
         if status_due {
             self.publish_status(now_s);
         }
+        let end = Instant::now();
         if hold {
             self.hold(now_s, rx, stop);
+            self.wall.held_s += end.elapsed().as_secs_f64();
             self.answer(&tick, &s);
         }
+        let answered = answered.unwrap_or(end);
+        self.wall.states += 1;
+        self.wall.to_answer_s += (answered - entered).as_secs_f64();
+        self.wall.after_answer_s += (end - answered).as_secs_f64();
     }
 
     /// The command first, then the set-point that answers the state: a

@@ -166,7 +166,11 @@ pub fn run(args: FlyArgs) -> Result<()> {
 
     // Lockstep: no message may be dropped (what a run reports must not
     // depend on a queue).
-    let link_args = LinkArgs { lossless: args.link.lossless || args.lockstep, ..args.link.clone() };
+    let link_args = LinkArgs {
+        lossless: args.link.lossless || args.lockstep,
+        lockstep: args.lockstep,
+        ..args.link.clone()
+    };
     let link = Link::open(&link_args).context("opening the Zenoh session")?;
     let keys = link.keys().clone();
     let _alive = link.declare_alive(Role::Air)?;
@@ -307,6 +311,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         None => config.vehicle.interface.parse().map_err(BadInput)?,
     };
     let state_tx = input_tx.clone();
+    let mut _sim_watch = None;
     let vehicle: Box<dyn VehicleInterface> = match &spec {
         VehicleSpec::Sim => Box::new(SimVehicle::open(
             &link,
@@ -316,16 +321,24 @@ pub fn run(args: FlyArgs) -> Result<()> {
         )?),
         VehicleSpec::Mavlink(address) => {
             // A real autopilot's states are republished on Zenoh, so ground
-            // sees the same `vehicle/state` as with the sim.
+            // sees the same `vehicle/state` as with the sim; a simulated
+            // autopilot (an `alive/sim` token) publishes its own.
             let republish: Publisher<VehicleState> =
                 link.publisher(&keys.vehicle_state(), Qos::Control)?;
+            let sim_alive = Arc::new(AtomicBool::new(false));
+            let flag = sim_alive.clone();
+            _sim_watch = Some(link.watch_alive(Role::Sim, move |alive| {
+                flag.store(alive, Ordering::SeqCst);
+            })?);
             let event_tx = Mutex::new(input_tx.clone());
             Box::new(
                 MavlinkVehicle::open(
                     address,
                     config.vehicle.mavlink.clone(),
                     Box::new(move |s| {
-                        let _ = republish.put(&s);
+                        if !sim_alive.load(Ordering::SeqCst) {
+                            let _ = republish.put(&s);
+                        }
                         let _ = state_tx.send(Input::State(s));
                     }),
                     Box::new(move |e| {
@@ -380,7 +393,16 @@ pub fn run(args: FlyArgs) -> Result<()> {
     );
     control.run(&input_rx, &stop);
     let max_deviation_m = map.lock().map(|m| m.max_deviation_m()).unwrap_or(f64::NAN);
-    tracing::info!(figures = control.vehicle.figures(), max_deviation_m, "rrtqx-air stopping");
+    let wall = control.wall;
+    tracing::info!(
+        figures = control.vehicle.figures(),
+        max_deviation_m,
+        states = wall.states,
+        to_answer_s = wall.to_answer_s,
+        after_answer_s = wall.after_answer_s,
+        held_s = wall.held_s,
+        "rrtqx-air stopping"
+    );
     // Every sender to the planner goes before joining its thread.
     drop((_nav_service, _tree_service, _edit_sub, _tracked_sub, _pace_sub));
     drop(control);
