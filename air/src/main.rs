@@ -11,6 +11,7 @@ mod fly;
 mod plan_cmd;
 
 use clap::{Parser, Subcommand};
+use rrtqx_common::link::QUIET_DUPLICATE_LINKS;
 use std::process::ExitCode;
 
 /// rrtqx airborne stack: navigator, dynamic RRTˣ replanner, continuous-time
@@ -51,8 +52,9 @@ fn main() -> ExitCode {
         None => {
             tracing_subscriber::fmt()
                 .with_env_filter(
-                    tracing_subscriber::EnvFilter::try_from_default_env()
-                        .unwrap_or_else(|_| "info,zenoh=warn,kiddo=error".into()),
+                    tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                        format!("info,zenoh=warn,kiddo=error,{QUIET_DUPLICATE_LINKS}").into()
+                    }),
                 )
                 .with_writer(std::io::stderr)
                 .init();

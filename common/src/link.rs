@@ -56,6 +56,13 @@ pub struct LinkArgs {
     pub lockstep: bool,
 }
 
+/// A tracing directive that silences Zenoh's report of a refused duplicate
+/// link: with gossip scouting two peers may open a link to each other at
+/// the same moment, and a low-latency (lockstep) transport, which has one
+/// link, refuses the second with an ERROR although the session is fine.
+/// A peer that cannot be reached is reported by rrtqx itself.
+pub const QUIET_DUPLICATE_LINKS: &str = "zenoh_transport::unicast::establishment::open=off";
+
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
     #[error(transparent)]

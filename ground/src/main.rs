@@ -22,6 +22,7 @@ mod script;
 mod view;
 
 use clap::{Parser, Subcommand};
+use rrtqx_common::link::QUIET_DUPLICATE_LINKS;
 use std::path::PathBuf;
 
 /// Operator CLI for the rrtqx flight stack.
@@ -115,7 +116,9 @@ fn main() {
                 // re_chunk warns (in debug builds) of out-of-order rows,
                 // which a recording has on purpose: the script's events
                 // are logged at their sim times after the flight.
-                .unwrap_or_else(|_| "warn,zenoh=error,re_chunk=error".into()),
+                .unwrap_or_else(|_| {
+                    format!("warn,zenoh=error,re_chunk=error,{QUIET_DUPLICATE_LINKS}").into()
+                }),
         )
         .with_writer(std::io::stderr)
         .init();

@@ -21,7 +21,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use nalgebra::Quaternion;
 use rrtqx_common::keys::Role;
-use rrtqx_common::link::{Link, LinkArgs, Qos};
+use rrtqx_common::link::{Link, LinkArgs, Qos, QUIET_DUPLICATE_LINKS};
 use rrtqx_common::mavlink_link::{
     common::MavMessage, AddressKind, MavAddress, MavCounters, MavLink,
 };
@@ -107,7 +107,7 @@ fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,zenoh=warn".into()),
+                .unwrap_or_else(|_| format!("info,zenoh=warn,{QUIET_DUPLICATE_LINKS}").into()),
         )
         .with_writer(std::io::stderr)
         .init();

@@ -653,8 +653,10 @@ impl Recorder {
     }
 
     fn at(&self, t: f64) {
+        // The vehicle's clock starts at 0; a script line's elapsed time
+        // rounded to its printed 0.01 s can land a few ms before it.
         if t.is_finite() {
-            self.rec.set_duration_secs(e::TIMELINE, t);
+            self.rec.set_duration_secs(e::TIMELINE, t.max(0.0));
         }
     }
 
