@@ -196,6 +196,11 @@ fn the_lab_flies_over_mavlink_in_lockstep() {
     assert_eq!(v["setpoints_rejected"], 0, "{v}");
     assert_eq!(v["mavlink"]["autopilot"]["offboard_granted"], 1, "{v}");
     assert!(v["mavlink"]["autopilot"]["setpoints"].as_u64().unwrap() > 1000, "{v}");
+    // The sim publishes its judge's view on Zenoh, and air does not
+    // republish it as well: one 125 Hz stream of ~128-byte states.
+    assert!(v["path_length_m"].as_f64().unwrap() > 5.0, "no vehicle/state on Zenoh: {v}");
+    let state_bps = v["link"]["bytes_per_s_by_key"]["rrtqx/uav1/vehicle/state"].as_f64().unwrap();
+    assert!(state_bps < 1.5 * 128.0 * 125.0, "two vehicle/state publishers: {v}");
 }
 
 fn set_mode_offboard() -> MavMessage {
@@ -245,7 +250,6 @@ fn offboard_is_refused_until_setpoints_have_streamed_then_granted() {
         next_ack(&me, Duration::from_secs(5), &mut mode),
         Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED)
     );
-    // 50 Hz of set-points for 1.3 s (the sim runs in real time).
     let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
         q: [0.0, 0.70710677, 0.70710677, 0.0],
         thrust: 0.2,
@@ -256,11 +260,26 @@ fn offboard_is_refused_until_setpoints_have_streamed_then_granted() {
             | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
         ..Default::default()
     });
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_millis(1300) {
-        me.send(&sp).unwrap();
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // 50 Hz of set-points for 1.3 s (the sim runs in real time) from `from`.
+    let stream = |from: &MavLink| {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_millis(1300) {
+            from.send(&sp).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    // Another system streaming to the sim (we asked first, so we are its
+    // flight stack): its set-points do not count.
+    let sim_at = me.peer().unwrap();
+    let stranger = MavLink::open(&format!("udpout:{sim_at}").parse().unwrap(), 42, 1).unwrap();
+    stream(&stranger);
+    me.send(&set_mode_offboard()).unwrap();
+    assert_eq!(
+        next_ack(&me, Duration::from_secs(5), &mut mode),
+        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
+        "a stranger's set-points counted"
+    );
+    stream(&me);
     me.send(&set_mode_offboard()).unwrap();
     assert_eq!(
         next_ack(&me, Duration::from_secs(5), &mut mode),

@@ -1,9 +1,10 @@
 //! Which received MAVLink messages the simulated autopilot acts on, as PX4
 //! does: those addressed to its system id (commands also to 0, the
 //! broadcast), and only from the one flight stack it serves — the first
-//! system that addresses it. Everything else is counted and dropped, so a
-//! stranger on the port can neither fly the vehicle nor answer a lockstep
-//! state.
+//! system that addresses it. A command or set-point that fails either test
+//! is counted and dropped, so a stranger on the port can neither fly the
+//! vehicle nor answer a lockstep state; messages that ask nothing of the
+//! autopilot (heartbeats, telemetry) are dropped uncounted.
 
 use mavlink::dialects::common::MavMessage;
 
@@ -11,7 +12,7 @@ use mavlink::dialects::common::MavMessage;
 pub struct MavlinkGate {
     system_id: u8,
     controller: Option<u32>,
-    /// Messages not addressed to us, or from another system.
+    /// Commands and set-points not addressed to us, or from another system.
     pub ignored: u64,
 }
 
@@ -29,8 +30,8 @@ impl MavlinkGate {
             MavMessage::SET_ATTITUDE_TARGET(sp) => ours(sp.target_system, false),
             MavMessage::COMMAND_LONG(c) => ours(c.target_system, true),
             MavMessage::TIMESYNC(ts) => ours(ts.target_system, true),
-            // Heartbeats and the rest need no action.
-            _ => false,
+            // Heartbeats and the rest ask nothing of us.
+            _ => return false,
         };
         let admitted = addressed && *self.controller.get_or_insert(sender) == sender;
         if !admitted {
@@ -63,6 +64,6 @@ mod tests {
         let broadcast = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA::default());
         assert!(gate.admit(1, &broadcast), "a broadcast command of our flight stack");
         assert!(!gate.admit(42, &broadcast));
-        assert_eq!(gate.ignored, 5);
+        assert_eq!(gate.ignored, 4, "the heartbeat asks nothing and is not counted");
     }
 }

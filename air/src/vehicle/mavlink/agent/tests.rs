@@ -58,6 +58,16 @@ fn px4_agent() -> Agent {
     a
 }
 
+/// A PX4 agent asked to arm, with a second and a half of set-points
+/// streamed: it has just sent its OFFBOARD request.
+fn offboard_requested_px4_agent() -> Agent {
+    let mut a = px4_agent();
+    a.command(VehicleCommand::Arm, 0.0);
+    stream(&mut a, 0.0, 1.5);
+    a.poll(0.1);
+    a
+}
+
 fn setpoint(stamp_s: f64) -> AttitudeThrust {
     AttitudeThrust { seq: 0, stamp_s, q_world_from_body: [1.0, 0.0, 0.0, 0.0], thrust: 0.5 }
 }
@@ -227,10 +237,7 @@ fn arming_streams_then_asks_offboard_then_arms() {
 
 #[test]
 fn a_refusal_is_named_and_an_unanswered_command_gives_up() {
-    let mut a = px4_agent();
-    a.command(VehicleCommand::Arm, 0.0);
-    stream(&mut a, 0.0, 1.5);
-    a.poll(0.1);
+    let mut a = offboard_requested_px4_agent();
     a.on_message(
         &header(PX4_SYS),
         &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_DENIED),
@@ -307,10 +314,7 @@ fn extended_state(landed: MavLandedState) -> MavMessage {
 
 /// An agent armed in OFFBOARD and in control, as after a takeoff.
 fn flying_px4_agent() -> Agent {
-    let mut a = px4_agent();
-    a.command(VehicleCommand::Arm, 0.0);
-    stream(&mut a, 0.0, 1.5);
-    a.poll(0.1);
+    let mut a = offboard_requested_px4_agent();
     a.on_message(
         &header(PX4_SYS),
         &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
@@ -349,10 +353,7 @@ fn the_fallback_pair_is_asked_for_only_when_odometry_does_not_come() {
 
 #[test]
 fn in_progress_extends_the_wait_a_bounded_number_of_times() {
-    let mut a = px4_agent();
-    a.command(VehicleCommand::Arm, 0.0);
-    stream(&mut a, 0.0, 1.5);
-    a.poll(0.1);
+    let mut a = offboard_requested_px4_agent();
     let busy = ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_IN_PROGRESS);
     for i in 0..3 {
         a.on_message(&header(PX4_SYS), &busy, 0.5 + f64::from(i));
