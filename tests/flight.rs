@@ -24,7 +24,7 @@ use support::{
     ChildGuard, StatusWatch,
 };
 
-const GOAL: [f64; 3] = [4.0, 4.6, 1.0];
+const GOAL: [f64; 3] = [3.9, 4.5, 0.95];
 
 /// One flight at a time.
 fn serial() -> MutexGuard<'static, ()> {
@@ -151,21 +151,21 @@ fn lab_demo_takes_off_reaches_the_goal_and_lands_without_contact() {
     // every set-point the sim received was finite, unit and in range
     assert_eq!(v["setpoints_rejected"], 0, "{v}");
     assert!(v["setpoints_received"].as_u64().unwrap() > 1000, "{v}");
-    assert!(v["min_clearance_m"].as_f64().unwrap() > 0.0, "{v}");
+    assert!(v["min_clearance_m"].as_f64().unwrap() >= 0.05, "{v}");
 }
 
 #[test]
 fn a_tracked_sphere_crossing_the_corridors_is_avoided() {
     let _one = serial();
     // In lockstep: what the flight decides does not depend on the machine.
-    // (Flown in real time, seed 1 once grazed box-06 by 0.8 mm at 0.66 m/s:
-    // the paths hug the inflated boxes and the tracking error can exceed
-    // the 6 cm margin; lifting that cap is the planner issue's work.)
+    // (Flown in real time, seed 1 once grazed box-06 by 0.8 mm at 0.66 m/s,
+    // when the margin was capped at 6 cm and there was no clearance floor;
+    // every edge now keeps radius + 5 cm + the measured deviation.)
     let v = demo_json("scenarios/lab-crossing.toml", &["--lockstep"]);
     assert_eq!(v["outcome"], "landed", "{v}");
     assert_eq!(v["collisions"], 0, "{v}");
     assert_eq!(v["boundary_violations"], 0, "{v}");
-    assert!(v["min_clearance_m"].as_f64().unwrap() > 0.0, "{v}");
+    assert!(v["min_clearance_m"].as_f64().unwrap() >= 0.05, "{v}");
 }
 
 #[test]
@@ -173,7 +173,7 @@ fn a_sphere_dropped_on_the_path_is_flown_around() {
     let _one = serial();
     let mut stack = Stack::start("scenarios/lab-21-boxes.toml");
     stack.takeoff();
-    let o = stack.ground(&["goto", "4", "4.6", "1"]);
+    let o = stack.ground(&["goto", "3.9", "4.5", "0.95"]);
     assert!(o.status.success(), "goto: {}", text(&o.stderr));
     // Let the vehicle get going, then drop a sphere on the middle of the
     // first edge of the current path that starts ≥ 1 m ahead of it.
@@ -200,7 +200,12 @@ fn a_sphere_dropped_on_the_path_is_flown_around() {
         .windows(2)
         .map(|w| (w[0] + w[1]) * 0.5)
         .find(|m| (m - p_vehicle).norm() > 1.5 && (m - Vec3::from(GOAL)).norm() > 0.8)
-        .expect("an edge ahead of the vehicle");
+        .unwrap_or_else(|| {
+            panic!(
+                "no edge ahead of the vehicle at {p_vehicle:?}: {:?} from {}",
+                wps, s.waypoint_index
+            )
+        });
     let radius = 0.12;
     let dropped_at = Instant::now();
     let (x, y, z) = (drop.x.to_string(), drop.y.to_string(), drop.z.to_string());
@@ -239,7 +244,7 @@ fn a_sphere_dropped_on_the_path_is_flown_around() {
 fn rejections_give_their_reason_and_change_nothing() {
     let _one = serial();
     let stack = Stack::start("scenarios/lab-21-boxes.toml");
-    let o = stack.ground(&["goto", "4", "4.6", "1"]);
+    let o = stack.ground(&["goto", "3.9", "4.5", "0.95"]);
     assert_eq!(o.status.code(), Some(1), "goto while idle: {}", said(&o));
     assert!(said(&o).contains("wrong mode"), "{}", said(&o));
     assert_eq!(stack.status().unwrap().mode.as_str(), "idle");
@@ -283,7 +288,7 @@ fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
         .expect("spawn watch");
     assert!(stack.wait(Duration::from_secs(10), |s| s.health.ground_link), "ground link not seen");
     stack.takeoff();
-    let o = stack.ground(&["goto", "4", "4.6", "1"]);
+    let o = stack.ground(&["goto", "3.9", "4.5", "0.95"]);
     assert!(o.status.success(), "goto: {}", text(&o.stderr));
     std::thread::sleep(Duration::from_secs(2));
     assert!(stack.wait(Duration::from_secs(5), |s| s.mode.as_str() == "navigate-to-pose"));

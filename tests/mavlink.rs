@@ -369,7 +369,7 @@ fn garbage_on_the_mavlink_port_is_ignored_and_the_flight_goes_on() {
         sent
     });
     stack.fly_to(&["takeoff"], "loiter", Duration::from_secs(60));
-    stack.fly_to(&["goto", "4.0", "4.6", "1.0"], "loiter", Duration::from_secs(90));
+    stack.fly_to(&["goto", "3.9", "4.5", "0.95"], "loiter", Duration::from_secs(90));
     stack.fly_to(&["land"], "idle", Duration::from_secs(60));
     stop.store(true, Ordering::Relaxed);
     let sent = spray.join().unwrap();

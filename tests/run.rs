@@ -30,8 +30,9 @@ const KEYS: [&str; 20] = [
     "rejections",
 ];
 
-fn ground(args: &[String]) -> (Option<i32>, serde_json::Value, String) {
-    let o = ground_cmd(args, Duration::from_secs(300));
+fn ground<S: AsRef<str>>(args: &[S]) -> (Option<i32>, serde_json::Value, String) {
+    let args: Vec<String> = args.iter().map(|s| s.as_ref().to_string()).collect();
+    let o = ground_cmd(&args, Duration::from_secs(300));
     let out = text(&o.stdout);
     let v = serde_json::from_str(out.trim()).unwrap_or(serde_json::Value::Null);
     (o.status.code(), v, said(&o))
@@ -151,6 +152,30 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     }
     let drop = runs[0].iter().find(|r| r["scenario"] == "lab-box-drop").expect("lab-box-drop ran");
     assert!(drop["replans"].as_u64().unwrap() >= 1, "no repair in flight: {drop}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 11: a tracked sphere crossing the corridor at 1 m/s is planned
+/// against as the volume it sweeps over the next 0.5 s. Over 10 seeds every
+/// flight lands with no contact and keeps 5 cm from everything (planned
+/// against its snapshot instead, seed 8 hit it twice, −0.13 m).
+#[test]
+fn a_sphere_crossing_the_corridor_at_1_mps_is_avoided_over_ten_seeds() {
+    let out = std::env::temp_dir().join(format!("rrtqx-crossing-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scenario = repo_path("scenarios/corridor-crossing.toml").display().to_string();
+    let o = out.display().to_string();
+    let (code, v, all) =
+        ground(&["run", &scenario, "--seeds", "10", "--jobs", "2", "--json", "--out", &o]);
+    let results = v.as_array().unwrap_or_else(|| panic!("stdout is not one JSON array: {all}"));
+    assert_eq!(results.len(), 10, "{v}");
+    for r in results {
+        assert_eq!(r["outcome"], "landed", "{r}");
+        assert_eq!(r["collisions"], 0, "{r}");
+        let clearance = r["min_clearance_m"].as_f64().unwrap();
+        assert!(clearance >= 0.05, "seed {}: {clearance:.3} m from the sphere", r["seed"]);
+    }
+    assert_eq!(code, Some(0), "{all}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

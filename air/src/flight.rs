@@ -17,12 +17,12 @@
 
 use crate::control::{StateEstimate, Tracker, TrackerStatus, TrackingMode};
 use crate::learned::{LearnedError, LearnedStore, LoadOutcome};
-use crate::mapping::{ObstacleMap, PointProblem};
+use crate::mapping::{MapEvent, ObstacleMap, PointProblem};
 use crate::navigator::{NavCommand, Navigator, Rejection, VehicleView};
 use crate::tracking_figures::TrackingFigures;
 use crate::vehicle::VehicleEvent;
 use nalgebra::{Quaternion, UnitQuaternion};
-use rrtqx_common::geometry::Vec3;
+use rrtqx_common::geometry::{point_segment_distance, Vec3};
 use rrtqx_common::msg::{
     AttitudeThrust, Health, LearningStatus, LearningWeights, Mode, NavReply, NavRequest, NavStatus,
     RejectReason, VehicleCommand, VehicleState,
@@ -33,9 +33,13 @@ use rrtqx_common::msg::{
 pub struct Tick {
     pub setpoint: Option<AttitudeThrust>,
     pub command: Option<VehicleCommand>,
-    /// The vehicle's position and the planned edge it is flying (for the
-    /// kinodynamic margin).
+    /// The vehicle's position and the planned edge it is flying.
     pub flown_edge: Option<(Vec3, Vec3, Vec3)>,
+    /// How far the vehicle is off that edge, once it is past the waypoint
+    /// tolerance around the edge's start (within it the distance is how
+    /// near the last waypoint counted as reached, not how well the edge is
+    /// tracked): what the kinodynamic margin follows.
+    pub deviation_m: Option<f64>,
     /// Navigation just ended (goal reached, cancel, land): the planner may
     /// drop its tree.
     pub navigation_ended: bool,
@@ -69,6 +73,8 @@ pub struct FlightCore {
     figures: TrackingFigures,
     /// Where the learned weights are kept between flights.
     learned: Option<LearnedStore>,
+    /// A new path's first leg was blocked: plan again from here.
+    replan_from: Option<Vec3>,
 }
 
 fn reject(r: Rejection) -> NavReply {
@@ -89,6 +95,7 @@ impl FlightCore {
             land_on_arrival: None,
             figures: TrackingFigures::default(),
             learned: None,
+            replan_from: None,
         }
     }
 
@@ -216,7 +223,20 @@ impl FlightCore {
             thrust: cmd.thrust_normalised,
         });
         tick.flown_edge = edge.map(|(a, b)| (view.p_world, a, b));
+        let settle = self.nav.params().waypoint_tolerance_m;
+        tick.deviation_m = edge
+            .filter(|(a, _)| (view.p_world - a).norm() > settle)
+            .map(|(a, b)| point_segment_distance(&view.p_world, &a, &b));
         tick
+    }
+
+    /// The map learns the deviation `tick` measured (the kinodynamic margin
+    /// follows it) and the tracker flies at the speed the map allows.
+    /// Returns the margin's event for the planner, if it grew.
+    pub fn follow_deviation(&mut self, tick: &Tick, map: &mut ObstacleMap) -> Option<MapEvent> {
+        let grown = map.observe_deviation(tick.deviation_m?);
+        self.tracker.set_speed_scale(map.speed_scale());
+        grown
     }
 
     /// No vehicle state for the failsafe timeout: stop commanding.
@@ -389,14 +409,37 @@ impl FlightCore {
         }
     }
 
-    /// A repaired path (or none) from the planner thread.
-    pub fn on_path(&mut self, path: Option<(Vec<Vec3>, f64)>) {
+    /// A repaired path (or none) from the planner thread. The path starts
+    /// where the planner last knew the vehicle to be; the leg from where it
+    /// is now to that start is checked against `map` (the planner's rule for
+    /// the robot's own edge). When that leg is blocked the vehicle holds
+    /// and [`take_replan_from`](Self::take_replan_from) says where the
+    /// planner must plan from.
+    pub fn on_path(&mut self, path: Option<(Vec<Vec3>, f64)>, map: &ObstacleMap) {
         if self.nav.mode() != Mode::NavigateToPose {
             return;
         }
         let p = self.vehicle_position().unwrap_or_default();
+        let leg_blocked =
+            path.as_ref().and_then(|(w, _)| w.first()).is_some_and(|w0| !map.escape_free(&p, w0));
+        if leg_blocked {
+            self.replan_from = Some(p);
+            self.path_cost = None;
+            self.nav.on_path(None, p);
+            self.nav.note(format!(
+                "the leg to the new path is blocked: holding at ({:.2}, {:.2}, {:.2}), replanning from here",
+                p.x, p.y, p.z
+            ));
+            return;
+        }
         self.path_cost = path.as_ref().map(|(_, c)| *c);
         self.nav.on_path(path.map(|(w, _)| w), p);
+    }
+
+    /// Where the planner must plan from, once, after a new path's first leg
+    /// was found blocked.
+    pub fn take_replan_from(&mut self) -> Option<Vec3> {
+        self.replan_from.take()
     }
 
     /// The status the operator sees.
@@ -496,7 +539,7 @@ mod tests {
         let tracker = Tracker::new(TrackerParams::default()).unwrap();
         let core = FlightCore::new(Navigator::new(NavParams::default()), tracker);
         let arena = Arena { min: [-1.0, -1.0, 0.0], max: [5.0, 5.0, 4.0] };
-        (core, ObstacleMap::new(MapParams::default(), arena, 0.2, obstacles))
+        (core, ObstacleMap::new(MapParams::default(), arena, 0.2, &Default::default(), obstacles))
     }
 
     /// A floor slab at height `z` over x in [-1, 2 half_x - 1], every y.
@@ -516,6 +559,32 @@ mod tests {
         assert_eq!(core.request(&takeoff, map), RequestOutcome::Reply(NavReply::Accepted));
         core.on_state(&at(1, [0.0, 0.0, 3.0]));
         assert_eq!(core.mode(), Mode::Loiter);
+    }
+
+    #[test]
+    fn a_new_path_whose_first_leg_is_blocked_is_not_flown_the_planner_replans_from_here() {
+        // A sphere between where the vehicle is and where the planner last
+        // knew it to be (the new path's start).
+        let sphere = Obstacle::new("s", Shape::Sphere { radius: 0.3 }, Vec3::new(1.0, 0.0, 3.0));
+        let (mut core, map) = core_and_map_with(&[sphere]);
+        loiter_above_the_floor(&mut core, &map);
+        let goal = Vec3::new(3.0, 3.0, 3.0);
+        let first = vec![Vec3::new(0.0, 0.0, 3.0), goal];
+        assert_eq!(core.commit_goto(goal, Ok((first, 4.2))), NavReply::Accepted);
+        assert_eq!(core.take_replan_from(), None);
+        // The vehicle is at x = 0; a repaired path from x = 2 (beyond the
+        // sphere) arrives.
+        let repaired = vec![Vec3::new(2.0, 0.0, 3.0), goal];
+        core.on_path(Some((repaired.clone(), 4.0)), &map);
+        assert!(core.navigator().is_blocked(), "the vehicle holds");
+        assert_eq!(core.take_replan_from(), Some(Vec3::new(0.0, 0.0, 3.0)));
+        assert_eq!(core.take_replan_from(), None, "asked once");
+        // From where it is, a path that goes round is flown.
+        let round = vec![Vec3::new(0.0, 0.0, 3.0), Vec3::new(0.0, 1.5, 3.0), goal];
+        core.on_path(Some((round.clone(), 4.5)), &map);
+        assert!(!core.navigator().is_blocked());
+        assert_eq!(core.navigator().path().map(|(p, _)| p.to_vec()), Some(round));
+        assert_eq!(core.take_replan_from(), None);
     }
 
     #[test]

@@ -45,7 +45,7 @@ fn first_path_is_valid_and_invariants_hold() {
     let (mut p, arena, obs) = grown(1, 3000);
     p.settle();
     check_invariants(&p, &arena, &obs).unwrap();
-    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     let cost = p.path().unwrap().cost;
     let straight = (Vec3::from(GOAL) - Vec3::from(START)).norm();
     assert!(cost >= straight - 1e-9 && cost < 1.3 * straight, "cost {cost}");
@@ -66,7 +66,7 @@ fn blocking_the_path_reroutes_and_removing_restores_the_cost() {
     obs.push(blocker);
     let after = p.path().expect("a detour exists");
     assert_ne!(after.waypoints, before.waypoints);
-    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     assert!(after.cost >= before.cost - 1e-6);
     p.settle();
     check_invariants(&p, &arena, &obs).unwrap();
@@ -74,7 +74,7 @@ fn blocking_the_path_reroutes_and_removing_restores_the_cost() {
     assert!(p.remove_obstacle("drop"));
     obs.pop();
     let back = p.path().unwrap();
-    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     assert!(back.cost <= before.cost * 1.01, "{} vs {}", back.cost, before.cost);
 }
 
@@ -102,7 +102,7 @@ fn walling_off_the_goal_gives_no_path_and_reopening_brings_it_back() {
     obs.pop();
     let back = p.path().expect("path returns when the wall opens");
     assert!(p.node_count() >= nodes, "the tree was kept");
-    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     assert!(back.cost <= before * 1.01, "{} vs {before}", back.cost);
 
     // Moving the plug back in and out works too.
@@ -122,8 +122,9 @@ fn walling_off_the_goal_gives_no_path_and_reopening_brings_it_back() {
 fn raising_the_margin_keeps_the_path_clear_of_the_grown_map() {
     let (mut p, arena, obs) = grown(4, 2000);
     p.set_margin(0.25).unwrap();
-    assert!((p.inflation() - 0.45).abs() < 1e-12);
-    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    // vehicle radius 0.2 + clearance floor 0.05 + margin 0.25
+    assert!((p.inflation() - 0.5).abs() < 1e-12);
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     p.settle();
     check_invariants(&p, &arena, &obs).unwrap();
     // Tree edges respect the grown inflation, arena faces included.
@@ -147,7 +148,7 @@ fn the_robot_follows_the_path_and_finds_a_new_target_when_cut_off() {
         let step = dir * (0.15 / dir.norm()).min(1.0);
         p.update_robot(w[0] + step);
         p.step(Iterations(20));
-        check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+        check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     }
     // Block the robot's current edge right in front of it.
     let path = p.path().unwrap();
@@ -158,7 +159,7 @@ fn the_robot_follows_the_path_and_finds_a_new_target_when_cut_off() {
     p.add_obstacle(rock.clone()).unwrap();
     obs.push(rock);
     let _ = p.step(Iterations(200));
-    check_path(&p, &arena, &obs, &GOAL.into()).unwrap();
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     assert!(p.path().is_some(), "a way around the rock");
     p.settle();
     check_invariants(&p, &arena, &obs).unwrap();
@@ -261,7 +262,9 @@ fn plan_command_reports_bad_input_with_exit_code_2() {
 /// The lab's winding corridor: a first path must exist as soon as the tree
 /// reaches the robot, not when a node happens to land in the robot's
 /// shrinking ball (seeds 0–11 took 1 200 to over 3 000 iterations that way,
-/// 500–1 300 now). Iterations, not time: deterministic.
+/// 500–1 300 with the robot targeting, 605–2 205 (median 1 150) once the
+/// clearance floor narrowed the corridor's free space from 0.4 to 0.3 m).
+/// Iterations, not time: deterministic.
 #[test]
 fn the_lab_first_path_comes_as_soon_as_the_tree_reaches_the_robot() {
     let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
@@ -269,6 +272,7 @@ fn the_lab_first_path_comes_as_soon_as_the_tree_reaches_the_robot() {
     let arena = lab.arena();
     let start = lab.start() + Vec3::new(0.0, 0.0, 1.0);
     let goal = lab.first_goal().expect("a goto");
+    let mut iterations = Vec::new();
     for seed in 0..12 {
         let mut p = Rrtx::new(
             PlannerConfig::for_arena(&arena),
@@ -283,8 +287,11 @@ fn the_lab_first_path_comes_as_soon_as_the_tree_reaches_the_robot() {
         // The budget ends the step early only when a path exists mid-growth
         // (`step` looks for a robot target once more at its end anyway).
         let report = p.step(|q: &StepProgress| q.has_path || q.iterations >= 3_000);
-        assert!(report.iterations < 2_000, "seed {seed}: {} iterations", report.iterations);
+        assert!(report.iterations < 2_500, "seed {seed}: {} iterations", report.iterations);
         assert!(p.has_path());
-        check_path(&p, &arena, &lab.obstacles, &goal).unwrap();
+        check_path(&p, lab.vehicle_radius(), &arena, &lab.obstacles, &goal).unwrap();
+        iterations.push(report.iterations);
     }
+    iterations.sort_unstable();
+    assert!(iterations[6] <= 1_300, "median {} iterations: {iterations:?}", iterations[6]);
 }

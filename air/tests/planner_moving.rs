@@ -16,8 +16,10 @@ fn a_path_returns_once_a_crossing_sphere_has_passed_the_robot() {
     let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
     let lab = Scenario::load(&lab).expect("lab scenario");
     let (arena, radius) = (lab.arena(), lab.vehicle_radius());
-    let robot = Vec3::new(2.0, 0.6, 1.0);
-    let goal = Vec3::new(4.0, 4.6, 1.0);
+    // Robot and goal keep the inflation (0.2 + floor 0.05 + margin 0.06)
+    // from the 1.3 m ceiling and the arena's north and east faces.
+    let robot = Vec3::new(2.0, 0.6, 0.95);
+    let goal = Vec3::new(3.9, 4.5, 0.95);
     let mut rrtx =
         Rrtx::new(PlannerConfig::default(), arena, &lab.obstacles, radius, robot, goal, 7).unwrap();
     rrtx.set_margin(0.06).unwrap();
@@ -38,7 +40,7 @@ fn a_path_returns_once_a_crossing_sphere_has_passed_the_robot() {
         assert!(rrtx.move_obstacle("crosser", Vec3::new(2.1, y, 1.0)));
         rrtx.update_robot(robot);
         *obstacles.last_mut().unwrap() = sphere(y);
-        check_path(&rrtx, &arena, &obstacles, &goal).unwrap();
+        check_path(&rrtx, radius, &arena, &obstacles, &goal).unwrap();
         let passed = (y - robot.y) > 0.22 + rrtx.inflation() + 0.1;
         if passed {
             assert!(rrtx.has_path(), "no path with the sphere at y = {y:.2}, past the robot");

@@ -123,7 +123,7 @@ proptest! {
             p.settle();
             let r = check_invariants(&p, &ARENA, &obstacles);
             prop_assert!(r.is_ok(), "{:?}", r);
-            let r = check_path(&p, &ARENA, &obstacles, &goal());
+            let r = check_path(&p, radius, &ARENA, &obstacles, &goal());
             prop_assert!(r.is_ok(), "{:?}", r);
         }
     }

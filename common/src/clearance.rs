@@ -24,6 +24,9 @@ impl Collider {
     /// Is the segment `a_world`–`b_world` closer than `r` to the shape? The
     /// same answer as `segment_distance(a, b) < r`.
     pub fn segment_within(&self, a_world: &Vec3, b_world: &Vec3, r: f64) -> bool {
+        if self.is_swept() {
+            return self.segment_distance(a_world, b_world) < r;
+        }
         let a = a_world - self.center_world;
         let b = b_world - self.center_world;
         let decided = match self.kind {

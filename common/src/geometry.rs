@@ -10,7 +10,7 @@
 use nalgebra::Vector3;
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::query;
-use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, SharedShape};
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, SharedShape, Triangle};
 use serde::{Deserialize, Serialize};
 
 /// A position or vector in the ENU world frame, metres.
@@ -165,41 +165,87 @@ impl Obstacle {
     pub fn collider(&self) -> Collider {
         Collider::new(&self.shape, &self.center_world())
     }
+    /// A collider for the volume the obstacle sweeps over the next
+    /// `horizon_s` at its velocity (its own volume when it is still).
+    pub fn swept_collider(&self, horizon_s: f64) -> Collider {
+        self.collider().swept(self.velocity_world() * horizon_s)
+    }
 }
 
 /// A parry shape at its world pose, for exact distance queries, with the
 /// plain shape it came from (for the closed-form filters of
 /// [`segment_within`](Collider::segment_within)).
+///
+/// With a non-zero `sweep_world` the collider is the volume the shape
+/// sweeps when its centre moves from `center_world` by `sweep_world` (the
+/// Minkowski sum of the shape and that segment), still exact: a point's
+/// distance to it is the distance of the segment `p − sweep … p` to the
+/// shape, and a segment's is that of the parallelogram it sweeps backwards
+/// (two triangles).
 #[derive(Clone)]
 pub struct Collider {
     pub shape: SharedShape,
     pub world_from_shape: Pose,
     pub kind: Shape,
     pub center_world: Vec3,
+    pub sweep_world: Vec3,
+}
+
+fn vector(p: &Vec3) -> Vector {
+    Vector::new(p.x, p.y, p.z)
 }
 
 impl Collider {
     pub fn new(shape: &Shape, center_world: &Vec3) -> Self {
         let (parry_shape, world_from_shape) = shape.to_parry(center_world);
-        Collider { shape: parry_shape, world_from_shape, kind: *shape, center_world: *center_world }
+        Collider {
+            shape: parry_shape,
+            world_from_shape,
+            kind: *shape,
+            center_world: *center_world,
+            sweep_world: Vec3::zeros(),
+        }
+    }
+
+    /// The volume this collider sweeps moving by `sweep_world`.
+    pub fn swept(self, sweep_world: Vec3) -> Self {
+        Collider { sweep_world, ..self }
+    }
+
+    pub fn is_swept(&self) -> bool {
+        self.sweep_world != Vec3::zeros()
     }
 
     /// Distance from `p_world` to the shape's surface (0 inside).
     pub fn point_distance(&self, p_world: &Vec3) -> f64 {
-        let p = Vector::new(p_world.x, p_world.y, p_world.z);
-        self.shape.distance_to_point(&self.world_from_shape, p, true)
+        if self.is_swept() {
+            return self.shape_segment_distance(&(p_world - self.sweep_world), p_world);
+        }
+        self.shape.distance_to_point(&self.world_from_shape, vector(p_world), true)
     }
 
     /// Exact distance between the segment `a_world`–`b_world` and the shape
     /// (0 when they touch or overlap).
     pub fn segment_distance(&self, a_world: &Vec3, b_world: &Vec3) -> f64 {
-        let seg = Segment::new(
-            Vector::new(a_world.x, a_world.y, a_world.z),
-            Vector::new(b_world.x, b_world.y, b_world.z),
-        );
+        if !self.is_swept() {
+            return self.shape_segment_distance(a_world, b_world);
+        }
+        let s = self.sweep_world;
+        let (a, b, b_back, a_back) = (a_world, b_world, b_world - s, a_world - s);
+        let first = Triangle::new(vector(a), vector(b), vector(&b_back));
+        let second = Triangle::new(vector(a), vector(&b_back), vector(&a_back));
+        self.distance_to(&first).min(self.distance_to(&second))
+    }
+
+    /// The unswept shape's distance to a segment.
+    fn shape_segment_distance(&self, a_world: &Vec3, b_world: &Vec3) -> f64 {
+        self.distance_to(&Segment::new(vector(a_world), vector(b_world)))
+    }
+
+    fn distance_to(&self, other: &dyn parry3d_f64::shape::Shape) -> f64 {
         // Every shape here is convex with a support map, so the default
         // dispatcher always answers; keep the conservative answer otherwise.
-        query::distance(&Pose::IDENTITY, &seg, &self.world_from_shape, self.shape.as_ref())
+        query::distance(&Pose::IDENTITY, other, &self.world_from_shape, self.shape.as_ref())
             .map_or(0.0, |d| d.distance)
     }
 }
@@ -236,6 +282,33 @@ mod tests {
         assert!((d - 1.0).abs() < 1e-6, "{d}");
         let hit = c.segment_distance(&Vec3::new(-5.0, 0.5, 0.0), &Vec3::new(5.0, 0.5, 0.0));
         assert_eq!(hit, 0.0);
+    }
+
+    #[test]
+    fn a_swept_sphere_is_a_capsule() {
+        // A unit sphere at the origin moving 2 m along +x: the capsule from
+        // (0,0,0) to (2,0,0) of radius 1.
+        let c = Collider::new(&Shape::Sphere { radius: 1.0 }, &Vec3::zeros())
+            .swept(Vec3::new(2.0, 0.0, 0.0));
+        assert!((c.point_distance(&Vec3::new(1.0, 3.0, 0.0)) - 2.0).abs() < 1e-6);
+        assert!((c.point_distance(&Vec3::new(4.0, 0.0, 0.0)) - 1.0).abs() < 1e-6);
+        assert!((c.point_distance(&Vec3::new(-2.0, 0.0, 0.0)) - 1.0).abs() < 1e-6);
+        assert_eq!(c.point_distance(&Vec3::new(1.5, 0.5, 0.0)), 0.0);
+        // A segment across the swept part, clear of the sphere where it is.
+        let (a, b) = (Vec3::new(1.5, -3.0, 0.0), Vec3::new(1.5, 3.0, 0.0));
+        assert_eq!(c.segment_distance(&a, &b), 0.0);
+        let still = Collider::new(&Shape::Sphere { radius: 1.0 }, &Vec3::zeros());
+        assert!((still.segment_distance(&a, &b) - 0.5).abs() < 1e-6);
+        // Beside the capsule, parallel to it.
+        let d = c.segment_distance(&Vec3::new(-1.0, 1.5, 0.0), &Vec3::new(3.0, 1.5, 0.0));
+        assert!((d - 0.5).abs() < 1e-6, "{d}");
+        // A box sweeps its convex hull: the corner gap stays out.
+        let b = Collider::new(&Shape::Box { half_extents: [0.5; 3] }, &Vec3::zeros())
+            .swept(Vec3::new(2.0, 2.0, 0.0));
+        assert_eq!(b.point_distance(&Vec3::new(1.0, 1.0, 0.0)), 0.0);
+        // (2, -0.5) is 1.5 / sqrt 2 from the hull's edge (0.5, -0.5)-(2.5, 1.5).
+        let d = b.point_distance(&Vec3::new(2.0, -0.5, 0.0));
+        assert!((d - 1.5 / 2f64.sqrt()).abs() < 1e-6, "{d}");
     }
 
     #[test]

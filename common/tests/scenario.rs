@@ -52,7 +52,10 @@ fn the_lab_is_the_seeds_lab() {
     assert_eq!(s.obstacles.len(), 21);
     assert_eq!(s.arena().max, [4.2672, 4.8768, 1.3]);
     assert_eq!(s.vehicle_radius(), 0.2);
-    assert_eq!(s.first_goal().unwrap(), rrtqx_common::geometry::Vec3::new(4.0, 4.6, 1.0));
+    // The seed's far corner, (4.0, 4.6, 1.0), is 6.7 cm beyond the vehicle
+    // radius from two walls: inside the clearance floor. Ours keeps 0.35 m
+    // (radius + floor + the largest margin) from every face.
+    assert_eq!(s.first_goal().unwrap(), rrtqx_common::geometry::Vec3::new(3.9, 4.5, 0.95));
     // Boxes are taller than the ceiling allows the vehicle to clear.
     let top =
         s.obstacles.iter().map(|o| o.center[2] + o.shape.half_extents()[2]).fold(0.0, f64::max);

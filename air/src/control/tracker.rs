@@ -104,6 +104,8 @@ pub struct Tracker {
     reference: Option<Reference>,
     /// Start of the edge flown to the reference ([`super::guidance`]).
     line_from: Option<Vec3>,
+    /// The look-ahead (and so the speed) as a fraction of the configured one.
+    speed_scale: f64,
     mode: TrackingMode,
     last_t: Option<f64>,
     /// The collective c and the disturbance estimate of the last command.
@@ -120,6 +122,7 @@ impl Tracker {
             params,
             reference: None,
             line_from: None,
+            speed_scale: 1.0,
             mode: TrackingMode::Segment,
             last_t: None,
             last_command: None,
@@ -166,6 +169,15 @@ impl Tracker {
     /// the reference); see [`super::guidance`]. Takes effect at the next update.
     pub fn set_line_from(&mut self, from: Option<Vec3>) {
         self.line_from = from;
+    }
+
+    /// Fly at this fraction (0, 1] of the configured speed: the look-ahead
+    /// `limits.max_position_error_m`, which bounds the speed near
+    /// k_p L / k_d, is scaled by it. Takes effect at the next update.
+    pub fn set_speed_scale(&mut self, scale: f64) {
+        if scale.is_finite() && scale > 0.0 {
+            self.speed_scale = scale.min(1.0);
+        }
     }
 
     /// A new waypoint (zero reference velocity): start a new horizon at
@@ -243,7 +255,7 @@ impl Tracker {
             &state.p_world,
             self.line_from.as_ref(),
             &reference.p_world,
-            self.params.limits.max_position_error_m,
+            self.params.limits.max_position_error_m * self.speed_scale,
         );
         xbar.fixed_rows_mut::<3>(0).copy_from(&e_world);
         xbar.fixed_rows_mut::<3>(3).copy_from(&(state.v_world - reference.v_world));

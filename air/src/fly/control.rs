@@ -332,12 +332,20 @@ impl<S: PlannerSink> Control<S> {
             answered = Some(Instant::now());
         }
 
-        if let Some((p, a, b)) = tick.flown_edge {
-            let grown = lock(&self.map).observe_deviation(&p, &a, &b);
-            if let Some(ev) = grown {
-                tracing::info!(?ev, "kinodynamic margin grew");
-                self.send_events(vec![ev]);
-            }
+        // Lock order everywhere: the map, then the core.
+        let (grown, replan_from) = {
+            let mut map = lock(&self.map);
+            let mut core = lock(&self.core);
+            (core.follow_deviation(&tick, &mut map), core.take_replan_from())
+        };
+        if let Some(p) = replan_from {
+            self.planner.send(PlannerMsg::ReplanFrom(p), now_s);
+        }
+        if let Some(ev) = grown {
+            tracing::info!(?ev, "kinodynamic margin grew");
+            self.send_events(vec![ev]);
+        }
+        if let Some((p, _, _)) = tick.flown_edge {
             if due(&mut self.last.robot, now_s, self.periods.robot_s) {
                 self.planner.send(PlannerMsg::Robot(p), now_s);
             }

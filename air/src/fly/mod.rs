@@ -102,11 +102,11 @@ struct Telemetry {
     plan: Publisher<Plan>,
     tree: Publisher<TreeUpdate>,
     core: Shared<FlightCore>,
+    map: Shared<ObstacleMap>,
 }
 
-impl PlannerSink for Telemetry {
-    fn path_changed(&self, c: PathChange<'_>) {
-        lock(&self.core).on_path(c.path.map(|p| (p.waypoints.clone(), p.cost)));
+impl Telemetry {
+    fn publish_plan(&self, c: PathChange<'_>) {
         let plan = Plan {
             stamp_s: c.now_s,
             goal: c.goal.into(),
@@ -122,6 +122,19 @@ impl PlannerSink for Telemetry {
         if let Err(e) = self.plan.put(&plan) {
             tracing::warn!(error = %e, "could not publish the plan");
         }
+    }
+}
+
+impl PlannerSink for Telemetry {
+    fn path_changed(&self, c: PathChange<'_>) {
+        {
+            let map = lock(&self.map);
+            lock(&self.core).on_path(c.path.map(|p| (p.waypoints.clone(), p.cost)), &map);
+        }
+        self.publish_plan(c);
+    }
+    fn first_path(&self, c: PathChange<'_>) {
+        self.publish_plan(c);
     }
     fn tree(&self, update: TreeUpdate) {
         let _ = self.tree.put(&update);
@@ -147,6 +160,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         config.mapping.clone(),
         scenario.arena(),
         scenario.vehicle_radius(),
+        &config.planner.rrtx,
         &scenario.obstacles,
     )));
     let learned_path = rrtqx_air::learned::resolve_path(
@@ -191,6 +205,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         plan: link.publisher(&keys.plan(), Qos::Status)?,
         tree: link.publisher(&keys.tree(), Qos::Telemetry)?,
         core: core.clone(),
+        map: map.clone(),
     };
     let pacing = if args.lockstep { Pacing::Counted } else { Pacing::Wall };
     let work = PlannerWork::new(

@@ -40,6 +40,9 @@ pub enum PlannerMsg {
     },
     Event(MapEvent),
     Robot(Vec3),
+    /// The vehicle could not fly to the path's start from here: move the
+    /// robot here and hand over the path from here (or "blocked").
+    ReplanFrom(Vec3),
     /// Navigation ended: drop the tree.
     Stop,
     /// A viewer asks for the whole (decimated) tree now.
@@ -53,6 +56,9 @@ pub trait PlannerSink: Send {
     /// The path changed (`None`: no path), stamped `now_s`: `replan_ms` on
     /// the vehicle's clock since the event, `compute_us` of planner work.
     fn path_changed(&self, change: PathChange<'_>);
+    /// A new goal's first path, answered to the goto (the navigator takes
+    /// it from the answer): for the viewers only.
+    fn first_path(&self, change: PathChange<'_>);
     /// The viewer's tree: a delta, or a full snapshot after a new goal.
     fn tree(&self, update: TreeUpdate);
 }
@@ -131,8 +137,17 @@ impl<S: PlannerSink> PlannerWork<S> {
     pub fn handle(&mut self, msg: PlannerMsg, now_s: f64) -> bool {
         match msg {
             PlannerMsg::NewGoal { start, goal, reply } => {
+                let began = Instant::now();
                 let (new_tree, answer) = self.plan_new(start, goal);
                 if let Some(t) = new_tree {
+                    self.sink.first_path(PathChange {
+                        path: t.rrtx.path().as_ref(),
+                        goal,
+                        nodes: t.rrtx.node_count(),
+                        now_s,
+                        replan_ms: 0.0,
+                        compute_us: began.elapsed().as_secs_f64() * 1e6,
+                    });
                     self.tree = Some(t);
                     self.view.reset();
                 }
@@ -153,6 +168,14 @@ impl<S: PlannerSink> PlannerWork<S> {
                     t.rrtx.update_robot(p);
                 }
                 false
+            }
+            PlannerMsg::ReplanFrom(p) => {
+                if let Some(t) = self.tree.as_mut() {
+                    t.rrtx.update_robot(p);
+                    t.flown = None;
+                    t.dirty.get_or_insert((now_s, Duration::ZERO));
+                }
+                true
             }
             PlannerMsg::Stop => {
                 self.tree = None;
@@ -326,16 +349,9 @@ pub fn empty_tree(stamp_s: f64) -> TreeUpdate {
 fn apply(t: &mut Tree, ev: MapEvent) {
     match ev {
         MapEvent::Upsert(o) => {
-            match t.obstacles.get(&o.id) {
-                Some(old) if old.shape == o.shape => {
-                    t.rrtx.move_obstacle(&o.id, o.center_world());
-                }
-                Some(_) => {
-                    t.rrtx.remove_obstacle(&o.id);
-                    add(t, &o);
-                }
-                None => add(t, &o),
-            }
+            // A new obstacle, or one moved, re-shaped or with a new velocity:
+            // one repair either way (add_obstacle replaces by id).
+            add(t, &o);
             t.obstacles.insert(o.id.clone(), o);
         }
         MapEvent::Remove(id) => {

@@ -1,8 +1,9 @@
 //! The obstacle map the planner plans against: static obstacles from the
 //! map file, operator edits (`map/edit`), tracked obstacles (`map/tracked`)
-//! and the inflation (vehicle radius + a kinodynamic margin that grows with
-//! the largest measured deviation of the flown path from its planned edge —
-//! RRT-Q^X's augmentation).
+//! and the inflation: vehicle radius + the planner's clearance floor + a
+//! kinodynamic margin that follows the largest measured deviation of the
+//! flown path from its planned edge (RRT-Q^X's augmentation) up to a
+//! maximum, past which the vehicle is slowed instead.
 //!
 //! Pure: every change comes in as a call with its time and goes out as a
 //! list of [`MapEvent`]s for the planner.
@@ -11,7 +12,9 @@ mod params;
 
 pub use params::MapParams;
 
-use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
+use crate::planner::obstacles::escape_requirement;
+use crate::planner::PlannerConfig;
+use rrtqx_common::geometry::{Arena, Collider, Obstacle, Vec3};
 use rrtqx_common::msg::{MapEdit, MapSnapshot, TrackedObstacles};
 use std::collections::BTreeMap;
 
@@ -21,7 +24,7 @@ pub enum MapEvent {
     /// Add this obstacle, or replace the one with its id.
     Upsert(Obstacle),
     Remove(String),
-    /// The kinodynamic margin (m) on top of the vehicle radius.
+    /// The kinodynamic margin (m) on top of vehicle radius + clearance floor.
     SetMargin(f64),
 }
 
@@ -38,7 +41,8 @@ struct Entry {
     obstacle: Obstacle,
     source: Source,
     last_seen_s: f64,
-    /// The shape last handed to the planner (moving ones are swept).
+    /// The obstacle as last handed to the planner (a tracked one is re-sent
+    /// only when it moved enough).
     planned: Obstacle,
 }
 
@@ -48,16 +52,24 @@ pub struct ObstacleMap {
     params: MapParams,
     arena: Arena,
     vehicle_radius_m: f64,
+    /// The planner's clearance floor beyond the vehicle radius (m) ...
+    min_clearance_m: f64,
+    /// ... and the horizon over which it sweeps moving obstacles (s).
+    sweep_horizon_s: f64,
     margin_m: f64,
     max_deviation_m: f64,
     entries: BTreeMap<String, Entry>,
 }
 
 impl ObstacleMap {
+    /// The map of the planner configured by `planner` (its clearance floor
+    /// and sweep horizon): goals, landing spots and legs are checked against
+    /// the volumes the planner plans against.
     pub fn new(
         params: MapParams,
         arena: Arena,
         vehicle_radius_m: f64,
+        planner: &PlannerConfig,
         obstacles: &[Obstacle],
     ) -> Self {
         let mut map = ObstacleMap {
@@ -65,6 +77,8 @@ impl ObstacleMap {
             params,
             arena,
             vehicle_radius_m,
+            min_clearance_m: planner.min_clearance_m,
+            sweep_horizon_s: planner.sweep_horizon_s,
             max_deviation_m: 0.0,
             entries: BTreeMap::new(),
         };
@@ -84,9 +98,9 @@ impl ObstacleMap {
     pub fn margin_m(&self) -> f64 {
         self.margin_m
     }
-    /// Vehicle radius + kinodynamic margin.
+    /// Vehicle radius + clearance floor + kinodynamic margin.
     pub fn inflation_m(&self) -> f64 {
-        self.vehicle_radius_m + self.margin_m
+        self.vehicle_radius_m + self.min_clearance_m + self.margin_m
     }
     pub fn max_deviation_m(&self) -> f64 {
         self.max_deviation_m
@@ -97,30 +111,18 @@ impl ObstacleMap {
         self.entries.values().map(|e| e.planned.clone()).collect()
     }
 
-    fn swept(&self, o: &Obstacle) -> Obstacle {
-        let grow = o.velocity_world().norm() * self.params.moving_lookahead_s;
-        if grow <= 0.0 {
-            return o.clone();
-        }
-        let shape = match o.shape {
-            Shape::Box { half_extents } => {
-                Shape::Box { half_extents: half_extents.map(|h| h + grow) }
-            }
-            Shape::Sphere { radius } => Shape::Sphere { radius: radius + grow },
-            Shape::Cylinder { radius, half_height } => {
-                Shape::Cylinder { radius: radius + grow, half_height: half_height + grow }
-            }
-        };
-        Obstacle { shape, ..o.clone() }
+    /// The volume the planner plans against for this entry (swept when it
+    /// moves).
+    fn planned_collider(&self, e: &Entry) -> Collider {
+        e.planned.swept_collider(self.sweep_horizon_s)
     }
 
     fn insert(&mut self, o: Obstacle, source: Source, t: f64) -> MapEvent {
-        let planned = self.swept(&o);
         self.entries.insert(
             o.id.clone(),
-            Entry { obstacle: o, source, last_seen_s: t, planned: planned.clone() },
+            Entry { obstacle: o.clone(), source, last_seen_s: t, planned: o.clone() },
         );
-        MapEvent::Upsert(planned)
+        MapEvent::Upsert(o)
     }
 
     /// Is `p_world` a valid goal: inside the arena and clear of every
@@ -131,7 +133,7 @@ impl ObstacleMap {
             return Err(PointProblem::OutsideArena);
         }
         for e in self.entries.values() {
-            if e.planned.collider().point_distance(p_world) <= inflation {
+            if self.planned_collider(e).point_distance(p_world) <= inflation {
                 return Err(PointProblem::InObstacle(e.obstacle.id.clone()));
             }
         }
@@ -209,11 +211,8 @@ impl ObstacleMap {
                     let speed_change = (o.velocity_world() - e.obstacle.velocity_world()).norm();
                     e.obstacle = o.clone();
                     if moved > self.params.move_threshold_m || speed_change > 0.1 {
-                        let planned = self.swept(o);
-                        if let Some(e) = self.entries.get_mut(&o.id) {
-                            e.planned = planned.clone();
-                        }
-                        events.push(MapEvent::Upsert(planned));
+                        e.planned = o.clone();
+                        events.push(MapEvent::Upsert(o.clone()));
                     }
                 }
                 None => events.push(self.insert(o.clone(), Source::Tracked, t)),
@@ -242,22 +241,35 @@ impl ObstacleMap {
             .collect()
     }
 
-    /// The vehicle flew at `p_world` while tracking the edge `a → b`: grow
-    /// the margin to the largest deviation seen (capped), as an event when
-    /// it grew by more than the step.
-    pub fn observe_deviation(&mut self, p_world: &Vec3, a: &Vec3, b: &Vec3) -> Option<MapEvent> {
-        let d = point_segment_distance(p_world, a, b);
-        if !d.is_finite() {
+    /// The vehicle flew `deviation_m` off the planned edge it tracks: the
+    /// margin follows the largest deviation seen (up to `max_margin_m`), as
+    /// an event when it grew by more than the step.
+    pub fn observe_deviation(&mut self, deviation_m: f64) -> Option<MapEvent> {
+        if !deviation_m.is_finite() {
             return None;
         }
-        self.max_deviation_m = self.max_deviation_m.max(d);
+        self.max_deviation_m = self.max_deviation_m.max(deviation_m);
         let wanted =
             self.max_deviation_m.clamp(self.params.initial_margin_m, self.params.max_margin_m);
-        if wanted > self.margin_m + self.params.margin_step_m {
+        if wanted > self.margin_m + self.params.margin_step_m
+            || (wanted == self.params.max_margin_m && wanted > self.margin_m)
+        {
             self.margin_m = wanted;
             Some(MapEvent::SetMargin(wanted))
         } else {
             None
+        }
+    }
+
+    /// The fraction of the configured speed to fly at: 1 while the margin
+    /// covers the largest measured deviation; past `max_margin_m` the
+    /// deviation (which grows with speed) is brought back under the margin
+    /// by flying slower, down to `min_speed_scale`.
+    pub fn speed_scale(&self) -> f64 {
+        if self.max_deviation_m <= self.params.max_margin_m {
+            1.0
+        } else {
+            (self.params.max_margin_m / self.max_deviation_m).max(self.params.min_speed_scale)
         }
     }
 
@@ -282,6 +294,28 @@ impl ObstacleMap {
 }
 
 impl ObstacleMap {
+    /// Vehicle radius + clearance floor: the least clearance a planned leg
+    /// may keep.
+    pub fn floor_m(&self) -> f64 {
+        self.vehicle_radius_m + self.min_clearance_m
+    }
+
+    /// May the vehicle fly straight from `from_world` (where it is, perhaps
+    /// inside the margin) to `to_world`? The planner's rule for the robot's
+    /// own edge ([`escape_requirement`]) against every obstacle as planned
+    /// and the arena faces.
+    pub fn escape_free(&self, from_world: &Vec3, to_world: &Vec3) -> bool {
+        let (inflation, floor) = (self.inflation_m(), self.floor_m());
+        let rule = |c: f64| escape_requirement(c, inflation, floor);
+        let arena_req = rule(self.arena.clearance(from_world).max(0.0));
+        self.arena.contains(from_world, arena_req)
+            && self.arena.contains(to_world, arena_req)
+            && self.entries.values().all(|e| {
+                let c = self.planned_collider(e);
+                c.segment_distance(from_world, to_world) >= rule(c.point_distance(from_world))
+            })
+    }
+
     /// Can the vehicle descend from `p_world` straight down to `ground_z`
     /// with `extra` metres more than the inflation to every obstacle?
     pub fn column_free(&self, p_world: &Vec3, ground_z: f64, extra: f64) -> bool {
@@ -289,7 +323,7 @@ impl ObstacleMap {
         let clearance = self.inflation_m() + extra;
         self.entries
             .values()
-            .all(|e| e.planned.collider().segment_distance(p_world, &foot) > clearance)
+            .all(|e| self.planned_collider(e).segment_distance(p_world, &foot) > clearance)
     }
 
     /// The free point nearest `p_world` (on a grid of about 0.5 m over the
@@ -320,7 +354,7 @@ impl ObstacleMap {
         }
         candidates
             .sort_by(|a, b| (a - p_world).norm_squared().total_cmp(&(b - p_world).norm_squared()));
-        let colliders: Vec<_> = self.entries.values().map(|e| e.planned.collider()).collect();
+        let colliders: Vec<_> = self.entries.values().map(|e| self.planned_collider(e)).collect();
         let clear = inflation + extra;
         candidates.into_iter().find(|c| {
             let foot = Vec3::new(c.x, c.y, ground_z);

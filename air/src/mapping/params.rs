@@ -1,4 +1,5 @@
-//! Mapping parameters: the kinodynamic margin and tracked-obstacle handling.
+//! Mapping parameters: the kinodynamic margin and tracked-obstacle handling
+//! (the sweep of moving obstacles is the planner's: `planner.rrtx.sweep_horizon_s`).
 
 use serde::{Deserialize, Serialize};
 
@@ -8,13 +9,16 @@ pub struct MapParams {
     /// Kinodynamic margin on top of the vehicle radius before any deviation
     /// is measured (m).
     pub initial_margin_m: f64,
-    /// The margin never grows past this (m): in a narrow corridor a larger
-    /// one would wall the goal off.
+    /// The margin follows the largest measured deviation up to this (m): in
+    /// a narrow corridor a larger one would wall the goal off. Past it the
+    /// vehicle is slowed instead ([`ObstacleMap::speed_scale`]).
+    ///
+    /// [`ObstacleMap::speed_scale`]: super::ObstacleMap::speed_scale
     pub max_margin_m: f64,
+    /// The slow-down never goes below this fraction of the configured speed.
+    pub min_speed_scale: f64,
     /// The margin is re-sent to the planner when it grew by more than this (m).
     pub margin_step_m: f64,
-    /// Moving obstacles are swept by their speed times this (s).
-    pub moving_lookahead_s: f64,
     /// A tracked obstacle is re-sent when it moved more than this (m).
     pub move_threshold_m: f64,
     /// A tracked obstacle not seen for this long is dropped (s).
@@ -25,9 +29,9 @@ impl Default for MapParams {
     fn default() -> Self {
         MapParams {
             initial_margin_m: 0.03,
-            max_margin_m: 0.06,
+            max_margin_m: 0.1,
+            min_speed_scale: 0.3,
             margin_step_m: 0.01,
-            moving_lookahead_s: 0.5,
             move_threshold_m: 0.05,
             tracked_timeout_s: 2.0,
         }
@@ -40,7 +44,6 @@ impl MapParams {
             ("initial_margin_m", self.initial_margin_m),
             ("max_margin_m", self.max_margin_m),
             ("margin_step_m", self.margin_step_m),
-            ("moving_lookahead_s", self.moving_lookahead_s),
             ("move_threshold_m", self.move_threshold_m),
         ];
         for (name, v) in non_negative {
@@ -50,6 +53,12 @@ impl MapParams {
         }
         if self.max_margin_m < self.initial_margin_m {
             return Err("mapping.max_margin_m must be at least mapping.initial_margin_m".into());
+        }
+        if !(self.min_speed_scale > 0.0 && self.min_speed_scale <= 1.0) {
+            return Err(format!(
+                "mapping.min_speed_scale must be in (0, 1], got {}",
+                self.min_speed_scale
+            ));
         }
         if !(self.tracked_timeout_s.is_finite() && self.tracked_timeout_s > 0.0) {
             return Err(format!(

@@ -2,6 +2,8 @@
 //! margin growth from measured deviation, goal checks.
 
 use super::*;
+use crate::planner::PlannerConfig;
+use rrtqx_common::geometry::Shape;
 
 fn arena() -> Arena {
     Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] }
@@ -12,14 +14,22 @@ fn sphere(id: &str, c: [f64; 3], r: f64) -> Obstacle {
 }
 
 fn map() -> ObstacleMap {
-    ObstacleMap::new(MapParams::default(), arena(), 0.2, &[sphere("s", [5.0, 5.0, 1.0], 1.0)])
+    let planner = PlannerConfig::default();
+    ObstacleMap::new(
+        MapParams::default(),
+        arena(),
+        0.2,
+        &planner,
+        &[sphere("s", [5.0, 5.0, 1.0], 1.0)],
+    )
 }
 
 #[test]
 fn goal_checks_use_the_inflated_map() {
     let m = map();
     let infl = m.inflation_m();
-    assert!((infl - 0.23).abs() < 1e-12);
+    // radius 0.2 + floor 0.05 + initial margin 0.03
+    assert!((infl - 0.28).abs() < 1e-12);
     assert_eq!(
         m.check_point(&Vec3::new(5.0, 5.0 + 1.0 + infl - 0.01, 1.0)),
         Err(PointProblem::InObstacle("s".into()))
@@ -65,9 +75,14 @@ fn tracked_obstacles_move_sweep_and_expire() {
     let mut o = sphere("walker", [1.0, 5.0, 1.0], 0.3);
     o.velocity = [0.4, 0.0, 0.0];
     let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.0, obstacles: vec![o.clone()] }, 0.1);
-    let MapEvent::Upsert(planned) = &ev[0] else { panic!("{ev:?}") };
-    // Swept by speed × lookahead: 0.3 + 0.4 × 0.5.
-    assert_eq!(planned.shape, Shape::Sphere { radius: 0.5 });
+    assert_eq!(ev, vec![MapEvent::Upsert(o.clone())], "handed over as measured");
+    // Goals are checked against the volume it sweeps over the planner's
+    // horizon (0.4 m/s × 0.5 s ahead of it), not behind it.
+    let infl = m.inflation_m();
+    let ahead = Vec3::new(1.0 + 0.2 + 0.3 + infl - 0.01, 5.0, 1.0);
+    let behind = Vec3::new(1.0 - 0.3 - infl - 0.01, 5.0, 1.0);
+    assert_eq!(m.check_point(&ahead), Err(PointProblem::InObstacle("walker".into())));
+    assert!(m.check_point(&behind).is_ok());
     // Small motion: no event; past the threshold: one.
     o.center = [1.03, 5.0, 1.0];
     assert!(m
@@ -85,20 +100,26 @@ fn tracked_obstacles_move_sweep_and_expire() {
 }
 
 #[test]
-fn margin_grows_with_measured_deviation_and_is_capped() {
+fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     let mut m = map();
-    let (a, b) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(4.0, 0.0, 1.0));
-    assert_eq!(m.observe_deviation(&Vec3::new(2.0, 0.02, 1.0), &a, &b), None);
-    let ev = m.observe_deviation(&Vec3::new(2.0, 0.045, 1.0), &a, &b);
-    assert_eq!(ev, Some(MapEvent::SetMargin(0.045)));
-    assert!((m.inflation_m() - 0.245).abs() < 1e-12);
-    // Far off: capped at max_margin_m.
-    assert_eq!(
-        m.observe_deviation(&Vec3::new(2.0, 1.0, 1.0), &a, &b),
-        Some(MapEvent::SetMargin(MapParams::default().max_margin_m))
-    );
-    assert_eq!(m.observe_deviation(&Vec3::new(2.0, 2.0, 1.0), &a, &b), None);
-    assert!((m.max_deviation_m() - 2.0).abs() < 1e-12);
+    let max = MapParams::default().max_margin_m;
+    assert_eq!(m.observe_deviation(0.02), None, "within the initial margin");
+    assert_eq!(m.observe_deviation(0.045), Some(MapEvent::SetMargin(0.045)));
+    assert!((m.inflation_m() - 0.295).abs() < 1e-12);
+    assert_eq!(m.observe_deviation(0.05), None, "less than a step more");
+    assert_eq!(m.speed_scale(), 1.0);
+    // Up to the maximum the margin covers it, and the speed is kept ...
+    assert_eq!(m.observe_deviation(max), Some(MapEvent::SetMargin(max)));
+    assert_eq!(m.speed_scale(), 1.0);
+    // ... past it the margin stays and the vehicle flies slower, in
+    // proportion, down to the floor of the slow-down.
+    assert_eq!(m.observe_deviation(1.25 * max), None);
+    assert!((m.margin_m() - max).abs() < 1e-12);
+    assert!((m.speed_scale() - 0.8).abs() < 1e-12, "{}", m.speed_scale());
+    assert_eq!(m.observe_deviation(100.0), None);
+    assert_eq!(m.speed_scale(), MapParams::default().min_speed_scale);
+    assert_eq!(m.observe_deviation(f64::NAN), None);
+    assert!((m.max_deviation_m() - 100.0).abs() < 1e-12);
 }
 
 #[test]

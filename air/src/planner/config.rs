@@ -32,6 +32,15 @@ pub struct PlannerConfig {
     /// The robot advances its target node to the target's parent when closer
     /// than this.
     pub robot_reach: f64,
+    /// The clearance floor (m) beyond the vehicle radius: every node and
+    /// edge keeps vehicle radius + this + the kinodynamic margin, and the
+    /// robot's own escape edge (see
+    /// [`escape_requirement`](super::obstacles::escape_requirement)) never
+    /// less than vehicle radius + this.
+    pub min_clearance_m: f64,
+    /// A moving obstacle is planned against as the volume it sweeps over
+    /// this horizon (s) at its measured velocity.
+    pub sweep_horizon_s: f64,
 }
 
 impl Default for PlannerConfig {
@@ -45,6 +54,8 @@ impl Default for PlannerConfig {
             shortcut: true,
             inject_samples: 24,
             robot_reach: 0.1,
+            min_clearance_m: 0.05,
+            sweep_horizon_s: 0.5,
         }
     }
 }
@@ -79,6 +90,18 @@ impl PlannerConfig {
         }
         if !(self.robot_reach.is_finite() && self.robot_reach >= 0.0) {
             return Err(format!("robot_reach must be non-negative, got {}", self.robot_reach));
+        }
+        if !(self.min_clearance_m.is_finite() && self.min_clearance_m >= 0.0) {
+            return Err(format!(
+                "min_clearance_m must be non-negative, got {}",
+                self.min_clearance_m
+            ));
+        }
+        if !(self.sweep_horizon_s.is_finite() && self.sweep_horizon_s >= 0.0) {
+            return Err(format!(
+                "sweep_horizon_s must be non-negative, got {}",
+                self.sweep_horizon_s
+            ));
         }
         Ok(())
     }

@@ -111,8 +111,8 @@ impl Rrtx {
     /// Nodes whose edges may pass within `inflation` of `e` into `region`.
     fn region_around(&mut self, e: &Entry, inflation: f64) -> Vec<u32> {
         let mut region = std::mem::take(&mut self.region);
-        let radius = e.bounding_radius() + inflation + 0.5 * self.max_edge + 1e-9;
-        self.within(&e.center_world, radius, &mut region);
+        let radius = e.bounding_radius + inflation + 0.5 * self.max_edge + 1e-9;
+        self.within(&e.bounding_center_world, radius, &mut region);
         region.sort_unstable();
         region
     }
@@ -233,8 +233,8 @@ impl Rrtx {
     fn inject_samples(&mut self, e: &Entry, inflation: f64) {
         let a = *self.obstacles.arena();
         let m = self.inflation();
-        let lo = e.center_world - e.half_extents - Vec3::repeat(inflation);
-        let hi = e.center_world + e.half_extents + Vec3::repeat(inflation);
+        let lo = e.lo_world - Vec3::repeat(inflation);
+        let hi = e.hi_world + Vec3::repeat(inflation);
         for _ in 0..self.cfg.inject_samples {
             let mut p = Vec3::zeros();
             for i in 0..3 {

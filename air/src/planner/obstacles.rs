@@ -4,7 +4,9 @@
 //! radius + kinodynamic margin) from every obstacle and from every arena face.
 //!
 //! The BVH holds the obstacles' own AABBs; queries loosen the query box by
-//! the inflation, so changing the margin never rebuilds it.
+//! the inflation, so changing the margin never rebuilds it. A moving
+//! obstacle is planned against as the volume it sweeps over the planner's
+//! horizon at its measured velocity.
 
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Vector;
@@ -16,26 +18,32 @@ use std::collections::HashMap;
 #[derive(Clone)]
 pub struct Entry {
     pub obstacle: Obstacle,
+    /// Exact, and swept when the obstacle moves.
     pub collider: Collider,
-    pub center_world: Vec3,
-    pub half_extents: Vec3,
+    /// The bounding box of the (swept) volume.
+    pub lo_world: Vec3,
+    pub hi_world: Vec3,
+    /// A sphere around the (swept) volume.
+    pub bounding_center_world: Vec3,
+    pub bounding_radius: f64,
 }
 
 impl Entry {
-    fn new(obstacle: Obstacle) -> Self {
+    fn new(obstacle: Obstacle, sweep_horizon_s: f64) -> Self {
+        let collider = obstacle.swept_collider(sweep_horizon_s);
+        let (c, s) = (obstacle.center_world(), collider.sweep_world);
+        let h = obstacle.shape.half_extents();
         Entry {
-            collider: obstacle.collider(),
-            center_world: obstacle.center_world(),
-            half_extents: obstacle.shape.half_extents(),
+            lo_world: (c - h).inf(&(c + s - h)),
+            hi_world: (c + h).sup(&(c + s + h)),
+            bounding_center_world: c + 0.5 * s,
+            bounding_radius: obstacle.shape.bounding_radius() + 0.5 * s.norm(),
+            collider,
             obstacle,
         }
     }
-    /// Radius of the bounding sphere around the centre.
-    pub fn bounding_radius(&self) -> f64 {
-        self.obstacle.shape.bounding_radius()
-    }
     fn aabb(&self) -> Aabb {
-        to_aabb(&(self.center_world - self.half_extents), &(self.center_world + self.half_extents))
+        to_aabb(&self.lo_world, &self.hi_world)
     }
 }
 
@@ -50,6 +58,7 @@ fn to_aabb(min_world: &Vec3, max_world: &Vec3) -> Aabb {
 /// Obstacles, broad phase and exact clearance tests.
 pub struct ObstacleStore {
     arena: Arena,
+    sweep_horizon_s: f64,
     slots: Vec<Option<Entry>>,
     free_slots: Vec<u32>,
     by_id: HashMap<String, u32>,
@@ -57,9 +66,11 @@ pub struct ObstacleStore {
 }
 
 impl ObstacleStore {
-    pub fn new(arena: Arena) -> Self {
+    /// An empty store; moving obstacles are swept over `sweep_horizon_s`.
+    pub fn new(arena: Arena, sweep_horizon_s: f64) -> Self {
         ObstacleStore {
             arena,
+            sweep_horizon_s,
             slots: Vec::new(),
             free_slots: Vec::new(),
             by_id: HashMap::new(),
@@ -68,11 +79,11 @@ impl ObstacleStore {
     }
 
     /// Build from a list at once (binned BVH build).
-    pub fn with_obstacles(arena: Arena, obstacles: &[Obstacle]) -> Self {
-        let mut s = Self::new(arena);
+    pub fn with_obstacles(arena: Arena, sweep_horizon_s: f64, obstacles: &[Obstacle]) -> Self {
+        let mut s = Self::new(arena, sweep_horizon_s);
         for o in obstacles {
             s.by_id.insert(o.id.clone(), s.slots.len() as u32);
-            s.slots.push(Some(Entry::new(o.clone())));
+            s.slots.push(Some(Entry::new(o.clone(), sweep_horizon_s)));
         }
         let leaves: Vec<Aabb> = s.slots.iter().flatten().map(Entry::aabb).collect();
         s.bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &leaves);
@@ -101,7 +112,7 @@ impl ObstacleStore {
 
     /// Insert (the id must be new); returns its slot.
     pub fn insert(&mut self, obstacle: Obstacle) -> u32 {
-        let entry = Entry::new(obstacle);
+        let entry = Entry::new(obstacle, self.sweep_horizon_s);
         let aabb = entry.aabb();
         let slot = match self.free_slots.pop() {
             Some(s) => {
@@ -158,12 +169,18 @@ impl ObstacleStore {
 
     /// Is leaving `from_world` — which may already be inside the inflated
     /// map — along the segment to `to_world` free? Each obstacle (and the
-    /// arena) is held to the full `inflation`, except one `from_world` is
-    /// already closer to than that: it is held to 90 % of that clearance. So
-    /// a vehicle that deviated into the margin may fly out, but never closer
-    /// to what it is near, and never into the margin of anything else.
-    pub fn escape_free(&self, from_world: &Vec3, to_world: &Vec3, inflation: f64) -> bool {
-        let rule = |c: f64| if c < inflation { 0.9 * c } else { inflation };
+    /// arena) is held to [`escape_requirement`] of the clearance
+    /// `from_world` has from it: the full `inflation` when it has that,
+    /// never less than `floor` when it has that, and never closer than now
+    /// when it is already inside the floor.
+    pub fn escape_free(
+        &self,
+        from_world: &Vec3,
+        to_world: &Vec3,
+        inflation: f64,
+        floor: f64,
+    ) -> bool {
+        let rule = |c: f64| escape_requirement(c, inflation, floor);
         let arena_req = rule(self.arena.clearance(from_world).max(0.0));
         self.segment_clear(from_world, to_world, inflation, arena_req, |e| {
             rule(e.collider.point_distance(from_world))
@@ -193,11 +210,29 @@ impl ObstacleStore {
     }
 }
 
+/// The clearance the robot's own edge must keep from something it is now
+/// `clearance` from: a vehicle that deviated into the kinodynamic margin
+/// (or that an obstacle moved towards) may fly out of it.
+///
+/// - `clearance ≥ inflation`: the full inflation, as every other edge;
+/// - `floor ≤ clearance < inflation`: 90 % of the present clearance (it may
+///   not cut closer in), but never less than `floor`;
+/// - `clearance < floor` (only a deviation or a moving obstacle gets it
+///   there): never closer than now, less a micrometre. The distance to a
+///   convex obstacle along a segment is convex, so such an edge leads away.
+pub fn escape_requirement(clearance: f64, inflation: f64, floor: f64) -> f64 {
+    if clearance >= inflation {
+        inflation
+    } else {
+        (0.9 * clearance).max(floor.min(clearance - 1e-6)).max(0.0)
+    }
+}
+
 /// Does the segment pass within `inflation` of this obstacle (exact)?
 pub fn segment_hits(e: &Entry, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
     // Cheap reject on the AABB loosened by the inflation.
-    let lo = e.center_world - e.half_extents - Vec3::repeat(inflation);
-    let hi = e.center_world + e.half_extents + Vec3::repeat(inflation);
+    let lo = e.lo_world - Vec3::repeat(inflation);
+    let hi = e.hi_world + Vec3::repeat(inflation);
     for i in 0..3 {
         if a_world[i].max(b_world[i]) < lo[i] || a_world[i].min(b_world[i]) > hi[i] {
             return false;
@@ -214,7 +249,7 @@ mod tests {
     #[test]
     fn segment_and_point_checks_respect_inflation() {
         let arena = Arena { min: [0.0; 3], max: [10.0; 3] };
-        let mut s = ObstacleStore::new(arena);
+        let mut s = ObstacleStore::new(arena, 0.5);
         s.insert(Obstacle::new("s", Shape::Sphere { radius: 1.0 }, Vec3::new(5.0, 5.0, 5.0)));
         let a = Vec3::new(1.0, 6.4, 5.0);
         let b = Vec3::new(9.0, 6.4, 5.0);
@@ -229,6 +264,62 @@ mod tests {
 }
 
 #[cfg(test)]
+mod escape_tests {
+    use super::*;
+    use rrtqx_common::geometry::Shape;
+
+    /// A unit sphere at the origin, inflation 0.35 (radius 0.2, floor 0.05,
+    /// margin 0.1), floor 0.25; the robot starts `c` from its surface on the
+    /// -y side and flies past it to +x, the segment's closest approach being
+    /// `pass` from the surface.
+    fn escape(c: f64, pass: f64) -> bool {
+        let arena = Arena { min: [-10.0; 3], max: [10.0; 3] };
+        let mut s = ObstacleStore::new(arena, 0.5);
+        s.insert(Obstacle::new("s", Shape::Sphere { radius: 1.0 }, Vec3::zeros()));
+        // From (0, -(1 + c)), a line at distance 1 + pass from the centre.
+        let from = Vec3::new(0.0, -(1.0 + c), 0.0);
+        let r0 = 1.0 + c;
+        let rp = 1.0 + pass;
+        // The line's foot F is rp from the centre at the angle θ from the
+        // start's direction; the segment runs to F and as far again.
+        let theta = (rp / r0).acos();
+        let dir = Vec3::new(theta.cos(), theta.sin(), 0.0);
+        let to = from + dir * (2.0 * (r0 * r0 - rp * rp).sqrt());
+        s.escape_free(&from, &to, 0.35, 0.25)
+    }
+
+    #[test]
+    fn the_robot_edge_keeps_ninety_percent_but_never_less_than_the_floor() {
+        // Outside the inflation: the full inflation.
+        assert!(escape(0.5, 0.36));
+        assert!(!escape(0.5, 0.34));
+        // Inside the margin at 0.3: 90 % is 0.27.
+        assert!(escape(0.3, 0.275));
+        assert!(!escape(0.3, 0.265));
+        // At 0.26, 90 % would be 0.234: the floor 0.25 holds instead.
+        assert!(escape(0.26, 0.255));
+        assert!(!escape(0.26, 0.24), "the floor must hold where 90 % is below it");
+        // Already inside the floor (deviated): never closer than now.
+        assert!(!escape(0.2, 0.19));
+        assert!(escape(0.2, 0.2 - 1e-7));
+    }
+
+    #[test]
+    fn the_requirement_is_continuous_and_bounded() {
+        let (inflation, floor) = (0.35, 0.25);
+        let mut last = 0.0;
+        for i in 0..=400 {
+            let c = i as f64 * 0.001;
+            let r = escape_requirement(c, inflation, floor);
+            assert!(r <= c.max(0.0) + 1e-12 || c >= inflation, "{c}: {r}");
+            assert!(r >= c.min(floor) - 1e-6, "{c}: {r} below the floor");
+            assert!(r >= last - 1e-6, "{c}: {r} not monotone");
+            last = r;
+        }
+    }
+}
+
+#[cfg(test)]
 mod bvh_tests {
     use super::*;
     use rrtqx_common::geometry::Shape;
@@ -238,7 +329,7 @@ mod bvh_tests {
         let arena = Arena { min: [0.0; 3], max: [8.0, 6.0, 3.0] };
         let s0 = Obstacle::new("o0", Shape::Sphere { radius: 1.16 }, Vec3::new(6.1, 4.8, 1.0));
         let s1 = Obstacle::new("o1", Shape::Sphere { radius: 0.2 }, Vec3::new(1.5, 0.5, 0.3));
-        let mut s = ObstacleStore::with_obstacles(arena, &[s0.clone(), s1]);
+        let mut s = ObstacleStore::with_obstacles(arena, 0.5, &[s0.clone(), s1]);
         s.remove("o0");
         let mut m = s0.clone();
         m.center = [1.5, 2.07, 0.3];

@@ -41,13 +41,13 @@ impl Rrtx {
     /// Is the straight flight from the robot to `p_world` free? The robot's
     /// own edge is checked with [`ObstacleStore::escape_free`]: when the
     /// vehicle is already inside the kinodynamic margin (it deviated, or the
-    /// margin just grew) it may fly out — never closer to what it is near —
-    /// instead of holding "no path" for ever. Every other edge keeps the full
-    /// inflation.
+    /// margin just grew) it may fly out — never closer to what it is near,
+    /// never below the clearance floor — instead of holding "no path" for
+    /// ever. Every other edge keeps the full inflation.
     ///
     /// [`ObstacleStore::escape_free`]: super::obstacles::ObstacleStore::escape_free
     pub fn is_robot_edge_free(&self, p_world: &Vec3) -> bool {
-        self.obstacles.escape_free(&self.robot_world, p_world, self.inflation())
+        self.obstacles.escape_free(&self.robot_world, p_world, self.inflation(), self.floor())
     }
 
     /// The robot's position as last reported.

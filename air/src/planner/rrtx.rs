@@ -86,9 +86,11 @@ fn inflated_volume(shape: &Shape, inflation: f64) -> f64 {
 
 impl Rrtx {
     /// A planner from `start_world` to `goal_world` in `arena` among
-    /// `obstacles`, for a vehicle of `vehicle_radius` (kinodynamic margin 0;
-    /// see [`set_margin`](Self::set_margin)). Same `seed` and same calls →
-    /// same tree.
+    /// `obstacles`, for a vehicle of `vehicle_radius` (the clearance floor of
+    /// `config` on top, kinodynamic margin 0: see
+    /// [`set_margin`](Self::set_margin)). Start and goal are refused only
+    /// when the vehicle there would touch something. Same `seed` and same
+    /// calls → same tree.
     pub fn new(
         config: PlannerConfig,
         arena: Arena,
@@ -110,7 +112,7 @@ impl Rrtx {
                 return Err(PlanError::DuplicateObstacle(o.id.clone()));
             }
         }
-        let store = ObstacleStore::with_obstacles(arena, obstacles);
+        let store = ObstacleStore::with_obstacles(arena, config.sweep_horizon_s, obstacles);
         let inflation = vehicle_radius;
         for (what, p) in [("start", start_world), ("goal", goal_world)] {
             if !store.in_arena(&p, inflation) {
@@ -169,10 +171,16 @@ impl Rrtx {
         Ok(planner)
     }
 
-    /// Vehicle radius + kinodynamic margin: the clearance every node and edge
-    /// keeps from obstacles and arena faces.
+    /// Vehicle radius + clearance floor + kinodynamic margin: the clearance
+    /// every node and edge keeps from obstacles and arena faces.
     pub fn inflation(&self) -> f64 {
-        self.vehicle_radius + self.margin
+        self.floor() + self.margin
+    }
+
+    /// Vehicle radius + clearance floor: the least clearance of any planned
+    /// edge, the robot's own escape edge included.
+    pub fn floor(&self) -> f64 {
+        self.vehicle_radius + self.cfg.min_clearance_m
     }
 
     pub fn config(&self) -> &PlannerConfig {

@@ -41,19 +41,25 @@ pub fn brute_segment_free(
     brute_clear(arena, obstacles, a, b, |_| inflation, |_| inflation)
 }
 
-/// The escape rule for the robot's own edge from `a`: every obstacle and the
-/// arena are held to `inflation`, except one `a` is already closer to than
-/// that, which is held to 90 % of that clearance.
-pub fn brute_escape_free(
+/// The clearance floor beyond the vehicle radius that no planned edge may
+/// break (the documented default of `planner.rrtx.min_clearance_m`), stated
+/// here on its own rather than read from the planner.
+pub const MIN_CLEARANCE_M: f64 = 0.05;
+
+/// The safety rule for the robot's own edge from `a`, which may start inside
+/// the margin (the vehicle deviated, or something moved towards it): it
+/// never comes closer than `floor` to anything, and from a start already
+/// closer than that, never closer than it starts (1e-5 m tolerance).
+pub fn brute_robot_edge_safe(
     arena: &Arena,
     obstacles: &[Obstacle],
     a: &Vec3,
     b: &Vec3,
-    inflation: f64,
+    floor: f64,
 ) -> bool {
-    let rule = |c: f64| if c < inflation { 0.9 * c } else { inflation };
-    let arena_req = rule(arena.clearance(a).max(0.0));
-    brute_clear(arena, obstacles, a, b, |_| arena_req, |o| rule(distance(o, a)))
+    let least = |c: f64| c.min(floor) - 1e-5;
+    let arena_req = least(arena.clearance(a));
+    brute_clear(arena, obstacles, a, b, |_| arena_req, |o| least(distance(o, a)))
 }
 
 /// Dense sampling of the segment against per-face and per-obstacle
@@ -76,10 +82,13 @@ fn brute_clear(
     })
 }
 
-/// Check the whole path with the brute-force checker: the robot's edge by
-/// the escape rule, every other edge clear of the inflated map.
+/// Check the whole path of a planner for a vehicle of `radius` with the
+/// brute-force checker: the robot's edge by [`brute_robot_edge_safe`], every
+/// other edge clear of the planner's inflated map and never closer than
+/// `radius` + [`MIN_CLEARANCE_M`].
 pub fn check_path(
     planner: &Rrtx,
+    radius: f64,
     arena: &Arena,
     obstacles: &[Obstacle],
     goal: &Vec3,
@@ -95,13 +104,13 @@ pub fn check_path(
     if (w[w.len() - 1] - goal).norm() > 1e-9 {
         return Err("path does not end at the goal".into());
     }
-    // The robot's own edge may start inside the margin (it deviated, or an
-    // obstacle moved onto it): it is held to the escape rule.
-    if !brute_escape_free(arena, obstacles, &w[0], &w[1], planner.inflation()) {
-        return Err(format!("escape edge {:?} -> {:?} cuts closer in", w[0], w[1]));
+    let floor = radius + MIN_CLEARANCE_M;
+    if !brute_robot_edge_safe(arena, obstacles, &w[0], &w[1], floor) {
+        return Err(format!("robot edge {:?} -> {:?} breaks the clearance floor", w[0], w[1]));
     }
+    let inflation = planner.inflation().max(floor);
     for s in w[1..].windows(2) {
-        if !brute_segment_free(arena, obstacles, &s[0], &s[1], planner.inflation()) {
+        if !brute_segment_free(arena, obstacles, &s[0], &s[1], inflation) {
             return Err(format!("segment {:?} -> {:?} collides", s[0], s[1]));
         }
     }

@@ -163,6 +163,7 @@ impl World {
             config.mapping.clone(),
             scenario.arena(),
             scenario.vehicle_radius(),
+            &config.planner.rrtx,
             &scenario.obstacles,
         );
         let lp = &config.control.learning;
@@ -199,9 +200,7 @@ impl World {
             let [w, x, y, z] = sp.q_world_from_body;
             let _ = self.sim.apply_setpoint(Quaternion::new(w, x, y, z), sp.thrust);
         }
-        if let Some((p, a, b)) = tick.flown_edge {
-            let _ = self.map.observe_deviation(&p, &a, &b);
-        }
+        let _ = self.core.follow_deviation(&tick, &mut self.map);
         if let Some(c) = tick.command {
             let c = match c {
                 MsgCommand::Arm => VehicleCommand::Arm,
