@@ -47,3 +47,34 @@ fn a_path_returns_once_a_crossing_sphere_has_passed_the_robot() {
         }
     }
 }
+
+/// A tracked obstacle moving all the time once the tree is full (no growth
+/// uses the injected samples): what is queued for the freed regions stays
+/// bounded, and the tree keeps a valid path.
+#[test]
+fn injected_samples_stay_bounded_past_max_nodes() {
+    let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
+    let lab = Scenario::load(&lab).expect("lab scenario");
+    let (arena, radius) = (lab.arena(), lab.vehicle_radius());
+    let (robot, goal) = (Vec3::new(2.0, 0.6, 0.95), Vec3::new(3.9, 4.5, 0.95));
+    let cfg = PlannerConfig::default();
+    let cap = rrtqx_air::planner::MAX_PENDING_EVENTS * cfg.inject_samples;
+    let mut rrtx = Rrtx::new(cfg, arena, &lab.obstacles, radius, robot, goal, 3).unwrap();
+    rrtx.step(UntilNodes { nodes: 5_000, max_iterations: 1_000_000 });
+    let ball = |x: f64| Obstacle {
+        id: "walker".into(),
+        shape: Shape::Sphere { radius: 0.1 },
+        center: [x, 4.4, 0.5],
+        velocity: [0.1, 0.0, 0.0],
+    };
+    rrtx.add_obstacle(ball(0.0)).unwrap();
+    let mut most = 0;
+    for i in 1..400 {
+        rrtx.add_obstacle(ball(0.01 * i as f64)).unwrap();
+        most = most.max(rrtx.pending_samples());
+    }
+    assert!(most >= cap / 2, "the moves did inject samples: {most}");
+    assert!(most <= cap, "{most} pending samples, cap {cap}");
+    rrtx.settle();
+    assert!(rrtx.has_path());
+}

@@ -10,7 +10,16 @@ use super::obstacles::{segment_hits, Entry};
 use super::rrtx::Rrtx;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 
+/// Injected samples are kept for at most this many freed regions.
+pub const MAX_PENDING_EVENTS: usize = 16;
+
 impl Rrtx {
+    /// Injected samples not yet used (at most
+    /// [`MAX_PENDING_EVENTS`] × `inject_samples`).
+    pub fn pending_samples(&self) -> usize {
+        self.pending.len()
+    }
+
     /// Add an obstacle, or replace the one with the same id (upsert), and
     /// repair the tree.
     pub fn add_obstacle(&mut self, obstacle: Obstacle) -> Result<(), PlanError> {
@@ -247,6 +256,14 @@ impl Rrtx {
                 };
             }
             self.pending.push_back(p);
+        }
+        // Injected samples are used before random ones, but only while the
+        // tree grows: past max_nodes a tracked obstacle moving all the time
+        // would queue them for ever. Keep the newest (the freed region the
+        // vehicle is nearest to in time).
+        let cap = MAX_PENDING_EVENTS * self.cfg.inject_samples;
+        while self.pending.len() > cap {
+            self.pending.pop_front();
         }
     }
 

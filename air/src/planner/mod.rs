@@ -24,5 +24,6 @@ pub mod rrtx;
 
 pub use config::{Budget, Iterations, PlannerConfig, StepProgress, StepReport, UntilNodes};
 pub use error::PlanError;
+pub use events::MAX_PENDING_EVENTS;
 pub use path::{polyline_length, NodeInfo, PlannedPath};
 pub use rrtx::Rrtx;
