@@ -587,6 +587,36 @@ mod tests {
         assert_eq!(core.take_replan_from(), None);
     }
 
+    /// The margin follows how far the vehicle is off the edge it flies, not
+    /// how near the last waypoint counted as reached; a deviation past the
+    /// largest margin slows the tracker.
+    #[test]
+    fn the_deviation_is_measured_past_the_waypoint_tolerance_and_slows_past_the_margin() {
+        let (mut core, mut map) = core_and_map();
+        loiter_above_the_floor(&mut core, &map);
+        let (w0, w1, goal) =
+            (Vec3::new(0.0, 0.0, 3.0), Vec3::new(2.0, 0.0, 3.0), Vec3::new(2.0, 2.0, 3.0));
+        assert_eq!(core.commit_goto(goal, Ok((vec![w0, w1, goal], 4.0))), NavReply::Accepted);
+        let deviation = |core: &mut FlightCore, seq: u64, p: [f64; 3]| core.on_state(&at(seq, p));
+        // At the path's start: the edge w0 → w1, the vehicle on its start.
+        assert_eq!(deviation(&mut core, 2, w0.into()).deviation_m, None);
+        let t = deviation(&mut core, 3, [1.0, 0.05, 3.0]);
+        assert!((t.deviation_m.unwrap() - 0.05).abs() < 1e-12, "{t:?}");
+        assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.05)));
+        // w1 reached 0.09 m short of it: the next edge starts at w1, and the
+        // 0.09 m are the reach tolerance, not a deviation.
+        let t = deviation(&mut core, 4, [1.91, 0.0, 3.0]);
+        assert_eq!(core.navigator().path().map(|(_, i)| i), Some(2));
+        assert_eq!(t.deviation_m, None);
+        // Far off the edge: the margin stops at its maximum and the vehicle
+        // slows in proportion.
+        let t = deviation(&mut core, 5, [2.2, 1.0, 3.0]);
+        assert!((t.deviation_m.unwrap() - 0.2).abs() < 1e-12, "{t:?}");
+        let max = MapParams::default().max_margin_m;
+        assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(max)));
+        assert!((core.tracker().speed_scale() - max / 0.2).abs() < 1e-12);
+    }
+
     #[test]
     fn land_with_a_blocked_column_flies_to_the_nearest_free_one_first() {
         // A floor at 2 m over x in [-1, 3]: open beyond x = 3 and below it.

@@ -262,7 +262,7 @@ fn plan_command_reports_bad_input_with_exit_code_2() {
 /// The lab's winding corridor: a first path must exist as soon as the tree
 /// reaches the robot, not when a node happens to land in the robot's
 /// shrinking ball (seeds 0–11 took 1 200 to over 3 000 iterations that way,
-/// 500–1 300 with the robot targeting, 605–2 205 (median 1 150) once the
+/// 500–1 300 with the robot targeting, 605–2 205 (median 1 168) once the
 /// clearance floor narrowed the corridor's free space from 0.4 to 0.3 m).
 /// Iterations, not time: deterministic.
 #[test]

@@ -180,6 +180,11 @@ impl Tracker {
         }
     }
 
+    /// The fraction of the configured speed flown at.
+    pub fn speed_scale(&self) -> f64 {
+        self.speed_scale
+    }
+
     /// A new waypoint (zero reference velocity): start a new horizon at
     /// `t_now`. The learned weights carry over (Algorithm 1 restarts only the
     /// horizon clock t_k: the problem in x̄ is the same at every waypoint).
@@ -429,35 +434,61 @@ mod tests {
     /// Flown on a point mass (v̇ = f_des − g), a vehicle starting 0.3 m off
     /// a 10 m edge comes back onto it with the edge's start given, and
     /// heads straight for the waypoint (0.15 m off at mid-edge) without.
+    /// A tracker without learning, flying to (10, 0, 1) from the edge's
+    /// start (0, 0, 1) when `line`, with the speed `scale`.
+    fn point_mass_tracker(line: bool, scale: f64) -> Tracker {
+        let mut params = TrackerParams::default();
+        params.learning.alpha_c = 0.0;
+        params.learning.alpha_a = 0.0;
+        let mut tr = Tracker::new(params).unwrap();
+        tr.set_reference(Vec3::new(10.0, 0.0, 1.0), 0.0);
+        tr.set_line_from(line.then_some(Vec3::new(0.0, 0.0, 1.0)));
+        tr.set_speed_scale(scale);
+        tr
+    }
+
+    /// Fly a point mass (v̇ = f_des − g) from `p` at rest to mid-edge
+    /// (x = 5 m): its position and velocity there.
+    fn fly_to_mid_edge(tr: &mut Tracker, mut p: Vec3) -> (Vec3, Vec3) {
+        let mut v = Vec3::zeros();
+        let dt = 0.008;
+        for i in 0..20_000 {
+            let q = UnitQuaternion::identity();
+            let (_, st) = tr.update(
+                i as f64 * dt,
+                &StateEstimate { p_world: p, v_world: v, q_world_from_body: q },
+            );
+            v += (st.f_des_world - Vec3::z() * 9.81) * dt;
+            p += v * dt;
+            if p.x >= 5.0 {
+                return (p, v);
+            }
+        }
+        panic!("never reached mid-edge: {p}");
+    }
+
     #[test]
     fn the_edge_pulls_a_vehicle_back_onto_its_line() {
         let fly = |line: bool| {
-            let mut params = TrackerParams::default();
-            params.learning.alpha_c = 0.0;
-            params.learning.alpha_a = 0.0;
-            let mut tr = Tracker::new(params).unwrap();
-            let (a, b) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(10.0, 0.0, 1.0));
-            tr.set_reference(b, 0.0);
-            tr.set_line_from(line.then_some(a));
-            let (mut p, mut v) = (Vec3::new(0.0, 0.3, 1.0), Vec3::zeros());
-            let dt = 0.008;
-            for i in 0..5000 {
-                let q = UnitQuaternion::identity();
-                let (_, st) = tr.update(
-                    i as f64 * dt,
-                    &StateEstimate { p_world: p, v_world: v, q_world_from_body: q },
-                );
-                v += (st.f_des_world - Vec3::z() * 9.81) * dt;
-                p += v * dt;
-                if p.x >= 5.0 {
-                    return p.y.abs();
-                }
-            }
-            panic!("never reached mid-edge: {p}");
+            let mut tr = point_mass_tracker(line, 1.0);
+            fly_to_mid_edge(&mut tr, Vec3::new(0.0, 0.3, 1.0)).0.y.abs()
         };
         let (with, without) = (fly(true), fly(false));
         assert!(with < 0.03, "with the edge: {with} m off at mid-edge");
         assert!(without > 0.1, "without: {without} m");
+    }
+
+    /// The speed scale slows the flight along an edge: on the point mass,
+    /// the cruise speed over a 10 m edge at half scale is about half.
+    #[test]
+    fn the_speed_scale_slows_the_cruise() {
+        let cruise = |scale: f64| {
+            let mut tr = point_mass_tracker(true, scale);
+            fly_to_mid_edge(&mut tr, Vec3::new(0.0, 0.0, 1.0)).1.norm()
+        };
+        let (full, half) = (cruise(1.0), cruise(0.5));
+        assert!(full > 0.3, "{full} m/s");
+        assert!((half / full - 0.5).abs() < 0.1, "half scale: {half} vs {full} m/s");
     }
 
     /// Algorithm 1: a new waypoint restarts the horizon clock only; the

@@ -17,9 +17,8 @@ use rrtqx_air::mapping::{MapEvent, ObstacleMap};
 use rrtqx_air::planner::{PlannedPath, Rrtx, StepProgress};
 use rrtqx_air::replan::{decide, Switch};
 use rrtqx_air::tree_view::TreeView;
-use rrtqx_common::geometry::{Obstacle, Vec3};
+use rrtqx_common::geometry::Vec3;
 use rrtqx_common::msg::TreeUpdate;
-use std::collections::BTreeMap;
 use std::sync::mpsc::SyncSender;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -85,8 +84,6 @@ pub enum Pacing {
 struct Tree {
     rrtx: Rrtx,
     goal: Vec3,
-    /// What the tree holds, by id (to turn upserts into move or replace).
-    obstacles: BTreeMap<String, Obstacle>,
     /// The path the navigator flies (last reported), robot first.
     flown: Option<Vec<Vec3>>,
     /// Since a map event (vehicle clock), with the compute spent on it.
@@ -303,8 +300,7 @@ impl<S: PlannerSink> PlannerWork<S> {
             Some(path) => {
                 let answer = Ok((path.waypoints.clone(), path.cost));
                 let flown = Some(path.waypoints.clone());
-                let obstacles = obstacles.into_iter().map(|o| (o.id.clone(), o)).collect();
-                (Some(Tree { rrtx, goal, obstacles, flown, dirty: None }), answer)
+                (Some(Tree { rrtx, goal, flown, dirty: None }), answer)
             }
             None => (None, Err(format!("no path within {budget}"))),
         }
@@ -351,23 +347,17 @@ fn apply(t: &mut Tree, ev: MapEvent) {
         MapEvent::Upsert(o) => {
             // A new obstacle, or one moved, re-shaped or with a new velocity:
             // one repair either way (add_obstacle replaces by id).
-            add(t, &o);
-            t.obstacles.insert(o.id.clone(), o);
+            if let Err(e) = t.rrtx.add_obstacle(o.clone()) {
+                tracing::warn!(id = %o.id, error = %e, "obstacle refused by the planner");
+            }
         }
         MapEvent::Remove(id) => {
             t.rrtx.remove_obstacle(&id);
-            t.obstacles.remove(&id);
         }
         MapEvent::SetMargin(m) => {
             if let Err(e) = t.rrtx.set_margin(m) {
                 tracing::warn!(error = %e, "kinodynamic margin refused by the planner");
             }
         }
-    }
-}
-
-fn add(t: &mut Tree, o: &Obstacle) {
-    if let Err(e) = t.rrtx.add_obstacle(o.clone()) {
-        tracing::warn!(id = %o.id, error = %e, "obstacle refused by the planner");
     }
 }
