@@ -361,3 +361,57 @@ fn apply(t: &mut Tree, ev: MapEvent) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rrtqx_air::planner::PlannerConfig;
+    use rrtqx_common::geometry::Arena;
+
+    /// What the work handed over: (first path?, waypoints).
+    type Handed = Arc<Mutex<Vec<(bool, Option<Vec<Vec3>>)>>>;
+
+    struct Recorder(Handed);
+
+    impl PlannerSink for Recorder {
+        fn path_changed(&self, c: PathChange<'_>) {
+            self.0.lock().unwrap().push((false, c.path.map(|p| p.waypoints.clone())));
+        }
+        fn first_path(&self, c: PathChange<'_>) {
+            self.0.lock().unwrap().push((true, c.path.map(|p| p.waypoints.clone())));
+        }
+        fn tree(&self, _: TreeUpdate) {}
+    }
+
+    /// A new goal's path goes to the viewers; after "replan from here" the
+    /// path handed over starts where the vehicle is.
+    #[test]
+    fn a_replan_from_a_point_hands_over_the_path_from_there() {
+        let arena = Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] };
+        let map = ObstacleMap::new(Default::default(), arena, 0.2, &PlannerConfig::default(), &[]);
+        let handed: Handed = Arc::default();
+        let mut work = PlannerWork::new(
+            PlannerParams::default(),
+            Pacing::Counted,
+            2.0,
+            Arc::new(Mutex::new(map)),
+            Recorder(handed.clone()),
+        );
+        let (start, goal) = (Vec3::new(1.0, 1.0, 1.0), Vec3::new(9.0, 9.0, 1.0));
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        work.handle(PlannerMsg::NewGoal { start, goal, reply: tx }, 0.0);
+        let (first, _) = rx.recv().unwrap().expect("a first path");
+        assert_eq!(first[0], start);
+        assert_eq!(handed.lock().unwrap().clone(), vec![(true, Some(first))]);
+        let here = Vec3::new(1.0, 5.0, 1.5);
+        work.handle(PlannerMsg::ReplanFrom(here), 0.1);
+        for i in 0..50 {
+            work.work(0.1 + 0.01 * i as f64, Instant::now());
+        }
+        let handed = handed.lock().unwrap();
+        let (is_first, path) = handed.last().expect("a path after the replan");
+        let path = path.as_ref().expect("a path, not 'blocked'");
+        assert!(!is_first && handed.len() == 2, "{handed:?}");
+        assert_eq!((path[0], *path.last().unwrap()), (here, goal), "{path:?}");
+    }
+}
