@@ -139,6 +139,15 @@ pub fn config(args: &LinkArgs) -> Result<zenoh::Config, LinkError> {
     }
     if !args.connect.is_empty() {
         set(&mut config, "connect/endpoints", &json_list(&args.connect))?;
+        // A peer that is not up yet (or came back) is tried again within
+        // 0.1 s, then at most 1 s apart (Zenoh's default: 1 s, then 4 s).
+        set(&mut config, "connect/retry", "{period_init_ms: 100, period_max_ms: 1000}")?;
+        if args.listen.is_empty() && args.zenoh_config.is_none() {
+            // Only connecting: listen nowhere. Zenoh's peer default is
+            // port 0 on every interface, which gossip then tells the other
+            // peers, who connect back over a non-loopback address.
+            set(&mut config, "listen/endpoints", "[]")?;
+        }
     }
     if !args.listen.is_empty() || !args.connect.is_empty() {
         set(&mut config, "scouting/multicast/enabled", "false")?;
@@ -357,6 +366,14 @@ impl Link {
         Err(no_reply())
     }
 
+    /// How many peers this session is connected to right now. Connections
+    /// to endpoints that were not listening yet at [`Link::open`] are
+    /// retried in the background (1 s, then 2 s, then every 4 s), so a
+    /// process that must hear every peer from the start waits on this.
+    pub fn connected_peers(&self) -> usize {
+        self.session.info().peers_zid().wait().count()
+    }
+
     /// Declare this process alive as `role` for this vehicle.
     pub fn declare_alive(&self, role: Role) -> Result<Alive, LinkError> {
         let token =
@@ -413,6 +430,18 @@ mod tests {
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
         assert!(c.get_json("listen/endpoints").unwrap().contains("127.0.0.1:17447"));
         assert!(c.get_json("connect/endpoints").unwrap().contains("127.0.0.1:17448"));
+    }
+
+    #[test]
+    fn a_session_that_only_connects_listens_nowhere() {
+        let args = LinkArgs {
+            connect: vec![loopback(17448)],
+            vehicle_id: "uav1".into(),
+            ..Default::default()
+        };
+        let c = config(&args).unwrap();
+        assert_eq!(c.get_json("listen/endpoints").unwrap(), "[]");
+        assert!(c.get_json("connect/retry").unwrap().contains("\"period_init_ms\":100"));
     }
 
     #[test]

@@ -131,7 +131,11 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         if stop.load(Ordering::SeqCst) {
             anyhow::bail!("interrupted");
         }
-        if monitor.status().is_some_and(|s| s.health.vehicle_link) {
+        // Both peers, not only air's status: a connection to the sim that
+        // failed at open (it was not listening yet) is retried (up to 1 s
+        // later), and in lockstep the flight would run meanwhile with its
+        // states unseen here (its path length and traffic short).
+        if monitor.status().is_some_and(|s| s.health.vehicle_link) && link.connected_peers() >= 2 {
             break;
         }
         for p in [&mut sim, &mut air] {
@@ -145,7 +149,9 @@ pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Resul
         }
         if ready.elapsed() > Duration::from_secs(30) {
             anyhow::bail!(
-                "air did not report a vehicle link within 30 s; logs in {}",
+                "no flight within 30 s: air's vehicle link {}, connected to {} of 2 peers (sim, air); logs in {}",
+                if monitor.status().is_some_and(|s| s.health.vehicle_link) { "up" } else { "not reported" },
+                link.connected_peers(),
                 work.display()
             );
         }
