@@ -5,7 +5,7 @@
 mod support;
 
 use std::time::Duration;
-use support::{ground_cmd, repo_path, said, text};
+use support::{bin, ground_cmd_at, ground_with_late_peers, repo_path, said, text};
 
 const KEYS: [&str; 20] = [
     "scenario",
@@ -31,8 +31,15 @@ const KEYS: [&str; 20] = [
 ];
 
 fn ground<S: AsRef<str>>(args: &[S]) -> (Option<i32>, serde_json::Value, String) {
+    ground_at(&bin("rrtqx-ground"), args)
+}
+
+fn ground_at<S: AsRef<str>>(
+    exe: &std::path::Path,
+    args: &[S],
+) -> (Option<i32>, serde_json::Value, String) {
     let args: Vec<String> = args.iter().map(|s| s.as_ref().to_string()).collect();
-    let o = ground_cmd(&args, Duration::from_secs(300));
+    let o = ground_cmd_at(exe, &args, Duration::from_secs(300));
     let out = text(&o.stdout);
     let v = serde_json::from_str(out.trim()).unwrap_or(serde_json::Value::Null);
     (o.status.code(), v, said(&o))
@@ -123,7 +130,12 @@ fn decided(mut r: serde_json::Value) -> serde_json::Value {
 fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     // A crate dropped on the path (a repair in flight) and a tracked sphere
     // crossing (sensed obstacles on their own key): what each flight
-    // decides must not depend on how many run at once.
+    // decides must not depend on how many run at once, nor on a peer that
+    // starts late (the jobs-2 run's sim listens 1.2 s late, its air 0.4 s:
+    // with Zenoh's 1 s / 2 s retries and ground not waiting to be connected
+    // to the sim, the drop's path length read 9.2 m of 15.0, the states
+    // flown before the connection unseen; the quicker retry alone makes the
+    // gap rare, not impossible, and the wait closes it).
     let out = std::env::temp_dir().join(format!("rrtqx-det-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let scenarios = ["scenarios/lab-box-drop.toml", "scenarios/lab-crossing.toml"]
@@ -134,7 +146,8 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
         let mut args: Vec<String> = vec!["run".into()];
         args.extend(scenarios.iter().cloned());
         args.extend(["--jobs", jobs, "--json", "--out", &dir].map(String::from));
-        let (code, v, all) = ground(&args);
+        let exe = if jobs == "2" { ground_with_late_peers() } else { bin("rrtqx-ground") };
+        let (code, v, all) = ground_at(&exe, &args);
         assert_eq!(code, Some(0), "--jobs {jobs}: {all}");
         let results = v.as_array().unwrap_or_else(|| panic!("{all}")).clone();
         assert_eq!(results.len(), 2, "{v}");

@@ -140,7 +140,39 @@ pub fn test_link(listen: Option<u16>, connect: &[u16]) -> Link {
 
 /// `rrtqx-ground ARGS`, killed if it runs longer than `limit`.
 pub fn ground_cmd(args: &[String], limit: Duration) -> Output {
-    let mut child = Command::new(bin("rrtqx-ground"))
+    ground_cmd_at(&bin("rrtqx-ground"), args, limit)
+}
+
+/// A directory holding rrtqx-ground beside an rrtqx-sim that starts 1.2 s
+/// late and an rrtqx-air 0.4 s late (shell scripts that sleep, then exec the
+/// real binaries): ground's first connection to the sim is refused, and air
+/// reaches the sim before ground does. Returns that ground.
+pub fn ground_with_late_peers() -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("late-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("create the late-peers directory");
+    let ground = dir.join("rrtqx-ground");
+    let _ = std::fs::remove_file(&ground);
+    if std::fs::hard_link(bin("rrtqx-ground"), &ground).is_err() {
+        std::fs::copy(bin("rrtqx-ground"), &ground).expect("copy rrtqx-ground");
+    }
+    for (name, delay_s) in [("rrtqx-sim", "1.2"), ("rrtqx-air", "0.4")] {
+        let script = dir.join(name);
+        let real = bin(name);
+        std::fs::write(
+            &script,
+            format!("#!/bin/sh\nsleep {delay_s}\nexec '{}' \"$@\"\n", real.display()),
+        )
+        .expect("write a late-start script");
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755))
+            .expect("make the script executable");
+    }
+    ground
+}
+
+/// The rrtqx-ground at `exe` with ARGS, killed if it runs longer than `limit`.
+pub fn ground_cmd_at(exe: &Path, args: &[String], limit: Duration) -> Output {
+    let mut child = Command::new(exe)
         .args(args)
         .env("RRTQX_NO_BUILD", "1")
         .stdin(Stdio::null())
