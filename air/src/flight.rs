@@ -600,9 +600,9 @@ mod tests {
         let deviation = |core: &mut FlightCore, seq: u64, p: [f64; 3]| core.on_state(&at(seq, p));
         // At the path's start: the edge w0 → w1, the vehicle on its start.
         assert_eq!(deviation(&mut core, 2, w0.into()).deviation_m, None);
-        let t = deviation(&mut core, 3, [1.0, 0.05, 3.0]);
-        assert!((t.deviation_m.unwrap() - 0.05).abs() < 1e-12, "{t:?}");
-        assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.05)));
+        let t = deviation(&mut core, 3, [1.0, 0.07, 3.0]);
+        assert!((t.deviation_m.unwrap() - 0.07).abs() < 1e-12, "{t:?}");
+        assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.07)));
         // w1 reached 0.09 m short of it: the next edge starts at w1, and the
         // 0.09 m are the reach tolerance, not a deviation.
         let t = deviation(&mut core, 4, [1.91, 0.0, 3.0]);

@@ -35,6 +35,10 @@ pub struct PlanArgs {
     /// Override the probability of sampling the robot's position.
     #[arg(long)]
     pub goal_bias: Option<f64>,
+    /// Grow the goal-rooted RRTˣ tree alone before the first path, without
+    /// the RRT-Connect seed trees (`planner.rrtx.connect = false`).
+    #[arg(long)]
+    pub no_connect: bool,
 }
 
 struct EventResult {
@@ -78,6 +82,7 @@ pub fn run(args: &PlanArgs) -> Result<ExitCode> {
     let mut config = PlannerConfig::for_arena(&arena);
     config.delta = args.delta.unwrap_or(config.delta);
     config.goal_bias = args.goal_bias.unwrap_or(config.goal_bias);
+    config.connect = !args.no_connect;
     let mut planner = Rrtx::new(
         config,
         arena,

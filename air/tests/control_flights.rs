@@ -259,11 +259,12 @@ fn learning_carries_over_waypoints_and_flights() {
     assert!(tel.iter().all(|l| l.fallback_trips == 0 && !l.fallback));
     assert!(tel.iter().any(|l| l.disturbance[0].abs() > 0.1), "the 1 m/s wind is estimated");
     // probing costs clearance, not collisions: the margin follows the
-    // measured deviation (up to its cap)
-    let cap = config.mapping.max_margin_m;
+    // measured deviation (from its initial value up to its cap)
+    let (initial, cap) = (config.mapping.initial_margin_m, config.mapping.max_margin_m);
     for f in [&pd, &one, &two] {
         let r = &f.report;
-        assert!((r.margin_m - r.max_edge_deviation_m.clamp(0.0, cap)).abs() <= 0.011, "{r:?}");
+        let follows = r.max_edge_deviation_m.clamp(initial, cap);
+        assert!((r.margin_m - follows).abs() <= 0.011, "{r:?}");
     }
     let _ = std::fs::remove_file(&file);
 }

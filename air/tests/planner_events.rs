@@ -118,6 +118,47 @@ fn walling_off_the_goal_gives_no_path_and_reopening_brings_it_back() {
     assert!(p.path().is_some());
 }
 
+/// With the goal walled off from the start there is no first path; the
+/// seed trees that look for one are dropped and grown again at
+/// `seed_max_nodes` (without the cap: 16 710 seed nodes after these 40 000
+/// iterations, and growing).
+#[test]
+fn the_seed_trees_stay_bounded_when_there_is_no_way_through() {
+    let (arena, mut obstacles) = hall();
+    obstacles.push(Obstacle::new(
+        "plug",
+        Shape::Box { half_extents: [0.3, 1.0, 1.6] },
+        Vec3::new(6.0, 3.0, 1.5),
+    ));
+    let cfg = PlannerConfig { delta: 1.0, seed_max_nodes: 2_000, ..PlannerConfig::default() };
+    let mut p = Rrtx::new(cfg, arena, &obstacles, 0.2, START.into(), GOAL.into(), 1).unwrap();
+    p.step(Iterations(40_000));
+    assert!(p.path().is_none());
+    assert!(p.seed_nodes() > 0, "the seed trees are growing");
+    assert!(p.seed_nodes() <= 2 * 2_000, "{} seed nodes", p.seed_nodes());
+}
+
+/// `seek` finds a path with the seed trees alone: the RRTˣ tree gains only
+/// the spliced branch, where `step` would grow it (a full tree that lost
+/// its path uses this). Without seeding it does nothing.
+#[test]
+fn seek_finds_a_path_without_growing_the_tree() {
+    let (mut p, arena, obs) = planner(7);
+    let before = p.node_count();
+    let rounds = p.seek(|q: &StepProgress| q.iterations >= 20_000);
+    assert!(p.has_path(), "no path after {rounds} rounds");
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
+    let spliced = p.node_count() - before;
+    assert!(spliced > 0 && spliced < 60, "{spliced} nodes added in {rounds} rounds");
+    assert_eq!(p.seed_nodes(), 0, "the seed trees are dropped on the path");
+
+    let (arena, obstacles) = hall();
+    let cfg = PlannerConfig { delta: 1.0, connect: false, ..PlannerConfig::default() };
+    let mut p = Rrtx::new(cfg, arena, &obstacles, 0.2, START.into(), GOAL.into(), 7).unwrap();
+    assert_eq!(p.seek(|q: &StepProgress| q.iterations >= 20_000), 0);
+    assert!(!p.has_path());
+}
+
 #[test]
 fn raising_the_margin_keeps_the_path_clear_of_the_grown_map() {
     let (mut p, arena, obs) = grown(4, 2000);
@@ -259,39 +300,63 @@ fn plan_command_reports_bad_input_with_exit_code_2() {
     assert!(err.contains("arena.max[2]"), "{err}");
 }
 
-/// The lab's winding corridor: a first path must exist as soon as the tree
-/// reaches the robot, not when a node happens to land in the robot's
-/// shrinking ball (seeds 0–11 took 1 200 to over 3 000 iterations that way,
-/// 500–1 300 with the robot targeting, 605–2 205 (median 1 168) once the
-/// clearance floor narrowed the corridor's free space from 0.4 to 0.3 m).
+/// Iterations to the first path over seeds 0..12 on a scenario's first goto
+/// (from the takeoff height), sorted, each path checked by brute force.
 /// Iterations, not time: deterministic.
-#[test]
-fn the_lab_first_path_comes_as_soon_as_the_tree_reaches_the_robot() {
-    let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
-    let lab = Scenario::load(&lab).expect("lab scenario");
-    let arena = lab.arena();
-    let start = lab.start() + Vec3::new(0.0, 0.0, 1.0);
-    let goal = lab.first_goal().expect("a goto");
-    let mut iterations = Vec::new();
-    for seed in 0..12 {
-        let mut p = Rrtx::new(
-            PlannerConfig::for_arena(&arena),
-            arena,
-            &lab.obstacles,
-            lab.vehicle_radius(),
-            start,
-            goal,
-            seed,
-        )
-        .unwrap();
-        // The budget ends the step early only when a path exists mid-growth
-        // (`step` looks for a robot target once more at its end anyway).
-        let report = p.step(|q: &StepProgress| q.has_path || q.iterations >= 3_000);
-        assert!(report.iterations < 2_500, "seed {seed}: {} iterations", report.iterations);
-        assert!(p.has_path());
-        check_path(&p, lab.vehicle_radius(), &arena, &lab.obstacles, &goal).unwrap();
-        iterations.push(report.iterations);
-    }
+fn first_path_iterations(scenario: &str, connect: bool, cap: usize) -> Vec<usize> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(scenario);
+    let sc = Scenario::load(&path).expect("scenario");
+    let arena = sc.arena();
+    let start = sc.start() + Vec3::new(0.0, 0.0, 1.0);
+    let goal = sc.first_goal().expect("a goto");
+    let config = PlannerConfig { connect, ..PlannerConfig::for_arena(&arena) };
+    let mut iterations: Vec<usize> = (0..12)
+        .map(|seed| {
+            let mut p = Rrtx::new(
+                config.clone(),
+                arena,
+                &sc.obstacles,
+                sc.vehicle_radius(),
+                start,
+                goal,
+                seed,
+            )
+            .unwrap();
+            // The budget ends the step early only when a path exists
+            // mid-growth (`step` looks for a robot target once more at its
+            // end anyway).
+            let report = p.step(|q: &StepProgress| q.has_path || q.iterations >= cap);
+            if p.has_path() {
+                check_path(&p, sc.vehicle_radius(), &arena, &sc.obstacles, &goal).unwrap();
+                report.iterations
+            } else {
+                usize::MAX
+            }
+        })
+        .collect();
     iterations.sort_unstable();
-    assert!(iterations[6] <= 1_300, "median {} iterations: {iterations:?}", iterations[6]);
+    iterations
+}
+
+/// The lab's winding corridor. Grown from the goal alone, seeds 0–11 took
+/// 670–2 205 iterations (median 1 178) with the robot targeting and the
+/// clearance floor; with the RRT-Connect seeding from the robot, 230–1 011
+/// (median 778), and those iterations are plain-tree steps, not RRTˣ
+/// insertions (0.6 ms median over 21 seeds, BENCHMARKS.md).
+#[test]
+fn the_lab_first_path_comes_within_a_few_hundred_iterations() {
+    let with = first_path_iterations("lab-21-boxes.toml", true, 3_000);
+    assert!(with[11] < 1_500, "{with:?}");
+    assert!(with[6] <= 900, "median {}: {with:?}", with[6]);
+}
+
+/// The 3-level maze: floors with one hole each at opposite corners. Grown
+/// from the goal alone the tree waits for uniform samples to find the
+/// holes: 10 881–22 901 iterations (median 17 736) over seeds 0–11; two
+/// trees marching greedily toward each other, 4 019–14 363 (median 9 010).
+#[test]
+fn the_maze_first_path_comes_from_the_seed_trees_meeting() {
+    let with = first_path_iterations("maze-3-level.toml", true, 40_000);
+    assert!(with[11] < 16_000, "{with:?}");
+    assert!(with[6] <= 11_000, "median {}: {with:?}", with[6]);
 }

@@ -124,9 +124,9 @@ impl<S: PlannerSink> PlannerWork<S> {
 
     /// Is there work without a message (growth or a pending repair)?
     pub fn busy(&self) -> bool {
-        self.tree
-            .as_ref()
-            .is_some_and(|t| t.rrtx.node_count() < self.params.max_nodes || t.dirty.is_some())
+        self.tree.as_ref().is_some_and(|t| {
+            t.rrtx.node_count() < self.params.max_nodes || t.dirty.is_some() || !t.rrtx.has_path()
+        })
     }
 
     /// Take one message. `true`: drain further messages before working
@@ -215,6 +215,15 @@ impl<S: PlannerSink> PlannerWork<S> {
                     t.rrtx.step(|p: &StepProgress| p.nodes >= max_nodes || p.iterations >= n);
                 }
             }
+        } else if !t.rrtx.has_path() {
+            // Full and without a path: look for one with the seed trees.
+            match self.pacing {
+                Pacing::Wall => t.rrtx.seek(|_: &StepProgress| Instant::now() >= deadline),
+                Pacing::Counted => {
+                    let n = self.params.lockstep_iterations_per_state;
+                    t.rrtx.seek(|p: &StepProgress| p.iterations >= n)
+                }
+            };
         }
         if t.dirty.is_none() && t.flown.is_none() && t.rrtx.has_path() {
             // Blocked until now, and growth found a way: hand it over.

@@ -6,8 +6,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapParams {
-    /// Kinodynamic margin on top of the vehicle radius before any deviation
-    /// is measured (m).
+    /// Kinodynamic margin on top of the vehicle radius and the clearance
+    /// floor before any deviation is measured (m). The vehicle deviates
+    /// from its first edges before the margin can follow (7 cm in the lab,
+    /// where a path cut tight around a box by the first path then came to
+    /// 4.1–4.7 cm with 3 cm here); 5 cm is the most the lab's 1 m takeoff
+    /// under its 1.3 m ceiling allows.
     pub initial_margin_m: f64,
     /// The margin follows the largest measured deviation up to this (m): in
     /// a narrow corridor a larger one would wall the goal off. Past it the
@@ -28,7 +32,7 @@ pub struct MapParams {
 impl Default for MapParams {
     fn default() -> Self {
         MapParams {
-            initial_margin_m: 0.03,
+            initial_margin_m: 0.05,
             max_margin_m: 0.1,
             min_speed_scale: 0.3,
             margin_step_m: 0.01,

@@ -28,8 +28,8 @@ fn map() -> ObstacleMap {
 fn goal_checks_use_the_inflated_map() {
     let m = map();
     let infl = m.inflation_m();
-    // radius 0.2 + floor 0.05 + initial margin 0.03
-    assert!((infl - 0.28).abs() < 1e-12);
+    // radius 0.2 + floor 0.05 + initial margin 0.05
+    assert!((infl - 0.30).abs() < 1e-12);
     assert_eq!(
         m.check_point(&Vec3::new(5.0, 5.0 + 1.0 + infl - 0.01, 1.0)),
         Err(PointProblem::InObstacle("s".into()))
@@ -103,10 +103,10 @@ fn tracked_obstacles_move_sweep_and_expire() {
 fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     let mut m = map();
     let max = MapParams::default().max_margin_m;
-    assert_eq!(m.observe_deviation(0.02), None, "within the initial margin");
-    assert_eq!(m.observe_deviation(0.045), Some(MapEvent::SetMargin(0.045)));
-    assert!((m.inflation_m() - 0.295).abs() < 1e-12);
-    assert_eq!(m.observe_deviation(0.05), None, "less than a step more");
+    assert_eq!(m.observe_deviation(0.04), None, "within the initial margin");
+    assert_eq!(m.observe_deviation(0.065), Some(MapEvent::SetMargin(0.065)));
+    assert!((m.inflation_m() - 0.315).abs() < 1e-12);
+    assert_eq!(m.observe_deviation(0.07), None, "less than a step more");
     assert_eq!(m.speed_scale(), 1.0);
     // Up to the maximum the margin covers it, and the speed is kept ...
     assert_eq!(m.observe_deviation(max), Some(MapEvent::SetMargin(max)));

@@ -198,7 +198,8 @@ impl Navigator {
             ));
         }
         let target = v.p_world + Vec3::new(0.0, 0.0, alt);
-        if target.z > ceiling_z {
+        // A takeoff to exactly the ceiling is allowed (rounding aside).
+        if target.z > ceiling_z + 1e-9 {
             return Err(Rejection::new(
                 RejectReason::GoalOutsideArena,
                 format!(

@@ -41,6 +41,14 @@ pub struct PlannerConfig {
     /// A moving obstacle is planned against as the volume it sweeps over
     /// this horizon (s) at its measured velocity.
     pub sweep_horizon_s: f64,
+    /// Before the first path, grow a second tree from the robot and march
+    /// the two greedily toward each other (RRT-Connect); the branch that
+    /// meets the RRTˣ tree joins it as ordinary nodes.
+    pub connect: bool,
+    /// A seed tree this large without meeting the other is dropped and
+    /// grown again: a map with no way through must not grow memory for
+    /// ever.
+    pub seed_max_nodes: usize,
 }
 
 impl Default for PlannerConfig {
@@ -56,6 +64,8 @@ impl Default for PlannerConfig {
             robot_reach: 0.1,
             min_clearance_m: 0.05,
             sweep_horizon_s: 0.5,
+            connect: true,
+            seed_max_nodes: 20_000,
         }
     }
 }
@@ -96,6 +106,9 @@ impl PlannerConfig {
                 "min_clearance_m must be non-negative, got {}",
                 self.min_clearance_m
             ));
+        }
+        if self.seed_max_nodes == 0 {
+            return Err("seed_max_nodes must be positive".into());
         }
         if !(self.sweep_horizon_s.is_finite() && self.sweep_horizon_s >= 0.0) {
             return Err(format!(

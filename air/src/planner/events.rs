@@ -83,6 +83,8 @@ impl Rrtx {
     /// faces, then UpdateLMC, PropagateDescendants, VerrifyQueue(robot),
     /// ReduceInconsistency.
     fn apply_events(&mut self, removed: &[Entry], added: &[Entry], old_inflation: f64) {
+        // The seed tree's edges were checked against the old map.
+        self.drop_seed();
         let inflation = self.inflation();
         let mut changed = Vec::new();
         for e in removed {

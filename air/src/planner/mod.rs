@@ -8,11 +8,14 @@
 //! - [`queue`]: the `(min(g, lmc), g)` inconsistency queue;
 //! - [`rrtx`]: the growth loop, UpdateLMC, Rewire, ReduceInconsistency;
 //! - `events`: obstacle add / remove / move, margin changes;
-//! - `robot`: the robot's node; `path`: path extraction and views.
+//! - `robot`: the robot's node; `path`: path extraction and views;
+//! - `connect`: before the first path, a tree from the robot that meets
+//!   the RRTˣ tree greedily (RRT-Connect) and joins it.
 //!
 //! A new goal means a new tree: construct a new [`Rrtx`].
 
 pub mod config;
+mod connect;
 pub mod error;
 mod events;
 pub mod graph;

@@ -6,6 +6,7 @@
 //! extraction in `path.rs`; all are `impl Rrtx` blocks on this struct.
 
 use super::config::{Budget, PlannerConfig, StepProgress, StepReport};
+use super::connect::{saturate, Seeds};
 use super::error::PlanError;
 use super::graph::{Cost, Graph, Nbr, INF, NONE, ORIG};
 use super::obstacles::ObstacleStore;
@@ -44,6 +45,8 @@ pub struct Rrtx {
     pub(crate) max_edge: f64,
     /// Samples injected into freed regions, used before random ones.
     pub(crate) pending: VecDeque<Vec3>,
+    /// Before the first path: the tree grown from the robot (`connect`).
+    pub(crate) seed: Option<Seeds>,
     // Scratch buffers, reused so the hot loops do not allocate.
     pub(crate) near: Vec<Nbr>,
     pub(crate) orphans: Vec<u32>,
@@ -67,7 +70,7 @@ fn select_u32(cond: bool, a: u32, b: u32) -> u32 {
     (a & mask) | (b & !mask)
 }
 
-fn arr(p: &Vec3) -> [f64; 3] {
+pub(crate) fn arr(p: &Vec3) -> [f64; 3] {
     [p.x, p.y, p.z]
 }
 
@@ -148,6 +151,7 @@ impl Rrtx {
             gamma,
             max_edge: 0.0,
             pending: VecDeque::new(),
+            seed: None,
             near: Vec::new(),
             orphans: Vec::new(),
             region: Vec::new(),
@@ -258,10 +262,20 @@ impl Rrtx {
         }
     }
 
-    /// One iteration: sample, saturate, extend, rewire, reduce.
+    /// One iteration: sample, saturate, extend, rewire, reduce; before the
+    /// first path, an RRT-Connect round of the seed trees instead
+    /// (`connect.rs`), except for samples at the robot (goal bias).
     pub(crate) fn iterate(&mut self) {
         self.r = self.ball_radius(self.graph.len());
         let (sample, toward_robot) = self.sample();
+        if toward_robot || !self.connect_round(sample) {
+            self.grow(sample, toward_robot);
+        }
+    }
+
+    /// Saturate, Extend/FindParent, rewire and reduce toward `sample`: the
+    /// node added, if any.
+    fn grow(&mut self, sample: Vec3, toward_robot: bool) {
         // Before the first path the robot's own node is unconnected: a
         // sample at the robot grows the tree from its nearest other node.
         let unconnected_robot = (self.robot != NONE && !self.has_path()).then_some(self.robot);
@@ -280,8 +294,7 @@ impl Rrtx {
             return;
         }
         let np = self.graph.get(nearest).p_world;
-        let p =
-            if dn > self.cfg.delta { np + (sample - np) * (self.cfg.delta / dn) } else { sample };
+        let p = saturate(&np, &sample, self.cfg.delta);
         if !self.obstacles.point_free(&p, self.inflation()) {
             return;
         }
