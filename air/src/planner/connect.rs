@@ -1,16 +1,19 @@
-//! Bidirectional seeding before the first path (RRT-Connect, Kuffner &
-//! LaValle 2000). The RRTˣ tree is rooted at the goal and waits for samples
-//! to find the way to the robot; in a maze the holes between levels take
-//! hundreds of milliseconds of uniform samples. Until a path exists, a
-//! second, plain tree grows from the robot: each iteration it extends toward
-//! the same sample as the RRTˣ tree, then each tree in turn marches greedily
-//! (steps of δ) toward the other's newest node. When they meet, the seed
-//! branch from the meeting point back to the robot joins the RRTˣ tree as
-//! ordinary nodes (ball neighbours, FindParent, rewiring), so what follows
-//! is the paper's algorithm on a tree that already reaches the robot. The
-//! seed tree is dropped on the first path, on any obstacle event (its edges
-//! were checked against the old map) and when the robot has moved from its
-//! root by more than half of δ.
+//! Bidirectional seeding before a tree's first path (RRT-Connect, Kuffner
+//! & LaValle 2000). The RRTˣ tree is rooted at the goal and waits for
+//! uniform samples to find the way to the robot; in a maze the holes
+//! between levels take hundreds of milliseconds of them. Until the tree's
+//! first path, samples go instead to two plain trees (points, parents and a
+//! kd-tree: no ball neighbours, no rewiring), one rooted at the robot and
+//! one at the goal: one extends a δ step toward the sample, the other
+//! marches greedily (δ steps) to the new node, and the turn passes. When
+//! they meet, the goal branch (goal outward) and then the robot branch join
+//! the RRTˣ tree as ordinary insertions (ball neighbours, FindParent,
+//! rewiring), so what follows is the paper's algorithm on a tree that
+//! already reaches the robot. The seed trees are dropped on the first path,
+//! on any obstacle event (their edges were checked against the old map),
+//! when the robot moved from their root by more than δ/2, and when one
+//! reaches `seed_max_nodes`. A path lost later is repaired by growth;
+//! [`Rrtx::seek`] seeds again for a tree too full to grow.
 
 use super::config::{Budget, StepProgress};
 use super::graph::NONE;
@@ -19,7 +22,7 @@ use super::rrtx::{arr, Rrtx};
 use kiddo::{MutableKdTree, SquaredEuclidean};
 use rrtqx_common::geometry::Vec3;
 
-/// The robot-rooted tree: points, each one's parent index, and a kd-tree.
+/// A plain tree: points, each one's parent index, and a kd-tree.
 #[derive(Default)]
 pub(crate) struct SeedTree {
     points: Vec<Vec3>,

@@ -45,8 +45,12 @@ pub struct Rrtx {
     pub(crate) max_edge: f64,
     /// Samples injected into freed regions, used before random ones.
     pub(crate) pending: VecDeque<Vec3>,
-    /// Before the first path: the tree grown from the robot (`connect`).
+    /// Before the first path: the trees grown from the robot and the goal
+    /// (`connect`).
     pub(crate) seed: Option<Seeds>,
+    /// Has this tree had a path? After that, growth repairs it (its dense
+    /// tree finds the way round faster and better than a fresh seed path).
+    pub(crate) had_path: bool,
     // Scratch buffers, reused so the hot loops do not allocate.
     pub(crate) near: Vec<Nbr>,
     pub(crate) orphans: Vec<u32>,
@@ -152,6 +156,7 @@ impl Rrtx {
             max_edge: 0.0,
             pending: VecDeque::new(),
             seed: None,
+            had_path: false,
             near: Vec::new(),
             orphans: Vec::new(),
             region: Vec::new(),
@@ -263,12 +268,17 @@ impl Rrtx {
     }
 
     /// One iteration: sample, saturate, extend, rewire, reduce; before the
-    /// first path, an RRT-Connect round of the seed trees instead
-    /// (`connect.rs`), except for samples at the robot (goal bias).
+    /// tree's first path, an RRT-Connect round of the seed trees instead
+    /// (`connect.rs`), except for samples at the robot (goal bias). A path
+    /// lost later is repaired by growth (or `seek` once the tree is full).
     pub(crate) fn iterate(&mut self) {
         self.r = self.ball_radius(self.graph.len());
+        if !self.had_path && self.has_path() {
+            self.had_path = true;
+            self.drop_seed();
+        }
         let (sample, toward_robot) = self.sample();
-        if toward_robot || !self.connect_round(sample) {
+        if toward_robot || self.had_path || !self.connect_round(sample) {
             self.grow(sample, toward_robot);
         }
     }
