@@ -140,13 +140,14 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     let _ = std::fs::remove_dir_all(&out);
     let scenarios = ["scenarios/lab-box-drop.toml", "scenarios/lab-crossing.toml"]
         .map(|s| repo_path(s).display().to_string());
+    let late = ground_with_late_peers();
     let mut runs = Vec::new();
     for jobs in ["1", "2"] {
         let dir = out.join(format!("jobs{jobs}")).display().to_string();
         let mut args: Vec<String> = vec!["run".into()];
         args.extend(scenarios.iter().cloned());
         args.extend(["--jobs", jobs, "--json", "--out", &dir].map(String::from));
-        let exe = if jobs == "2" { ground_with_late_peers() } else { bin("rrtqx-ground") };
+        let exe = if jobs == "2" { late.clone() } else { bin("rrtqx-ground") };
         let (code, v, all) = ground_at(&exe, &args);
         assert_eq!(code, Some(0), "--jobs {jobs}: {all}");
         let results = v.as_array().unwrap_or_else(|| panic!("{all}")).clone();
@@ -166,6 +167,9 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     let drop = runs[0].iter().find(|r| r["scenario"] == "lab-box-drop").expect("lab-box-drop ran");
     assert!(drop["replans"].as_u64().unwrap() >= 1, "no repair in flight: {drop}");
     let _ = std::fs::remove_dir_all(&out);
+    if let Some(dir) = late.parent() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
 
 /// Issue 11: a tracked sphere crossing the corridor at 1 m/s is planned

@@ -368,8 +368,8 @@ impl Link {
 
     /// How many peers this session is connected to right now. Connections
     /// to endpoints that were not listening yet at [`Link::open`] are
-    /// retried in the background (1 s, then 2 s, then every 4 s), so a
-    /// process that must hear every peer from the start waits on this.
+    /// retried in the background (after 0.1 s, then at most 1 s apart), so
+    /// a process that must hear every peer from the start waits on this.
     pub fn connected_peers(&self) -> usize {
         self.session.info().peers_zid().wait().count()
     }

@@ -125,7 +125,7 @@ impl<S: PlannerSink> PlannerWork<S> {
     /// Is there work without a message (growth or a pending repair)?
     pub fn busy(&self) -> bool {
         self.tree.as_ref().is_some_and(|t| {
-            t.rrtx.node_count() < self.params.max_nodes || t.dirty.is_some() || !t.rrtx.has_path()
+            t.rrtx.node_count() < self.params.max_nodes || t.dirty.is_some() || t.rrtx.can_seek()
         })
     }
 
@@ -215,7 +215,7 @@ impl<S: PlannerSink> PlannerWork<S> {
                     t.rrtx.step(|p: &StepProgress| p.nodes >= max_nodes || p.iterations >= n);
                 }
             }
-        } else if !t.rrtx.has_path() {
+        } else if t.rrtx.can_seek() {
             // Full and without a path: look for one with the seed trees.
             match self.pacing {
                 Pacing::Wall => t.rrtx.seek(|_: &StepProgress| Instant::now() >= deadline),
@@ -390,6 +390,57 @@ mod tests {
             self.0.lock().unwrap().push((true, c.path.map(|p| p.waypoints.clone())));
         }
         fn tree(&self, _: TreeUpdate) {}
+    }
+
+    /// A tree at `max_nodes` that loses its path to a wall, with a gap left
+    /// beside it, finds a way again with the seed trees (`seek`): with
+    /// `connect` off it no longer grows and stays without a path.
+    fn full_tree_after_a_wall(connect: bool) -> Vec<(bool, Option<Vec<Vec3>>)> {
+        let arena = Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] };
+        let rrtx = PlannerConfig { connect, ..PlannerConfig::default() };
+        let map = ObstacleMap::new(Default::default(), arena, 0.2, &rrtx, &[]);
+        let params = PlannerParams {
+            max_nodes: 200,
+            lockstep_improve_iterations: 0,
+            rrtx,
+            ..PlannerParams::default()
+        };
+        let handed: Handed = Arc::default();
+        let mut work = PlannerWork::new(
+            params,
+            Pacing::Counted,
+            2.0,
+            Arc::new(Mutex::new(map)),
+            Recorder(handed.clone()),
+        );
+        let (start, goal) = (Vec3::new(1.0, 1.0, 1.0), Vec3::new(9.0, 1.0, 1.0));
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        work.handle(PlannerMsg::NewGoal { start, goal, reply: tx }, 0.0);
+        rx.recv().unwrap().expect("a first path");
+        for i in 0..200 {
+            work.work(0.01 * i as f64, Instant::now());
+        }
+        // Wall to wall and floor to ceiling at x = 5 but for y in [8.5, 10].
+        let wall = rrtqx_common::geometry::Obstacle::new(
+            "wall",
+            rrtqx_common::geometry::Shape::Box { half_extents: [0.2, 4.25, 1.5] },
+            Vec3::new(5.0, 4.25, 1.5),
+        );
+        work.handle(PlannerMsg::Event(MapEvent::Upsert(wall)), 2.0);
+        for i in 0..200 {
+            work.work(2.0 + 0.01 * i as f64, Instant::now());
+        }
+        let handed = handed.lock().unwrap().clone();
+        handed
+    }
+
+    #[test]
+    fn a_full_tree_that_lost_its_path_seeks_one_with_the_seed_trees() {
+        let with = full_tree_after_a_wall(true);
+        let last = with.last().unwrap().1.as_ref().expect("a path round the wall");
+        assert!(last.iter().any(|p| p.y > 8.5), "{last:?}");
+        let without = full_tree_after_a_wall(false);
+        assert_eq!(without.last().unwrap().1, None, "{without:?}");
     }
 
     /// A new goal's path goes to the viewers; after "replan from here" the

@@ -139,6 +139,11 @@ impl Rrtx {
         self.seed.as_ref().map_or(0, |s| s.robot.len() + s.goal.len())
     }
 
+    /// Can seed rounds look for a path (none yet, and `connect` on)?
+    pub fn can_seek(&self) -> bool {
+        self.cfg.connect && !self.has_path()
+    }
+
     /// Forget the seed trees (an obstacle event, or the first path).
     pub(crate) fn drop_seed(&mut self) {
         self.seed = None;
@@ -146,11 +151,11 @@ impl Rrtx {
 
     /// One RRT-Connect round toward `sample` while there is no path: one
     /// tree extends, the other marches to the new node, and the turn
-    /// passes. Returns false when seeding does not apply (a path exists,
-    /// `connect` is off, no robot node), and the caller grows the RRTˣ tree
-    /// instead.
+    /// passes. Returns false when seeding does not apply (a path exists, or
+    /// `connect` is off), and the caller grows the RRTˣ tree instead. The
+    /// robot tree is rooted at the robot's position, target node or not.
     pub(crate) fn connect_round(&mut self, sample: Vec3) -> bool {
-        if !self.cfg.connect || self.has_path() || self.robot == NONE {
+        if !self.can_seek() {
             self.drop_seed();
             return false;
         }
