@@ -50,12 +50,18 @@ impl Mixer {
     /// (exactly when nothing saturates).
     pub fn mix(&self, cmd: &BodyWrench, rotor_max_n: f64) -> [f64; 4] {
         let fmax = rotor_max_n.max(0.0);
-        let t = (cmd.thrust_n / 4.0).clamp(0.0, fmax);
         let (l, k) = (self.lever_m, self.yaw_moment_m);
         let tau = &cmd.torque_body;
         // Roll/pitch share of each rotor (τ = r × f·z: τx = Σ y·f, τy = −Σ x·f).
         let rp: [f64; 4] = std::array::from_fn(|i| (tau.x * Y[i] - tau.y * X[i]) / (4.0 * l));
         let yaw: [f64; 4] = std::array::from_fn(|i| tau.z * S[i] / (4.0 * k));
+        // The whole command fits: realise it exactly (yaw may be what keeps
+        // a rotor that roll/pitch alone would push below zero in range).
+        let exact: [f64; 4] = std::array::from_fn(|i| cmd.thrust_n / 4.0 + rp[i] + yaw[i]);
+        if exact.iter().all(|&f| (0.0..=fmax).contains(&f)) {
+            return exact;
+        }
+        let t = (cmd.thrust_n / 4.0).clamp(0.0, fmax);
         let (rp_min, rp_max) = rp.iter().fold((0.0f64, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
         // Bottom: no rotor below zero — scale roll/pitch (airmode off).
         let mut g = 1.0f64;
@@ -89,6 +95,21 @@ mod tests {
 
     fn mixer() -> Mixer {
         Mixer { lever_m: 0.085, yaw_moment_m: 0.016 }
+    }
+
+    /// Roll/pitch alone would push rotor 0 below zero, yaw brings it back
+    /// in range: the whole command fits, so it is realised exactly (the
+    /// property test's shrunk case; desaturating roll/pitch first lost it).
+    #[test]
+    fn a_command_that_fits_only_with_its_yaw_is_exact() {
+        let m = mixer();
+        let cmd = BodyWrench {
+            thrust_n: 4.708318556266964,
+            torque_body: Vec3::new(0.24977271426245104, 0.22640469854684397, 0.06965601256556041),
+        };
+        let w = m.wrench(&m.mix(&cmd, 4.4750135406437295));
+        assert!((w.thrust_n - cmd.thrust_n).abs() < 1e-9);
+        assert!((w.torque_body - cmd.torque_body).norm() < 1e-9, "{w:?}");
     }
 
     #[test]
