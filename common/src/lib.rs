@@ -9,6 +9,8 @@
 //!   validation.
 //! - [`msg`]: the message catalogue, postcard behind a format-version byte.
 //! - [`keys`]: the key-expression catalogue, parameterised by vehicle id.
+//! - [`access`]: the secure profile's access-control list (who may publish,
+//!   ask and declare what), as Zenoh's own configuration.
 //! - [`link`]: opening a Zenoh session from flags, and typed publishers and
 //!   subscribers that encode and decode through [`msg`].
 //! - [`mavlink_link`]: a MAVLink 2 endpoint (dialect `common`) from a mavlink
@@ -17,6 +19,7 @@
 //!   an autopilot's local frame.
 //! - [`px4`]: PX4's flight modes in `HEARTBEAT.custom_mode`.
 
+pub mod access;
 pub mod clearance;
 pub mod geometry;
 pub mod keys;

@@ -159,6 +159,45 @@ pub fn config(args: &LinkArgs) -> Result<zenoh::Config, LinkError> {
     Ok(config)
 }
 
+/// Why a session without authentication is open to other machines, or None
+/// when it authenticates its peers (TLS with mutual authentication on every
+/// link, or user/password) or talks on loopback only.
+pub fn exposure(config: &zenoh::Config) -> Option<String> {
+    let get = |key: &str| config.get_json(key).unwrap_or_default();
+    let endpoints = |key: &str| -> Vec<String> {
+        let v: serde_json::Value = serde_json::from_str(&get(key)).unwrap_or_default();
+        let list = if v.is_object() { v["peer"].clone() } else { v };
+        list.as_array()
+            .map(|a| a.iter().filter_map(|e| e.as_str().map(str::to_string)).collect())
+            .unwrap_or_default()
+    };
+    let all: Vec<String> =
+        endpoints("listen/endpoints").into_iter().chain(endpoints("connect/endpoints")).collect();
+    let only_tls: Vec<String> =
+        serde_json::from_str(&get("transport/link/protocols")).unwrap_or_default();
+    let mutual_tls = get("transport/link/tls/enable_mtls") == "true"
+        && (only_tls == ["tls"] || all.iter().all(|e| e.starts_with("tls/")));
+    let usrpwd = get("transport/auth/usrpwd/user") != "null"
+        || get("transport/auth/usrpwd/dictionary_file") != "null";
+    if mutual_tls || usrpwd {
+        return None;
+    }
+    if get("scouting/multicast/enabled") != "false" {
+        return Some("multicast scouting is on (peers on every network are found)".into());
+    }
+    all.iter().find(|e| !is_loopback(e)).map(|e| format!("endpoint {e} is not on loopback"))
+}
+
+/// `tcp/127.0.0.1:7447`, `udp/[::1]:7447`, `tcp/localhost:7447` (metadata
+/// after `?` or `#` ignored).
+fn is_loopback(endpoint: &str) -> bool {
+    let locator = endpoint.split(['?', '#']).next().unwrap_or_default();
+    let address = locator.split_once('/').map_or(locator, |(_, a)| a);
+    let host = address.rsplit_once(':').map_or(address, |(h, _)| h);
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
 fn set(config: &mut zenoh::Config, key: &str, value: &str) -> Result<(), LinkError> {
     config
         .insert_json5(key, value)
@@ -233,7 +272,18 @@ impl<M: Message> Publisher<M> {
 impl Link {
     pub fn open(args: &LinkArgs) -> Result<Link, LinkError> {
         let keys = Keys::new(&args.vehicle_id)?;
-        let session = zenoh::open(config(args)?).wait().map_err(zerr)?;
+        let config = config(args)?;
+        if let Some(why) = exposure(&config) {
+            static WARNED: std::sync::Once = std::sync::Once::new();
+            WARNED.call_once(|| {
+                tracing::warn!(
+                    "{why} without authentication: any peer that reaches it can command or \
+                     impersonate a vehicle. Fly with the secure profile (README, \
+                     `rrtqx-ground keys init`) off loopback"
+                )
+            });
+        }
+        let session = zenoh::open(config).wait().map_err(zerr)?;
         Ok(Link { session, keys, stats: Arc::new(DecodeStats::default()), lossless: args.lossless })
     }
 
@@ -442,6 +492,39 @@ mod tests {
         let c = config(&args).unwrap();
         assert_eq!(c.get_json("listen/endpoints").unwrap(), "[]");
         assert!(c.get_json("connect/retry").unwrap().contains("\"period_init_ms\":100"));
+    }
+
+    #[test]
+    fn only_unauthenticated_sessions_off_loopback_are_exposed() {
+        let with = |listen: &[&str], file: Option<&str>| {
+            let mut c = config(&LinkArgs {
+                listen: listen.iter().map(|s| s.to_string()).collect(),
+                vehicle_id: "uav1".into(),
+                ..Default::default()
+            })
+            .unwrap();
+            if let Some(auth) = file {
+                c.insert_json5("transport/auth/usrpwd", auth).unwrap();
+            }
+            exposure(&c)
+        };
+        assert_eq!(with(&["tcp/127.0.0.1:7447", "tcp/[::1]:7448"], None), None);
+        assert_eq!(with(&["tcp/localhost:7447"], None), None);
+        assert!(with(&["tcp/0.0.0.0:7447"], None).unwrap().contains("0.0.0.0"));
+        assert!(with(&["tcp/192.168.1.20:7447#iface=wlan0"], None).is_some());
+        // Zenoh's default: multicast scouting, every interface.
+        assert!(with(&[], None).unwrap().contains("multicast"));
+        let usrpwd = r#"{user: "air", password: "x"}"#;
+        assert_eq!(with(&["tcp/0.0.0.0:7447"], Some(usrpwd)), None);
+        let mut tls = config(&LinkArgs {
+            listen: vec!["tls/0.0.0.0:7447".into()],
+            vehicle_id: "uav1".into(),
+            ..Default::default()
+        })
+        .unwrap();
+        assert!(exposure(&tls).is_some(), "TLS without client authentication names no peer");
+        tls.insert_json5("transport/link/tls/enable_mtls", "true").unwrap();
+        assert_eq!(exposure(&tls), None);
     }
 
     #[test]

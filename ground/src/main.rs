@@ -14,6 +14,7 @@ mod air_config;
 mod commands;
 mod demo;
 mod flight;
+mod keys;
 mod procs;
 mod record;
 mod report;
@@ -98,6 +99,11 @@ enum Command {
     /// in DIR/<name>-s<seed>/, a progress bar, a summary table; exit 1 when
     /// an expectation fails, 2 on a bad scenario before anything flies.
     Run(run::RunArgs),
+    /// Certificates and Zenoh configurations for the secure profile.
+    Keys {
+        #[command(subcommand)]
+        action: keys::KeysAction,
+    },
     /// Merge result folders into one Markdown table (or JSON) on stdout.
     Report(report::ReportArgs),
     Demo {
@@ -140,6 +146,7 @@ fn main() {
         Command::Demo { scenario, options } => demo::run(&scenario, &options),
         Command::Run(args) => run::run(&args),
         Command::Report(args) => report::run(&args),
+        Command::Keys { action } => keys::run(&action),
     };
     std::process::exit(code);
 }

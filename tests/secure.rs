@@ -1,0 +1,259 @@
+//! The secure profile end to end (issue 12): sim, air and ground with the
+//! configurations `rrtqx-ground keys init` writes, on loopback, in real
+//! time. Strangers and peers with another role's identity try to command
+//! and to forge; nothing they send has an effect and the flight goes on.
+
+mod support;
+
+use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
+use rrtqx_common::link::{Link, LinkArgs, Qos};
+use rrtqx_common::msg::{MapEdit, MapQuery, MapSnapshot, NavStatus, VehicleCommand, VehicleState};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use support::*;
+
+/// A set of keys and configurations, made by the real command.
+fn keys_init(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = ground_cmd(
+        &["keys".into(), "init".into(), dir.display().to_string()],
+        Duration::from_secs(30),
+    );
+    assert!(o.status.success(), "keys init: {}", said(&o));
+    dir
+}
+
+/// One profile: where each role's configuration is, and the scheme.
+struct Profile {
+    configs: PathBuf,
+    scheme: &'static str,
+    /// TLS names both ends of a link. User/password names only a peer that
+    /// connects in, so there the ground's own identity is not kept from
+    /// the air's and sim's rights (common::access): its forgeries are tried
+    /// by a stranger instead.
+    names_both_ends: bool,
+}
+
+impl Profile {
+    fn config(&self, role: &str) -> String {
+        self.configs.join(format!("{role}.json5")).display().to_string()
+    }
+    fn endpoint(&self, port: u16) -> String {
+        format!("{}/127.0.0.1:{port}", self.scheme)
+    }
+    fn link(&self, config: &str, connect: &[u16]) -> Link {
+        Link::open(&LinkArgs {
+            zenoh_config: Some(config.into()),
+            connect: connect.iter().map(|p| self.endpoint(*p)).collect(),
+            vehicle_id: "uav1".into(),
+            ..Default::default()
+        })
+        .expect("open a session")
+    }
+}
+
+struct SecureStack {
+    _sim: ChildGuard,
+    _air: ChildGuard,
+    sim_port: u16,
+    air_port: u16,
+}
+
+fn start(profile: &Profile, log_dir: &Path) -> SecureStack {
+    let (sim_port, air_port) = (free_port(), free_port());
+    let scenario = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let sim = ChildGuard::spawn_logged(
+        "rrtqx-sim",
+        &[
+            "--scenario".into(),
+            scenario.clone(),
+            "--zenoh-config".into(),
+            profile.config("sim"),
+            "--listen".into(),
+            profile.endpoint(sim_port),
+        ],
+        &log_dir.join("sim.log"),
+    );
+    let air = ChildGuard::spawn_logged(
+        "rrtqx-air",
+        &[
+            "--scenario".into(),
+            scenario,
+            "--zenoh-config".into(),
+            profile.config("air"),
+            "--listen".into(),
+            profile.endpoint(air_port),
+            "--connect".into(),
+            profile.endpoint(sim_port),
+        ],
+        &log_dir.join("air.log"),
+    );
+    SecureStack { _sim: sim, _air: air, sim_port, air_port }
+}
+
+/// `rrtqx-ground ARGS` as the holder of `config`, talking to air.
+fn ground_as(
+    profile: &Profile,
+    config: &str,
+    air_port: u16,
+    args: &[&str],
+) -> std::process::Output {
+    let mut a: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+    a.extend([
+        "--timeout-ms".into(),
+        "2000".into(),
+        "--zenoh-config".into(),
+        config.into(),
+        "--connect".into(),
+        profile.endpoint(air_port),
+    ]);
+    ground_cmd(&a, Duration::from_secs(20))
+}
+
+fn forged_state(n: u64) -> VehicleState {
+    VehicleState {
+        seq: 1_000_000 + n,
+        stamp_s: 1.0e4 + n as f64 * 0.01,
+        p_world: [3.0, 3.0, 3.0],
+        v_world: [0.0; 3],
+        q_world_from_body: [1.0, 0.0, 0.0, 0.0],
+        omega_body: [0.0; 3],
+        armed: false,
+        landed: true,
+        offboard_loss: false,
+        battery: 1.0,
+    }
+}
+
+fn near_forged(s: &NavStatus) -> bool {
+    (Vec3::from(s.position) - Vec3::new(3.0, 3.0, 3.0)).norm() < 1.0
+}
+
+/// The whole story on one profile: `stranger` is a configuration from
+/// another `keys init` (another CA, other passwords).
+fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, log_dir: &Path) {
+    let stack = start(profile, log_dir);
+    let ground = profile.link(&profile.config("ground"), &[stack.air_port, stack.sim_port]);
+    let watch = StatusWatch::new(&ground);
+    assert!(
+        watch.wait(Duration::from_secs(20), |s| s.health.vehicle_link),
+        "no status with the vehicle link up over the secure profile; logs in {}",
+        log_dir.display()
+    );
+
+    // Commands from a stranger and from the sim's identity get no reply.
+    for (who, config) in [("a stranger", stranger.to_string()), ("the sim", profile.config("sim"))]
+    {
+        let o = ground_as(profile, &config, stack.air_port, &["takeoff"]);
+        assert_eq!(o.status.code(), Some(4), "takeoff from {who}: {}", said(&o));
+        assert!(said(&o).contains("no vehicle uav1 reachable"), "{}", said(&o));
+        let o = ground_as(
+            profile,
+            &config,
+            stack.air_port,
+            &[
+                "map", "add", "forged", "--kind", "sphere", "--center", "2", "2", "1", "--radius",
+                "0.3",
+            ],
+        );
+        assert_eq!(o.status.code(), Some(4), "map add from {who}: {}", said(&o));
+    }
+    assert_eq!(watch.status().unwrap().mode.as_str(), "idle");
+
+    let o = ground_as(profile, &profile.config("ground"), stack.air_port, &["takeoff"]);
+    assert!(o.status.success(), "the ground's takeoff: {}", said(&o));
+    assert!(
+        watch.wait(Duration::from_secs(20), |s| s.mode.as_str() == "loiter"
+            && s.position[2] > 0.8
+            && s.health.armed),
+        "takeoff did not complete: {:?}",
+        watch.status()
+    );
+
+    // Forgeries straight on the keys: the sim's identity edits the map and
+    // asks it; the ground's identity (or a stranger) publishes a state and
+    // kills the motors.
+    let as_sim = profile.link(&profile.config("sim"), &[stack.air_port]);
+    assert!(wait_until(Duration::from_secs(5), || as_sim.connected_peers() >= 1));
+    let as_ground = if profile.names_both_ends {
+        let l = profile.link(&profile.config("ground"), &[stack.air_port, stack.sim_port]);
+        assert!(wait_until(Duration::from_secs(5), || l.connected_peers() >= 2));
+        l
+    } else {
+        let l = profile.link(stranger, &[stack.air_port, stack.sim_port]);
+        std::thread::sleep(Duration::from_millis(500));
+        assert_eq!(l.connected_peers(), 0, "a stranger without our passwords connected");
+        l
+    };
+    let edit = as_sim.publisher::<MapEdit>(&as_sim.keys().map_edit(), Qos::Command).unwrap();
+    let sphere = Obstacle::new("forged", Shape::Sphere { radius: 0.3 }, Vec3::new(2.0, 2.0, 1.0));
+    edit.put(&MapEdit::Upsert(sphere)).unwrap();
+    let asked = as_sim.query::<MapQuery, MapSnapshot>(
+        &as_sim.keys().map_state(),
+        &MapQuery,
+        Duration::from_millis(1500),
+    );
+    assert!(asked.is_err(), "air answered a map query from the sim's identity");
+    let state = as_ground
+        .publisher::<VehicleState>(&as_ground.keys().vehicle_state(), Qos::Control)
+        .unwrap();
+    let command = as_ground
+        .publisher::<VehicleCommand>(&as_ground.keys().vehicle_command(), Qos::VehicleCommand)
+        .unwrap();
+    command.put(&VehicleCommand::Kill).unwrap();
+    let until = Instant::now() + Duration::from_millis(1500);
+    let mut seen = Vec::new();
+    let mut n = 0;
+    while Instant::now() < until {
+        state.put(&forged_state(n)).unwrap();
+        n += 1;
+        seen.extend(watch.status());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!seen.iter().any(near_forged), "air believed a forged state");
+    let now = watch.status().unwrap();
+    assert!(
+        now.mode.as_str() == "loiter" && now.health.armed && now.position[2] > 0.8,
+        "the forged kill or state had an effect: {now:?}"
+    );
+    let map = ground
+        .query::<MapQuery, MapSnapshot>(
+            &ground.keys().map_state(),
+            &MapQuery,
+            Duration::from_secs(3),
+        )
+        .expect("the ground reads the map");
+    assert!(!map.obstacles.iter().any(|o| o.id == "forged"), "the sim's map edit was applied");
+
+    // The flight goes on: the ground lands it.
+    let o = ground_as(profile, &profile.config("ground"), stack.air_port, &["land"]);
+    assert!(o.status.success(), "the ground's land: {}", said(&o));
+    assert!(
+        watch.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
+        "did not land: {:?}",
+        watch.status()
+    );
+}
+
+#[test]
+fn with_tls_only_the_ground_commands_and_nothing_forged_has_an_effect() {
+    let ours = keys_init("tls");
+    let theirs = keys_init("tls-stranger");
+    let profile = Profile { configs: ours.clone(), scheme: "tls", names_both_ends: true };
+    let stranger = theirs.join("ground.json5").display().to_string();
+    strangers_and_other_roles_change_nothing(&profile, &stranger, &ours);
+    let _ = std::fs::remove_dir_all(&theirs);
+    let _ = std::fs::remove_dir_all(&ours);
+}
+
+#[test]
+fn with_user_passwords_only_the_ground_commands_and_nothing_forged_has_an_effect() {
+    let ours = keys_init("usrpwd");
+    let theirs = keys_init("usrpwd-stranger");
+    let profile = Profile { configs: ours.join("usrpwd"), scheme: "tcp", names_both_ends: false };
+    let stranger = theirs.join("usrpwd/ground.json5").display().to_string();
+    strangers_and_other_roles_change_nothing(&profile, &stranger, &ours);
+    let _ = std::fs::remove_dir_all(&theirs);
+    let _ = std::fs::remove_dir_all(&ours);
+}
