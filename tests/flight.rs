@@ -39,7 +39,8 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 /// sim + air on fresh loopback ports, and a test peer connected to both.
 struct Stack {
     sim: Option<ChildGuard>,
-    _air: ChildGuard,
+    air: Option<ChildGuard>,
+    air_args: Vec<String>,
     ports: [u16; 2],
     summary: PathBuf,
     watch: StatusWatch,
@@ -51,6 +52,11 @@ struct Stack {
 
 impl Stack {
     fn start(scenario: &str) -> Stack {
+        Self::start_with(scenario, &[])
+    }
+
+    /// With `extra` flags for both sim and air.
+    fn start_with(scenario: &str, extra: &[&str]) -> Stack {
         let (sim_port, air_port) = (free_port(), free_port());
         let summary = std::env::temp_dir()
             .join(format!("rrtqx-flight-{}-{sim_port}.json", std::process::id()));
@@ -58,10 +64,13 @@ impl Stack {
         let mut sim_args = vec!["--scenario".into(), scenario.clone()];
         sim_args.extend(["--summary-json".into(), summary.display().to_string()]);
         sim_args.extend(link_flags(Some(sim_port), &[]));
+        sim_args.extend(extra.iter().map(|s| s.to_string()));
         let sim = ChildGuard::spawn("rrtqx-sim", &sim_args);
         let mut air_args = vec!["--scenario".into(), scenario];
         air_args.extend(link_flags(Some(air_port), &[sim_port]));
+        air_args.extend(extra.iter().map(|s| s.to_string()));
         let air = ChildGuard::spawn("rrtqx-air", &air_args);
+        let air_args_kept = air_args.clone();
         let link = test_link(None, &[air_port, sim_port]);
         let keys = link.keys().clone();
         let plans = Arc::new(Mutex::new(Vec::new()));
@@ -77,7 +86,8 @@ impl Stack {
         ];
         let stack = Stack {
             sim: Some(sim),
-            _air: air,
+            air: Some(air),
+            air_args: air_args_kept,
             ports: [air_port, sim_port],
             summary,
             watch: StatusWatch::new(&link),
@@ -116,6 +126,13 @@ impl Stack {
         let text = std::fs::read_to_string(&self.summary).expect("sim summary");
         let _ = std::fs::remove_file(&self.summary);
         serde_json::from_str(&text).expect("summary JSON")
+    }
+
+    /// SIGKILL air (a crash), then start it again after `down_for`.
+    fn crash_and_restart_air(&mut self, down_for: Duration) {
+        drop(self.air.take());
+        std::thread::sleep(down_for);
+        self.air = Some(ChildGuard::spawn("rrtqx-air", &self.air_args));
     }
 
     fn takeoff(&self) {
@@ -240,6 +257,72 @@ fn a_sphere_dropped_on_the_path_is_flown_around() {
     assert_eq!(summary["setpoints_rejected"], 0, "{summary}");
 }
 
+/// DESIGN §3's outcome for an air that crashes in flight: the sim, without
+/// set-points, holds level and descends; the restarted air finds the
+/// vehicle armed in the air and holds where it is (no takeoff from the
+/// ground), and lands it on request.
+#[test]
+fn air_restarted_mid_flight_finds_the_vehicle_in_the_air_and_holds() {
+    let _one = serial();
+    let mut stack = Stack::start("scenarios/lab-21-boxes.toml");
+    stack.takeoff();
+    stack.crash_and_restart_air(Duration::from_millis(100));
+    assert!(
+        stack.wait(Duration::from_secs(15), |s| s.mode.as_str() == "loiter"
+            && s.health.armed
+            && s.health.message.contains("found the vehicle armed in the air")),
+        "the restarted air did not hold: {:?}",
+        stack.status()
+    );
+    let held = stack.status().unwrap().position;
+    std::thread::sleep(Duration::from_secs(2));
+    let now = stack.status().unwrap();
+    assert!(now.mode.as_str() == "loiter" && now.health.armed, "{now:?}");
+    let drift = (Vec3::from(now.position) - Vec3::from(held)).norm();
+    assert!(now.position[2] > 0.3 && drift < 0.3, "did not hold at {held:?}: {now:?}");
+    let o = stack.ground(&["land"]);
+    assert!(o.status.success(), "land: {}", said(&o));
+    assert!(
+        stack.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
+        "did not land: {:?}",
+        stack.status()
+    );
+    let summary = stack.sim_summary();
+    assert_eq!(summary["collisions"], 0, "{summary}");
+}
+
+/// A bad Wi-Fi link between air and the vehicle, both ways: a fifth of the
+/// states and set-points lost, the rest up to 50 ms late (so reordered),
+/// some twice. The vehicle still reaches the goal and lands, touching
+/// nothing.
+#[test]
+fn over_a_lossy_link_the_vehicle_reaches_the_goal_and_touches_nothing() {
+    let _one = serial();
+    let faults = ["--link-faults", "drop=0.2,jitter_ms=50,duplicate=0.02,seed=5"];
+    let mut stack = Stack::start_with("scenarios/lab-21-boxes.toml", &faults);
+    stack.takeoff();
+    let o = stack.ground(&["goto", "3.9", "4.5", "0.95"]);
+    assert!(o.status.success(), "goto: {}", said(&o));
+    assert!(
+        stack.wait(Duration::from_secs(120), |s| {
+            s.mode.as_str() == "loiter" && (Vec3::from(s.position) - Vec3::from(GOAL)).norm() <= 0.1
+        }),
+        "goal not reached over the lossy link: {:?}",
+        stack.status()
+    );
+    let o = stack.ground(&["land"]);
+    assert!(o.status.success(), "land: {}", said(&o));
+    assert!(
+        stack.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
+        "did not land: {:?}",
+        stack.status()
+    );
+    let summary = stack.sim_summary();
+    eprintln!("over the lossy link: {summary}");
+    assert_eq!(summary["collisions"], 0, "{summary}");
+    assert!(summary["min_clearance_m"].as_f64().unwrap() > 0.0, "{summary}");
+}
+
 #[test]
 fn rejections_give_their_reason_and_change_nothing() {
     let _one = serial();
@@ -270,6 +353,38 @@ fn rejections_give_their_reason_and_change_nothing() {
     let after = stack.status().unwrap();
     assert_eq!(after.mode, before.mode);
     assert!((Vec3::from(after.position) - Vec3::from(before.position)).norm() < 0.1);
+}
+
+/// The operator's emergency stop: refused without --confirm, then the
+/// motors stop in the air and the vehicle falls; air commands nothing more.
+#[test]
+fn kill_needs_confirm_then_stops_the_motors_where_the_vehicle_is() {
+    let _one = serial();
+    let stack = Stack::start("scenarios/lab-21-boxes.toml");
+    stack.takeoff();
+    let o = stack.ground(&["kill"]);
+    assert_eq!(o.status.code(), Some(2), "kill without --confirm: {}", said(&o));
+    assert!(said(&o).contains("--confirm"), "{}", said(&o));
+    assert!(
+        stack.wait(Duration::from_millis(500), |s| s.health.armed && s.mode.as_str() == "loiter")
+    );
+    let o = stack.ground(&["kill", "--confirm"]);
+    assert!(o.status.success(), "kill: {}", said(&o));
+    assert!(
+        stack.wait(Duration::from_secs(5), |s| !s.health.armed && s.mode.as_str() == "idle"),
+        "still armed after a kill: {:?}",
+        stack.status()
+    );
+    assert!(stack.status().unwrap().health.message.contains("killed by the operator"));
+    let killed_at = Instant::now();
+    std::thread::sleep(Duration::from_millis(1000));
+    let last = lock(&stack.setpoints).expect("set-points were seen");
+    assert!(last < killed_at, "air kept commanding after the kill");
+    assert!(
+        stack.status().unwrap().position[2] < 0.2,
+        "the vehicle did not fall: {:?}",
+        stack.status()
+    );
 }
 
 #[test]

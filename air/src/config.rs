@@ -86,17 +86,73 @@ impl Default for PlannerParams {
     }
 }
 
-/// Failsafe timeouts.
+/// Failsafe timeouts and levels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FailsafeParams {
     /// No vehicle state for this long: stop commanding, report "vehicle lost" (s).
     pub vehicle_lost_s: f64,
+    /// Pre-arm: the battery (`VehicleState::battery`, 0..1) must be at
+    /// least this for a takeoff.
+    pub takeoff_min_battery: f64,
+    /// Airborne with the battery below this: land (where the vehicle is,
+    /// or at the nearest free column), once per flight.
+    pub land_battery: f64,
+    /// The plausibility gate: the largest acceleration a state may imply
+    /// (m/s²); a position farther than ‖v‖Δt + ½aΔt² + `state_slack_m`
+    /// from the last state's is dropped.
+    pub state_max_accel_mps2: f64,
+    pub state_slack_m: f64,
 }
 
 impl Default for FailsafeParams {
     fn default() -> Self {
-        FailsafeParams { vehicle_lost_s: 0.5 }
+        FailsafeParams {
+            vehicle_lost_s: 0.5,
+            takeoff_min_battery: 0.3,
+            land_battery: 0.2,
+            state_max_accel_mps2: 40.0,
+            state_slack_m: 0.1,
+        }
+    }
+}
+
+impl FailsafeParams {
+    pub fn gate(&self) -> crate::vehicle::state_gate::GateParams {
+        crate::vehicle::state_gate::GateParams {
+            max_accel_mps2: self.state_max_accel_mps2,
+            slack_m: self.state_slack_m,
+            ..Default::default()
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        let f = self.vehicle_lost_s;
+        if !(f.is_finite() && f > 0.0) {
+            return Err(format!("failsafe.vehicle_lost_s must be positive, got {f}"));
+        }
+        for (key, v) in
+            [("takeoff_min_battery", self.takeoff_min_battery), ("land_battery", self.land_battery)]
+        {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!("failsafe.{key} must be in [0, 1], got {v}"));
+            }
+        }
+        for (key, v) in [
+            ("state_max_accel_mps2", self.state_max_accel_mps2),
+            ("state_slack_m", self.state_slack_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("failsafe.{key} must be positive, got {v}"));
+            }
+        }
+        if self.land_battery > self.takeoff_min_battery {
+            return Err(format!(
+                "failsafe.land_battery ({}) must not exceed failsafe.takeoff_min_battery ({}): a takeoff would land at once",
+                self.land_battery, self.takeoff_min_battery
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -176,10 +232,7 @@ impl AirConfig {
         }
         p.rrtx.validate().map_err(|e| format!("planner.rrtx: {e}"))?;
         self.mapping.validate()?;
-        let f = self.failsafe.vehicle_lost_s;
-        if !(f.is_finite() && f > 0.0) {
-            return Err(format!("failsafe.vehicle_lost_s must be positive, got {f}"));
-        }
+        self.failsafe.validate()?;
         self.vehicle.validate()
     }
 }

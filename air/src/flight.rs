@@ -15,6 +15,7 @@
 //! the process) the weights are loaded at start and saved when the vehicle
 //! lands.
 
+use crate::config::FailsafeParams;
 use crate::control::{StateEstimate, Tracker, TrackerStatus, TrackingMode};
 use crate::learned::{LearnedError, LearnedStore, LoadOutcome};
 use crate::mapping::{MapEvent, ObstacleMap, PointProblem};
@@ -75,7 +76,17 @@ pub struct FlightCore {
     learned: Option<LearnedStore>,
     /// A new path's first leg was blocked: plan again from here.
     replan_from: Option<Vec3>,
+    failsafe: FailsafeParams,
+    /// The last state's battery (0..1).
+    battery: Option<f64>,
+    /// The operator asked for a kill: sent with the next state's answer.
+    kill_pending: bool,
+    /// The low-battery failsafe already acted in this flight.
+    battery_acted: bool,
 }
+
+/// How far outside the arena a measured position may be for a takeoff.
+const PRE_ARM_ARENA_TOLERANCE_M: f64 = 0.05;
 
 fn reject(r: Rejection) -> NavReply {
     NavReply::Rejected { reason: r.reason, detail: r.detail }
@@ -96,7 +107,16 @@ impl FlightCore {
             figures: TrackingFigures::default(),
             learned: None,
             replan_from: None,
+            failsafe: FailsafeParams::default(),
+            battery: None,
+            kill_pending: false,
+            battery_acted: false,
         }
+    }
+
+    /// Pre-arm levels, the low-battery failsafe (defaults otherwise).
+    pub fn set_failsafe(&mut self, failsafe: FailsafeParams) {
+        self.failsafe = failsafe;
     }
 
     /// Keep the learned weights in `store`: load them now (a missing file
@@ -157,7 +177,11 @@ impl FlightCore {
         if self.vehicle_lost {
             self.vehicle_lost = false;
         }
+        if self.latest.is_none() && self.nav.adopt_airborne(&view, 0.0) {
+            tracing::warn!(p_world = ?view.p_world, "the vehicle is armed in the air: holding");
+        }
         self.latest = Some((view, q, s.seq));
+        self.battery = Some(s.battery);
         let out = self.nav.on_state(&view);
         if self.land_on_arrival.is_some() {
             match self.nav.mode() {
@@ -178,6 +202,9 @@ impl FlightCore {
             }),
             ..Default::default()
         };
+        if std::mem::take(&mut self.kill_pending) {
+            tick.command = Some(VehicleCommand::Kill);
+        }
         if out.command == Some(NavCommand::Disarm) {
             // landed: the weights go to the learned-weights file
             if let Some(Err(e)) = self.save_learned() {
@@ -294,13 +321,21 @@ impl FlightCore {
                 if self.vehicle_lost {
                     Err(Rejection::new(RejectReason::VehicleNotReady, "vehicle lost"))
                 } else {
-                    self.nav.request_takeoff(
-                        *altitude,
-                        view.as_ref(),
-                        map.arena().max[2] - map.inflation_m(),
-                    )
+                    // Out of idle the navigator says why not (wrong mode).
+                    let checked = match self.nav.mode() {
+                        Mode::Idle => self.pre_arm(view.as_ref(), map),
+                        _ => Ok(()),
+                    };
+                    checked.and_then(|()| {
+                        self.nav.request_takeoff(
+                            *altitude,
+                            view.as_ref(),
+                            map.arena().max[2] - map.inflation_m(),
+                        )
+                    })
                 }
             }
+            NavRequest::Kill => self.kill(),
             NavRequest::Loiter => self.nav.request_loiter(view.as_ref(), "loiter"),
             NavRequest::Cancel => self.nav.request_loiter(view.as_ref(), "cancel"),
             NavRequest::Land => return self.request_land(map),
@@ -316,6 +351,101 @@ impl FlightCore {
             Ok(()) => NavReply::Accepted,
             Err(r) => reject(r),
         })
+    }
+
+    /// The checks before a takeoff arms the motors; each refusal names its
+    /// check. Fresh state: one received and the vehicle not lost (no state
+    /// for `failsafe.vehicle_lost_s`).
+    fn pre_arm(&self, view: Option<&VehicleView>, map: &ObstacleMap) -> Result<(), Rejection> {
+        let fail = |check: &str, why: String| {
+            Err(Rejection::new(RejectReason::PreArm, format!("pre-arm check '{check}': {why}")))
+        };
+        let Some(v) = view else {
+            return fail("vehicle state", "no vehicle state received".into());
+        };
+        let battery = self.battery.unwrap_or(0.0);
+        if battery < self.failsafe.takeoff_min_battery {
+            return fail(
+                "battery",
+                format!(
+                    "{battery:.2} is below failsafe.takeoff_min_battery {:.2}",
+                    self.failsafe.takeoff_min_battery
+                ),
+            );
+        }
+        let p = v.p_world;
+        // On the floor is inside: a measured position a few cm below it
+        // (noise, a soft floor) too.
+        if !map.arena().contains(&p, -PRE_ARM_ARENA_TOLERANCE_M) {
+            return fail(
+                "arena",
+                format!("the vehicle at ({:.2}, {:.2}, {:.2}) is outside the arena", p.x, p.y, p.z),
+            );
+        }
+        if let Some(id) = map.inflated_obstacle_at(&p) {
+            return fail(
+                "obstacle",
+                format!(
+                    "the vehicle at ({:.2}, {:.2}, {:.2}) is inside '{id}' inflated by {:.2} m",
+                    p.x,
+                    p.y,
+                    p.z,
+                    map.inflation_m()
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// The operator's emergency stop: forget the mission, stop commanding,
+    /// and send a kill with the answer to the next state.
+    fn kill(&mut self) -> Result<(), Rejection> {
+        if self.vehicle_lost {
+            return Err(Rejection::new(
+                RejectReason::VehicleNotReady,
+                "vehicle lost: no link to send the kill on (use the RC kill switch)",
+            ));
+        }
+        self.kill_pending = true;
+        self.nav.stand_down("killed by the operator: motors stopped");
+        self.tracker.reset();
+        self.was_navigating = false;
+        Ok(())
+    }
+
+    /// The low-battery failsafe, once per flight: airborne (not landing)
+    /// with the battery below `failsafe.land_battery`, land — here when the
+    /// column below is free, else (like an operator's land) plan to the
+    /// nearest free column: the outcome says which.
+    pub fn battery_failsafe(&mut self, map: &ObstacleMap) -> Option<RequestOutcome> {
+        let battery = self.battery?;
+        let flying = matches!(self.nav.mode(), Mode::Takeoff | Mode::Loiter | Mode::NavigateToPose);
+        if !flying {
+            if self.nav.mode() == Mode::Idle {
+                self.battery_acted = false;
+            }
+            return None;
+        }
+        if self.battery_acted || battery >= self.failsafe.land_battery {
+            return None;
+        }
+        self.battery_acted = true;
+        let outcome = self.request_land(map);
+        let why = format!(
+            "battery {battery:.2} below failsafe.land_battery {:.2}",
+            self.failsafe.land_battery
+        );
+        match &outcome {
+            RequestOutcome::Reply(NavReply::Accepted) => self.nav.note(format!("{why}: landing")),
+            RequestOutcome::Plan { goal, .. } => self.nav.note(format!(
+                "{why}: flying to the free column at ({:.2}, {:.2}, {:.2}) to land",
+                goal.x, goal.y, goal.z
+            )),
+            RequestOutcome::Reply(NavReply::Rejected { detail, .. }) => {
+                self.nav.note(format!("{why}; cannot land: {detail}"))
+            }
+        }
+        Some(outcome)
     }
 
     /// Land where the vehicle is when the column below it is free; else
@@ -645,8 +775,9 @@ mod tests {
 
     #[test]
     fn land_with_no_free_column_anywhere_is_rejected_and_a_free_one_lands_at_once() {
-        // A raised floor over the whole arena: no column reaches the ground.
-        let (mut core, map) = core_and_map_with(&[floor(3.5, 0.1)]);
+        // A raised floor over the whole arena, too low to fly under: no
+        // column reaches the ground (the start, 0.4 m below it, is clear).
+        let (mut core, map) = core_and_map_with(&[floor(3.5, 0.5)]);
         loiter_above_the_floor(&mut core, &map);
         match core.request(&NavRequest::Land, &map) {
             RequestOutcome::Reply(NavReply::Rejected { reason, .. }) => {
@@ -715,5 +846,106 @@ mod tests {
         // A lost autopilot is a lost vehicle.
         assert!(core.on_vehicle_event(&VehicleEvent::Lost { detail: "no HEARTBEAT".into() }));
         assert!(core.is_vehicle_lost());
+    }
+
+    fn rejected_check(outcome: RequestOutcome) -> String {
+        match outcome {
+            RequestOutcome::Reply(NavReply::Rejected { reason: RejectReason::PreArm, detail }) => {
+                detail
+            }
+            other => panic!("not a pre-arm refusal: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn each_pre_arm_check_refuses_a_takeoff_by_name_and_changes_nothing() {
+        let takeoff = NavRequest::Takeoff { altitude: None };
+        let (mut core, map) = core_and_map();
+        assert!(rejected_check(core.request(&takeoff, &map)).contains("'vehicle state'"));
+        core.on_state(&VehicleState { battery: 0.25, ..state(0, 0.0, false) });
+        let detail = rejected_check(core.request(&takeoff, &map));
+        assert!(detail.contains("'battery'") && detail.contains("0.25"), "{detail}");
+        core.on_state(&VehicleState { p_world: [6.0, 0.0, 0.0], ..state(1, 0.0, false) });
+        assert!(rejected_check(core.request(&takeoff, &map)).contains("'arena'"));
+        assert_eq!(core.mode(), Mode::Idle);
+        // On the floor at the start is inside the arena.
+        core.on_state(&state(2, 0.0, false));
+        assert_eq!(core.request(&takeoff, &map), RequestOutcome::Reply(NavReply::Accepted));
+
+        let crate_ = Obstacle::new(
+            "crate",
+            Shape::Box { half_extents: [0.1; 3] },
+            Vec3::new(0.25, 0.0, 0.1),
+        );
+        let (mut core, map) = core_and_map_with(&[crate_]);
+        core.on_state(&state(0, 0.0, false));
+        let detail = rejected_check(core.request(&takeoff, &map));
+        assert!(detail.contains("'obstacle'") && detail.contains("crate"), "{detail}");
+        assert_eq!(core.mode(), Mode::Idle);
+    }
+
+    #[test]
+    fn a_kill_stops_commanding_and_sends_the_kill_with_the_next_answer() {
+        let (mut core, map) = core_and_map();
+        loiter_above_the_floor(&mut core, &map);
+        assert_eq!(
+            core.request(&NavRequest::Kill, &map),
+            RequestOutcome::Reply(NavReply::Accepted)
+        );
+        assert_eq!(core.mode(), Mode::Idle);
+        let tick = core.on_state(&at(2, [0.0, 0.0, 3.0]));
+        assert_eq!(tick.command, Some(VehicleCommand::Kill));
+        assert!(tick.setpoint.is_none(), "no set-point after a kill");
+        let tick = core.on_state(&at(3, [0.0, 0.0, 2.9]));
+        assert!(tick.command.is_none() && tick.setpoint.is_none(), "sent once");
+        // With the vehicle lost there is no link to send it on: said so.
+        core.vehicle_lost();
+        match core.request(&NavRequest::Kill, &map) {
+            RequestOutcome::Reply(NavReply::Rejected { reason, detail }) => {
+                assert_eq!(reason, RejectReason::VehicleNotReady);
+                assert!(detail.contains("RC kill switch"), "{detail}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_low_battery_lands_once_per_flight() {
+        let (mut core, map) = core_and_map();
+        core.set_failsafe(FailsafeParams { land_battery: 0.25, ..FailsafeParams::default() });
+        loiter_above_the_floor(&mut core, &map);
+        assert_eq!(core.battery_failsafe(&map), None, "full battery");
+        core.on_state(&VehicleState { battery: 0.24, ..at(2, [0.0, 0.0, 3.0]) });
+        assert_eq!(core.battery_failsafe(&map), Some(RequestOutcome::Reply(NavReply::Accepted)));
+        assert_eq!(core.mode(), Mode::Land);
+        let message = core.status(0.0, Health::default()).health.message;
+        assert!(message.contains("battery 0.24 below failsafe.land_battery 0.25"), "{message}");
+        // Once: landing, and the battery lower still, it does nothing more.
+        core.on_state(&VehicleState { battery: 0.2, ..at(3, [0.0, 0.0, 2.9]) });
+        assert_eq!(core.battery_failsafe(&map), None);
+        assert_eq!(core.mode(), Mode::Land);
+    }
+
+    #[test]
+    fn a_restarted_air_that_finds_the_vehicle_flying_holds_where_it_is() {
+        let (mut core, map) = core_and_map();
+        let tick = core.on_state(&at(500, [1.0, 2.0, 1.5]));
+        assert_eq!(core.mode(), Mode::Loiter);
+        assert!(tick.setpoint.is_some() && tick.command.is_none(), "holds, no arm or takeoff");
+        assert_eq!(core.tracker().reference().map(|r| r.p_world), Some(Vec3::new(1.0, 2.0, 1.5)));
+        // A takeoff makes no sense now; a land comes down to the floor.
+        let takeoff = NavRequest::Takeoff { altitude: None };
+        assert!(matches!(
+            core.request(&takeoff, &map),
+            RequestOutcome::Reply(NavReply::Rejected { .. })
+        ));
+        assert_eq!(
+            core.request(&NavRequest::Land, &map),
+            RequestOutcome::Reply(NavReply::Accepted)
+        );
+        // On the ground, armed or not, the first state changes nothing.
+        let (mut core, _) = core_and_map();
+        core.on_state(&state(0, 0.0, true));
+        assert_eq!(core.mode(), Mode::Idle);
     }
 }

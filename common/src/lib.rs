@@ -13,6 +13,8 @@
 //!   ask and declare what), as Zenoh's own configuration.
 //! - [`link`]: opening a Zenoh session from flags, and typed publishers and
 //!   subscribers that encode and decode through [`msg`].
+//! - [`link_faults`]: a lossy link for tests (drop, duplicate, delay,
+//!   reorder what a session receives).
 //! - [`mavlink_link`]: a MAVLink 2 endpoint (dialect `common`) from a mavlink
 //!   crate address, with counted garbage and a caller-chosen UDP peer.
 //! - [`ned`]: the one ENU/FLU ↔ NED/FRD conversion, with the arena placed in
@@ -24,6 +26,7 @@ pub mod clearance;
 pub mod geometry;
 pub mod keys;
 pub mod link;
+pub mod link_faults;
 pub mod mavlink_link;
 pub mod msg;
 pub mod ned;

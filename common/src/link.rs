@@ -13,6 +13,7 @@
 //! of each (key, kind) is logged; it never reaches the callback.
 
 use crate::keys::{BadVehicleId, Keys, Role};
+use crate::link_faults::FaultyDelivery;
 use crate::msg::{self, DecodeError, Message};
 use std::collections::HashMap;
 use std::marker::PhantomData;
@@ -54,6 +55,11 @@ pub struct LinkArgs {
     /// the default transport and its priorities.
     #[arg(skip)]
     pub lockstep: bool,
+    /// For tests only: lose, duplicate and delay what this process
+    /// receives on its subscriptions, e.g. drop=0.2,jitter_ms=50 (keys:
+    /// drop, duplicate, delay_ms, jitter_ms, seed). Not with lockstep.
+    #[arg(long, value_name = "SPEC")]
+    pub link_faults: Option<crate::link_faults::LinkFaults>,
 }
 
 /// A tracing directive that silences Zenoh's report of a refused duplicate
@@ -236,6 +242,7 @@ pub struct Link {
     keys: Keys,
     stats: Arc<DecodeStats>,
     lossless: bool,
+    faults: Option<Arc<FaultyDelivery>>,
 }
 
 /// A declared subscriber; dropping it undeclares.
@@ -283,8 +290,19 @@ impl Link {
                 )
             });
         }
+        if args.link_faults.is_some() && args.lockstep {
+            return Err(LinkError::Config {
+                key: "--link-faults".into(),
+                reason: "not with --lockstep: a lost message would stall the lockstep".into(),
+            });
+        }
+        let faults = args.link_faults.map(|f| {
+            tracing::warn!(?f, "link faults injected on what this process receives (tests only)");
+            FaultyDelivery::start(f)
+        });
         let session = zenoh::open(config).wait().map_err(zerr)?;
-        Ok(Link { session, keys, stats: Arc::new(DecodeStats::default()), lossless: args.lossless })
+        let stats = Arc::new(DecodeStats::default());
+        Ok(Link { session, keys, stats, lossless: args.lossless, faults })
     }
 
     pub fn keys(&self) -> &Keys {
@@ -321,15 +339,24 @@ impl Link {
     {
         let stats = self.stats.clone();
         let k = key.to_string();
-        let inner = self
-            .session
-            .declare_subscriber(key.to_string())
-            .callback(move |sample| match msg::decode::<M>(&sample.payload().to_bytes()) {
-                Ok(m) => on_message(m),
-                Err(e) => stats.record(&k, &e),
-            })
-            .wait()
-            .map_err(zerr)?;
+        let deliver = move |bytes: &[u8]| match msg::decode::<M>(bytes) {
+            Ok(m) => on_message(m),
+            Err(e) => stats.record(&k, &e),
+        };
+        let builder = self.session.declare_subscriber(key.to_string());
+        let inner = match &self.faults {
+            None => builder.callback(move |sample| deliver(&sample.payload().to_bytes())).wait(),
+            Some(faults) => {
+                let (faults, deliver): (_, crate::link_faults::Sink) =
+                    (faults.clone(), Arc::new(deliver));
+                builder
+                    .callback(move |sample| {
+                        faults.deliver(sample.payload().to_bytes().into_owned(), deliver.clone())
+                    })
+                    .wait()
+            }
+        }
+        .map_err(zerr)?;
         Ok(Subscription { _inner: inner })
     }
 

@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever any message's encoding changes.
-pub const FORMAT_VERSION: u8 = 3;
+pub const FORMAT_VERSION: u8 = 4;
 
 /// Why a payload did not decode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -131,6 +131,12 @@ impl Check {
     fn obstacle(&self, field: &'static str, o: &Obstacle) -> Result<(), DecodeError> {
         self.finite(field, &o.center)?;
         self.finite(field, &o.velocity)?;
+        let (size, n) = match o.shape {
+            Shape::Box { half_extents } => (half_extents, 3),
+            Shape::Sphere { radius } => ([radius, 0.0, 0.0], 1),
+            Shape::Cylinder { radius, half_height } => ([radius, half_height, 0.0], 2),
+        };
+        self.finite(field, &size[..n])?;
         if !o.shape.is_valid() {
             return Err(self.invalid(field, format!("obstacle '{}' has a non-positive size", o.id)));
         }
@@ -161,6 +167,9 @@ pub enum NavRequest {
     Loiter,
     Land,
     Cancel,
+    /// Stop the motors now, wherever the vehicle is (the operator's
+    /// emergency stop: it falls if airborne).
+    Kill,
 }
 
 impl Message for NavRequest {
@@ -187,10 +196,12 @@ pub enum RejectReason {
     Malformed,
     /// Land: no reachable point has a free column below it.
     NoLandingSpot,
+    /// Takeoff: a pre-arm check failed (the detail names it).
+    PreArm,
 }
 
 impl RejectReason {
-    const ALL: [RejectReason; 7] = [
+    const ALL: [RejectReason; 8] = [
         RejectReason::WrongMode,
         RejectReason::GoalOutsideArena,
         RejectReason::GoalInObstacle,
@@ -198,6 +209,7 @@ impl RejectReason {
         RejectReason::VehicleNotReady,
         RejectReason::Malformed,
         RejectReason::NoLandingSpot,
+        RejectReason::PreArm,
     ];
 
     /// The name in result files and scenarios: `wrong_mode`, `no_path`, …
@@ -210,6 +222,7 @@ impl RejectReason {
             RejectReason::VehicleNotReady => "vehicle_not_ready",
             RejectReason::Malformed => "malformed",
             RejectReason::NoLandingSpot => "no_landing_spot",
+            RejectReason::PreArm => "pre_arm",
         }
     }
 
@@ -230,6 +243,7 @@ impl RejectReason {
             RejectReason::VehicleNotReady => "vehicle not ready",
             RejectReason::Malformed => "malformed request",
             RejectReason::NoLandingSpot => "no landing spot",
+            RejectReason::PreArm => "pre-arm check failed",
         }
     }
 }

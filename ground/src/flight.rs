@@ -70,129 +70,186 @@ pub struct Flight {
 /// link); what the vehicle did is in the [`Flight`].
 pub fn fly(scenario: &Scenario, setup: &FlightSetup, stop: &AtomicBool) -> Result<Flight> {
     let wall = Instant::now();
-    let work = &setup.work_dir;
-    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
-    let (sim_port, air_port) = (free_port()?, free_port()?);
-    let summary_path = work.join("sim-summary.json");
-    let _ = std::fs::remove_file(&summary_path);
-    let scenario_arg = setup.scenario_path.display().to_string();
-    let vid = "uav1";
-    let mut sim_args: Vec<String> = vec!["--scenario".into(), scenario_arg.clone()];
-    sim_args.extend(["--seed".into(), setup.seed.to_string()]);
-    sim_args.extend(["--summary-json".into(), summary_path.display().to_string()]);
-    sim_args.extend(["--listen".into(), loopback(sim_port), "--vehicle-id".into(), vid.into()]);
-    let mut air_args: Vec<String> = vec!["--scenario".into(), scenario_arg];
-    air_args.extend([
-        "--listen".into(),
-        loopback(air_port),
-        "--connect".into(),
-        loopback(sim_port),
-    ]);
-    air_args.extend(["--vehicle-id".into(), vid.into(), "--seed".into(), setup.seed.to_string()]);
-    if let Some(c) = &setup.air_config {
-        air_args.extend(["--config".into(), c.display().to_string()]);
-    }
-    if let Some(l) = &setup.learned {
-        air_args.extend(["--learned".into(), l.display().to_string()]);
-    }
-    if setup.link == VehicleLink::Mavlink {
-        let mav = format!("127.0.0.1:{}", free_udp_port()?);
-        sim_args.extend(["--mavlink".into(), format!("udpout:{mav}")]);
-        air_args.extend(["--vehicle".into(), format!("mavlink:udpin:{mav}")]);
-    }
-    if setup.lockstep {
-        // Deterministic: the sim steps only on air's answers, air plans on
-        // counted samples and holds each status until the script is done.
-        sim_args.push("--lockstep".into());
-        air_args.extend(["--lockstep".into(), "--paced".into()]);
-    }
-    let mut sim = Proc::spawn("rrtqx-sim", &setup.sim_bin, &sim_args, Some(&work.join("sim.log")))?;
-    let mut air = Proc::spawn("rrtqx-air", &setup.air_bin, &air_args, Some(&work.join("air.log")))?;
-
-    let link = Link::open(&LinkArgs {
-        connect: vec![loopback(air_port), loopback(sim_port)],
-        vehicle_id: vid.into(),
-        lossless: setup.lockstep,
-        lockstep: setup.lockstep,
-        ..Default::default()
-    })
-    .context("opening the ground's Zenoh session")?;
-    let _alive = link.declare_alive(Role::Ground)?;
-    let monitor = Monitor::new(&link)?;
-
-    // Paced, air holds its first status for us; if it went out before this
-    // session heard it, an older release asks for it again.
-    let ask_again: Publisher<Release> = link.publisher(&link.keys().pace(), Qos::Command)?;
-    let ready = Instant::now();
-    // At once (air's first status may have gone out before we subscribed),
-    // then again while no status comes.
-    let mut asked: Option<Instant> = None;
-    loop {
-        if stop.load(Ordering::SeqCst) {
-            anyhow::bail!("interrupted");
-        }
-        // Both peers, not only air's status: a connection to the sim that
-        // failed at open (it was not listening yet) is retried (up to 1 s
-        // later), and in lockstep the flight would run meanwhile with its
-        // states unseen here (its path length and traffic short).
-        if monitor.status().is_some_and(|s| s.health.vehicle_link) && link.connected_peers() >= 2 {
-            break;
-        }
-        for p in [&mut sim, &mut air] {
-            if let Some(status) = p.exited() {
-                anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
-            }
-        }
-        if setup.lockstep && asked.is_none_or(|t| t.elapsed() > Duration::from_millis(250)) {
-            asked = Some(Instant::now());
-            let _ = ask_again.put(&Release { stamp_s: -1.0 });
-        }
-        if ready.elapsed() > Duration::from_secs(30) {
-            anyhow::bail!(
-                "no flight within 30 s: air's vehicle link {}, connected to {} of 2 peers (sim, air); logs in {}",
-                if monitor.status().is_some_and(|s| s.health.vehicle_link) { "up" } else { "not reported" },
-                link.connected_peers(),
-                work.display()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
-    let goal_tolerance_m = crate::air_config::AirConfigKeys::read(setup.air_config.as_deref())
-        .map_err(|e| anyhow::anyhow!("the air config: {e}"))?
-        .goal_tolerance_m;
-    let recording = crate::record::flight::FlightRecording::start(&link, &monitor, scenario, setup);
-    let judge = script::Judge { within_s, goal_tolerance_m };
-    let result = script::run(&link, &monitor, scenario, judge, setup.lockstep, stop);
-    if setup.lockstep {
-        // Air now holds its last status, so nothing new goes out; let what
-        // it sent before (on lower priorities than the status) arrive, so
-        // the figures read below are the same on every run.
-        std::thread::sleep(Duration::from_millis(300));
-    }
-    air.stop(Duration::from_secs(5));
-    sim.stop(Duration::from_secs(5));
+    let running = Running::start(setup, stop)?;
+    let recording = crate::record::flight::FlightRecording::start(
+        &running.link,
+        &running.monitor,
+        scenario,
+        setup,
+    );
+    let result = running.script(scenario, setup, stop)?;
+    let done = running.finish(setup)?;
     if let Some(r) = recording {
         r.finish(&result);
     }
-    let summary: Value = std::fs::read_to_string(&summary_path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .with_context(|| format!("the sim wrote no summary; logs in {}", work.display()))?;
-    let link_figures = link_figures(&monitor, result.sim_time_s);
-    let learning = monitor.observed.lock().unwrap_or_else(|p| p.into_inner()).learning.clone();
-    let (pass, why) = verdict(scenario, &result, &summary);
-    drop(monitor);
-    let _ = link.close();
+    let link_figures = link_figures(&done.monitor, result.sim_time_s);
+    let learning = done.monitor.observed.lock().unwrap_or_else(|p| p.into_inner()).learning.clone();
+    let (pass, why) = verdict(scenario, &result, &done.summary);
     Ok(Flight {
         result,
-        summary,
+        summary: done.summary,
         link_figures,
         learning,
         wall_s: wall.elapsed().as_secs_f64(),
         pass,
         why,
     })
+}
+
+/// rrtqx-sim and rrtqx-air running on free loopback ports, and ground's
+/// session connected to both: one flight, or many in a row (`soak`).
+pub struct Running {
+    pub sim: Proc,
+    pub air: Proc,
+    pub link: Link,
+    pub monitor: Monitor,
+    _alive: rrtqx_common::link::Alive,
+    summary_path: PathBuf,
+}
+
+/// What is left when the children are stopped.
+pub struct Finished {
+    pub summary: Value,
+    pub monitor: Monitor,
+}
+
+impl Running {
+    pub fn start(setup: &FlightSetup, stop: &AtomicBool) -> Result<Running> {
+        let work = &setup.work_dir;
+        std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+        let (sim_port, air_port) = (free_port()?, free_port()?);
+        let summary_path = work.join("sim-summary.json");
+        let _ = std::fs::remove_file(&summary_path);
+        let scenario_arg = setup.scenario_path.display().to_string();
+        let vid = "uav1";
+        let mut sim_args: Vec<String> = vec!["--scenario".into(), scenario_arg.clone()];
+        sim_args.extend(["--seed".into(), setup.seed.to_string()]);
+        sim_args.extend(["--summary-json".into(), summary_path.display().to_string()]);
+        sim_args.extend(["--listen".into(), loopback(sim_port), "--vehicle-id".into(), vid.into()]);
+        let mut air_args: Vec<String> = vec!["--scenario".into(), scenario_arg];
+        air_args.extend([
+            "--listen".into(),
+            loopback(air_port),
+            "--connect".into(),
+            loopback(sim_port),
+        ]);
+        air_args.extend([
+            "--vehicle-id".into(),
+            vid.into(),
+            "--seed".into(),
+            setup.seed.to_string(),
+        ]);
+        if let Some(c) = &setup.air_config {
+            air_args.extend(["--config".into(), c.display().to_string()]);
+        }
+        if let Some(l) = &setup.learned {
+            air_args.extend(["--learned".into(), l.display().to_string()]);
+        }
+        if setup.link == VehicleLink::Mavlink {
+            let mav = format!("127.0.0.1:{}", free_udp_port()?);
+            sim_args.extend(["--mavlink".into(), format!("udpout:{mav}")]);
+            air_args.extend(["--vehicle".into(), format!("mavlink:udpin:{mav}")]);
+        }
+        if setup.lockstep {
+            // Deterministic: the sim steps only on air's answers, air plans on
+            // counted samples and holds each status until the script is done.
+            sim_args.push("--lockstep".into());
+            air_args.extend(["--lockstep".into(), "--paced".into()]);
+        }
+        let mut sim =
+            Proc::spawn("rrtqx-sim", &setup.sim_bin, &sim_args, Some(&work.join("sim.log")))?;
+        let mut air =
+            Proc::spawn("rrtqx-air", &setup.air_bin, &air_args, Some(&work.join("air.log")))?;
+
+        let link = Link::open(&LinkArgs {
+            connect: vec![loopback(air_port), loopback(sim_port)],
+            vehicle_id: vid.into(),
+            lossless: setup.lockstep,
+            lockstep: setup.lockstep,
+            ..Default::default()
+        })
+        .context("opening the ground's Zenoh session")?;
+        let alive = link.declare_alive(Role::Ground)?;
+        let monitor = Monitor::new(&link)?;
+
+        // Paced, air holds its first status for us; if it went out before this
+        // session heard it, an older release asks for it again.
+        let ask_again: Publisher<Release> = link.publisher(&link.keys().pace(), Qos::Command)?;
+        let ready = Instant::now();
+        // At once (air's first status may have gone out before we subscribed),
+        // then again while no status comes.
+        let mut asked: Option<Instant> = None;
+        loop {
+            if stop.load(Ordering::SeqCst) {
+                anyhow::bail!("interrupted");
+            }
+            // Both peers, not only air's status: a connection to the sim that
+            // failed at open (it was not listening yet) is retried (up to 1 s
+            // later), and in lockstep the flight would run meanwhile with its
+            // states unseen here (its path length and traffic short).
+            if monitor.status().is_some_and(|s| s.health.vehicle_link)
+                && link.connected_peers() >= 2
+            {
+                break;
+            }
+            for p in [&mut sim, &mut air] {
+                if let Some(status) = p.exited() {
+                    anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
+                }
+            }
+            if setup.lockstep && asked.is_none_or(|t| t.elapsed() > Duration::from_millis(250)) {
+                asked = Some(Instant::now());
+                let _ = ask_again.put(&Release { stamp_s: -1.0 });
+            }
+            if ready.elapsed() > Duration::from_secs(30) {
+                anyhow::bail!(
+                    "no flight within 30 s: air's vehicle link {}, connected to {} of 2 peers (sim, air); logs in {}",
+                    if monitor.status().is_some_and(|s| s.health.vehicle_link) { "up" } else { "not reported" },
+                    link.connected_peers(),
+                    work.display()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(Running { sim, air, link, monitor, _alive: alive, summary_path })
+    }
+
+    /// Run the scenario's script once, from where the vehicle is.
+    pub fn script(
+        &self,
+        scenario: &Scenario,
+        setup: &FlightSetup,
+        stop: &AtomicBool,
+    ) -> Result<RunResult> {
+        let within_s = scenario.file.expect.as_ref().map_or(120.0, |e| e.within_s);
+        let goal_tolerance_m = crate::air_config::AirConfigKeys::read(setup.air_config.as_deref())
+            .map_err(|e| anyhow::anyhow!("the air config: {e}"))?
+            .goal_tolerance_m;
+        let judge = script::Judge { within_s, goal_tolerance_m };
+        Ok(script::run(&self.link, &self.monitor, scenario, judge, setup.lockstep, stop))
+    }
+
+    /// Stop air and sim and read the sim judge's summary.
+    pub fn finish(mut self, setup: &FlightSetup) -> Result<Finished> {
+        if setup.lockstep {
+            // Air now holds its last status, so nothing new goes out; let what
+            // it sent before (on lower priorities than the status) arrive, so
+            // the figures read below are the same on every run.
+            std::thread::sleep(Duration::from_millis(300));
+        }
+        self.air.stop(Duration::from_secs(5));
+        self.sim.stop(Duration::from_secs(5));
+        let summary: Value = std::fs::read_to_string(&self.summary_path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .with_context(|| {
+                format!("the sim wrote no summary; logs in {}", setup.work_dir.display())
+            })?;
+        let Running { link, monitor, .. } = self;
+        let finished = Finished { summary, monitor };
+        let _ = link.close();
+        Ok(finished)
+    }
 }
 
 fn count(summary: &Value, key: &str) -> u64 {

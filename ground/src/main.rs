@@ -20,6 +20,7 @@ mod record;
 mod report;
 mod run;
 mod script;
+mod soak;
 mod view;
 
 use clap::{Parser, Subcommand};
@@ -64,6 +65,15 @@ enum Command {
         #[command(flatten)]
         common: commands::Common,
     },
+    /// Emergency stop: the motors stop at once, wherever the vehicle is (an
+    /// airborne vehicle falls). Sent only with --confirm.
+    Kill {
+        /// Yes, stop the motors now.
+        #[arg(long)]
+        confirm: bool,
+        #[command(flatten)]
+        common: commands::Common,
+    },
     /// Cancel the current navigation (the vehicle loiters).
     Cancel {
         #[command(flatten)]
@@ -99,6 +109,10 @@ enum Command {
     /// in DIR/<name>-s<seed>/, a progress bar, a summary table; exit 1 when
     /// an expectation fails, 2 on a bad scenario before anything flies.
     Run(run::RunArgs),
+    /// Fly one scenario's script again and again against the same sim and
+    /// air in lockstep (each flight from where the last one landed): failures,
+    /// memory growth, leaked processes; exit 1 when any.
+    Soak(soak::SoakArgs),
     /// Certificates and Zenoh configurations for the secure profile.
     Keys {
         #[command(subcommand)]
@@ -139,6 +153,15 @@ fn main() {
         Command::Loiter { common } => commands::nav(&common, rrtqx_common::msg::NavRequest::Loiter),
         Command::Land { common } => commands::nav(&common, rrtqx_common::msg::NavRequest::Land),
         Command::Cancel { common } => commands::nav(&common, rrtqx_common::msg::NavRequest::Cancel),
+        Command::Kill { confirm: false, .. } => {
+            eprintln!(
+                "rrtqx-ground kill stops the motors now; an airborne vehicle falls. Give --confirm to send it."
+            );
+            commands::EXIT_BAD_INPUT
+        }
+        Command::Kill { confirm: true, common } => {
+            commands::nav(&common, rrtqx_common::msg::NavRequest::Kill)
+        }
         Command::Status { json, common } => commands::status(&common, json),
         Command::Watch { json, common } => commands::watch(&common, json),
         Command::Map { action } => commands::map(action),
@@ -147,6 +170,7 @@ fn main() {
         Command::Run(args) => run::run(&args),
         Command::Report(args) => report::run(&args),
         Command::Keys { action } => keys::run(&action),
+        Command::Soak(args) => soak::run(&args),
     };
     std::process::exit(code);
 }

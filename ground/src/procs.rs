@@ -94,6 +94,11 @@ impl Proc {
         Ok(Proc { name, child: Some(child) })
     }
 
+    /// The child's process id (None once stopped).
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
     /// Has it exited by itself?
     pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
         self.child.as_mut().and_then(|c| c.try_wait().ok().flatten())

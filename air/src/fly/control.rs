@@ -11,12 +11,14 @@
 //! run decide the same on any machine (ARCHITECTURE.md, "Deterministic
 //! runs").
 
-use super::planner_work::{PlannerMsg, PlannerSink, PlannerWork};
+use super::planner_work::{PathReply, PlannerMsg, PlannerSink, PlannerWork};
 use super::update_times::UpdateTimes;
 use super::vehicle_clock::VehicleClock;
-use rrtqx_air::flight::FlightCore;
+use rrtqx_air::flight::{FlightCore, RequestOutcome};
 use rrtqx_air::mapping::{MapEvent, ObstacleMap};
+use rrtqx_air::vehicle::state_gate::{StateGate, Verdict};
 use rrtqx_air::vehicle::{VehicleEvent, VehicleInterface};
+use rrtqx_common::geometry::Vec3;
 use rrtqx_common::link::Publisher;
 use rrtqx_common::msg::{
     AttitudeThrust, Health, LearningStatus, LearningWeights, MapEdit, MapSnapshot, NavStatus,
@@ -24,7 +26,7 @@ use rrtqx_common::msg::{
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -38,6 +40,8 @@ pub enum Input {
     Planner(PlannerMsg),
     /// Ground is done with the status stamped this (`--paced`).
     Release(f64),
+    /// A new vehicle stream (a restarted simulator's `alive/sim` token).
+    NewStream,
 }
 
 /// Where planner messages go: its own thread (real time), or the control
@@ -97,7 +101,6 @@ pub struct Control<S: PlannerSink> {
     /// Bumped by every map change; `map/state` goes out when it moved.
     map_version: u64,
     published_map_version: u64,
-    last_stamp: Option<f64>,
     last_setpoint: Option<AttitudeThrust>,
     last_state_wall: Instant,
     quiet_status: Instant,
@@ -105,6 +108,12 @@ pub struct Control<S: PlannerSink> {
     epoch: Instant,
     pending_tracked: Vec<TrackedObstacles>,
     deferred: VecDeque<VehicleState>,
+    /// The last state's stamp (lockstep: a re-sent state is answered again).
+    last_stamp: Option<f64>,
+    /// Every state passes it before the flight core.
+    pub gate: StateGate,
+    /// The low-battery failsafe's landing spot, while the planner plans to it.
+    failsafe_goal: Option<(Vec3, Receiver<PathReply>)>,
     pub update_times: UpdateTimes,
     /// Where the wall time of the states went.
     pub wall: WallSplit,
@@ -172,7 +181,6 @@ impl<S: PlannerSink> Control<S> {
             paced,
             map_version: 1,
             published_map_version: 0,
-            last_stamp: None,
             last_setpoint: None,
             last_state_wall: Instant::now(),
             quiet_status: Instant::now(),
@@ -186,6 +194,9 @@ impl<S: PlannerSink> Control<S> {
             },
             pending_tracked: Vec::new(),
             deferred: VecDeque::new(),
+            failsafe_goal: None,
+            last_stamp: None,
+            gate: StateGate::default(),
             update_times: UpdateTimes::new(),
             wall: WallSplit::default(),
             epoch: Instant::now(),
@@ -249,6 +260,11 @@ impl<S: PlannerSink> Control<S> {
             }
             Input::Planner(msg) => self.planner.send(msg, now_s),
             Input::Release(_) => {} // not holding: a late or repeated release
+            Input::NewStream => {
+                tracing::info!("a new vehicle stream: the plausibility gate starts over");
+                self.gate.reset();
+                self.last_stamp = None;
+            }
         }
     }
 
@@ -286,15 +302,26 @@ impl<S: PlannerSink> Control<S> {
     fn on_state(&mut self, s: VehicleState, rx: &Receiver<Input>, stop: &AtomicBool) {
         if self.lockstep() && self.last_stamp.is_some_and(|t| s.stamp_s <= t) {
             // The same state again (a lockstep sim re-sends when an answer
-            // seems lost): answer it again, learn nothing twice.
-            let _ = match &self.last_setpoint {
-                Some(sp) => self.vehicle.send_setpoint(sp),
-                None => self.vehicle.answer_idle(&s),
-            };
-            return;
+            // seems lost, or repeats its first state until answered):
+            // answer it again, learn nothing twice.
+            return self.answer_again(&s);
         }
-        if self.last_stamp.is_some_and(|t| s.stamp_s < t) {
-            return; // out of order (real time): older than what we flew on
+        match self.gate.check(&s) {
+            Verdict::Accept => {}
+            // A duplicate (a lossy link): flown on once already.
+            Verdict::Again => return,
+            Verdict::Reject(why) => {
+                let n =
+                    self.gate.rejected().iter().find(|(f, _)| *f == why.field()).map_or(0, |r| r.1);
+                if n.is_power_of_two() {
+                    tracing::warn!(
+                        field = why.field(),
+                        count = n,
+                        "implausible vehicle state dropped: {why}"
+                    );
+                }
+                return;
+            }
         }
         self.last_stamp = Some(s.stamp_s);
         self.clock.set(s.stamp_s);
@@ -333,14 +360,24 @@ impl<S: PlannerSink> Control<S> {
         }
 
         // Lock order everywhere: the map, then the core.
-        let (grown, replan_from) = {
+        let (grown, replan_from, battery) = {
             let mut map = lock(&self.map);
             let mut core = lock(&self.core);
-            (core.follow_deviation(&tick, &mut map), core.take_replan_from())
+            let grown = core.follow_deviation(&tick, &mut map);
+            (grown, core.take_replan_from(), core.battery_failsafe(&map))
         };
         if let Some(p) = replan_from {
             self.planner.send(PlannerMsg::ReplanFrom(p), now_s);
         }
+        if let Some(outcome) = battery {
+            tracing::warn!(?outcome, "low battery: landing");
+            if let RequestOutcome::Plan { start, goal } = outcome {
+                let (reply, rx) = std::sync::mpsc::sync_channel(1);
+                self.planner.send(PlannerMsg::NewGoal { start, goal, reply }, now_s);
+                self.failsafe_goal = Some((goal, rx));
+            }
+        }
+        self.poll_failsafe_goal();
         if let Some(ev) = grown {
             tracing::info!(?ev, "kinodynamic margin grew");
             self.send_events(vec![ev]);
@@ -407,6 +444,26 @@ impl<S: PlannerSink> Control<S> {
         if let Err(e) = sent {
             tracing::warn!(error = %e, "set-point not sent");
         }
+    }
+
+    fn answer_again(&mut self, s: &VehicleState) {
+        let _ = match &self.last_setpoint {
+            Some(sp) => self.vehicle.send_setpoint(sp),
+            None => self.vehicle.answer_idle(s),
+        };
+    }
+
+    /// The path to the failsafe's landing spot, once the planner answered.
+    fn poll_failsafe_goal(&mut self) {
+        let Some((goal, rx)) = &self.failsafe_goal else { return };
+        let path = match rx.try_recv() {
+            Ok(path) => path,
+            Err(TryRecvError::Empty) => return,
+            Err(TryRecvError::Disconnected) => Err("the planner is gone".into()),
+        };
+        let reply = lock(&self.core).commit_goto(*goal, path);
+        tracing::info!(?reply, "low battery: path to the landing spot");
+        self.failsafe_goal = None;
     }
 
     fn publish_status(&mut self, now_s: f64) {

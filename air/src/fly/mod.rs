@@ -30,6 +30,7 @@ use rrtqx_air::flight::{FlightCore, RequestOutcome};
 use rrtqx_air::mapping::ObstacleMap;
 use rrtqx_air::navigator::Navigator;
 use rrtqx_air::vehicle::mavlink::MavlinkVehicle;
+use rrtqx_air::vehicle::state_gate::StateGate;
 use rrtqx_air::vehicle::{sim::SimVehicle, VehicleInterface, VehicleSpec};
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, Publisher, Qos};
@@ -170,6 +171,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     );
     let tracker = Tracker::new(config.control).map_err(|e| BadInput(format!("control: {e}")))?;
     let mut flight_core = FlightCore::new(Navigator::new(config.navigator.clone()), tracker);
+    flight_core.set_failsafe(config.failsafe.clone());
     if let Some(path) = learned_path {
         let outcome = flight_core
             .attach_learned(rrtqx_air::learned::LearnedStore::new(&path))
@@ -326,6 +328,15 @@ pub fn run(args: FlyArgs) -> Result<()> {
         None => config.vehicle.interface.parse().map_err(BadInput)?,
     };
     let state_tx = input_tx.clone();
+    // A simulator that (re)starts begins a new stream of states.
+    let _new_stream_watch = {
+        let tx = Mutex::new(input_tx.clone());
+        link.watch_alive(Role::Sim, move |alive| {
+            if alive {
+                let _ = lock(&tx).send(Input::NewStream);
+            }
+        })?
+    };
     let mut _sim_watch = None;
     let vehicle: Box<dyn VehicleInterface> = match &spec {
         VehicleSpec::Sim => Box::new(SimVehicle::open(
@@ -406,6 +417,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         ground_alive,
         args.paced,
     );
+    control.gate = StateGate::new(config.failsafe.gate());
     control.run(&input_rx, &stop);
     let max_deviation_m = map.lock().map(|m| m.max_deviation_m()).unwrap_or(f64::NAN);
     let wall = control.wall;
@@ -416,6 +428,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
         to_answer_s = wall.to_answer_s,
         after_answer_s = wall.after_answer_s,
         held_s = wall.held_s,
+        decode_errors = link.decode_stats().total(),
+        implausible_states = ?control.gate.rejected(),
+        reanchored = control.gate.reanchored(),
         "rrtqx-air stopping"
     );
     // Every sender to the planner goes before joining its thread.

@@ -132,12 +132,19 @@ impl ObstacleMap {
         if !self.arena.contains(p_world, inflation) {
             return Err(PointProblem::OutsideArena);
         }
-        for e in self.entries.values() {
-            if self.planned_collider(e).point_distance(p_world) <= inflation {
-                return Err(PointProblem::InObstacle(e.obstacle.id.clone()));
-            }
+        match self.inflated_obstacle_at(p_world) {
+            Some(id) => Err(PointProblem::InObstacle(id.to_string())),
+            None => Ok(()),
         }
-        Ok(())
+    }
+
+    /// The id of an obstacle whose inflated shape holds `p_world`.
+    pub fn inflated_obstacle_at(&self, p_world: &Vec3) -> Option<&str> {
+        let inflation = self.inflation_m();
+        self.entries
+            .values()
+            .find(|e| self.planned_collider(e).point_distance(p_world) <= inflation)
+            .map(|e| e.obstacle.id.as_str())
     }
 
     /// An operator edit. Static and tracked obstacles are not the operator's

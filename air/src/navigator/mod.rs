@@ -323,6 +323,19 @@ impl Navigator {
         Ok(())
     }
 
+    /// The first state shows the vehicle armed in the air (this process
+    /// restarted mid-flight): hold where it is, as if it had taken off from
+    /// the ground below (`ground_z`), rather than waiting in idle for a
+    /// takeoff it cannot do. Only from idle with no flight of our own.
+    pub fn adopt_airborne(&mut self, v: &VehicleView, ground_z: f64) -> bool {
+        if !matches!(self.state, State::Idle) || self.start.is_some() || !v.armed || v.landed {
+            return false;
+        }
+        self.start = Some(Vec3::new(v.p_world.x, v.p_world.y, ground_z));
+        self.enter_loiter(v.p_world, "found the vehicle armed in the air: holding");
+        true
+    }
+
     /// The vehicle was lost: forget the mission (the controller stops).
     pub fn vehicle_lost(&mut self) {
         if self.is_airborne_mode() {

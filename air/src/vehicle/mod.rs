@@ -5,6 +5,8 @@
 //! - [`sim`]: the simulated vehicle over Zenoh (`vehicle/state`,
 //!   `vehicle/setpoint`, `vehicle/command`).
 //! - [`mavlink`]: PX4 or ArduPilot (or `rrtqx-sim --mavlink`) over MAVLink.
+//! - [`state_gate`]: the plausibility check every state passes before the
+//!   controller (whichever backend it came from).
 //!
 //! Frames: everything here is ENU/FLU; a backend that speaks NED/FRD (PX4
 //! over MAVLink) converts inside itself, in exactly one place
@@ -12,6 +14,7 @@
 
 pub mod mavlink;
 pub mod sim;
+pub mod state_gate;
 
 use rrtqx_common::mavlink_link::MavAddress;
 use rrtqx_common::msg::{AttitudeThrust, VehicleCommand, VehicleState};

@@ -1,0 +1,385 @@
+//! Garbage on every key (issue 12): random bytes, mutated encodings that no
+//! longer decode, a non-finite value in every numeric field of every
+//! message a process listens to, and vehicle states that decode but cannot
+//! be the vehicle's. Air, sim and a watching ground stay up, nothing
+//! changes (mode, position, map), each rejection is counted, and the
+//! vehicle then flies.
+//!
+//! CI sends `RRTQX_CAMPAIGN_N` payloads (10 000 by default); the full
+//! campaign (100 000) is the ignored test, `cargo test --test campaign --
+//! --ignored` (RELIABILITY.md).
+
+mod support;
+
+use rand::{RngExt, SeedableRng};
+use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
+use rrtqx_common::msg::{
+    self, AttitudeThrust, DecodeError, MapEdit, MapQuery, MapSnapshot, Message, NavRequest,
+    Release, TrackedObstacles, VehicleState,
+};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+use support::*;
+use zenoh::Wait;
+
+/// Floats that stand out in an encoding: the k-th is found by its bytes.
+#[derive(Default)]
+struct Sentinels(Vec<f64>);
+
+impl Sentinels {
+    fn next(&mut self) -> f64 {
+        let v = 7_000.0 + self.0.len() as f64 + 0.375;
+        self.0.push(v);
+        v
+    }
+    fn three(&mut self) -> [f64; 3] {
+        [self.next(), self.next(), self.next()]
+    }
+}
+
+/// `m` built with sentinel floats, then one payload per float with it
+/// replaced by NaN, +∞ and −∞ in turn. Each must fail to decode as
+/// non-finite (checked here, so a field the validation forgets fails the
+/// test).
+fn poisoned<M: Message + std::fmt::Debug>(build: impl Fn(&mut Sentinels) -> M) -> Vec<Vec<u8>> {
+    let mut s = Sentinels::default();
+    let m = build(&mut s);
+    let clean = msg::encode(&m);
+    let mut out = Vec::new();
+    for v in &s.0 {
+        let needle = v.to_le_bytes();
+        let at = clean
+            .windows(8)
+            .position(|w| w == needle)
+            .unwrap_or_else(|| panic!("{}: sentinel {v} not in its encoding", M::NAME));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut p = clean.clone();
+            p[at..at + 8].copy_from_slice(&bad.to_le_bytes());
+            match msg::decode::<M>(&p) {
+                Err(DecodeError::NonFinite { .. }) => {}
+                // Set-points are judged by the vehicle, not the decoder.
+                Ok(_) if M::NAME == "AttitudeThrust" => {}
+                other => panic!("{} with {bad} at byte {at}: {other:?}", M::NAME),
+            }
+            out.push(p);
+        }
+    }
+    out
+}
+
+fn obstacle(s: &mut Sentinels, shape: u8) -> Obstacle {
+    let shape = match shape {
+        0 => Shape::Box { half_extents: s.three() },
+        1 => Shape::Sphere { radius: s.next() },
+        _ => Shape::Cylinder { radius: s.next(), half_height: s.next() },
+    };
+    Obstacle { id: "poison".into(), shape, center: s.three(), velocity: s.three() }
+}
+
+fn state(s: &mut Sentinels) -> VehicleState {
+    VehicleState {
+        seq: 1,
+        stamp_s: s.next(),
+        p_world: s.three(),
+        v_world: s.three(),
+        q_world_from_body: [s.next(), s.next(), s.next(), s.next()],
+        omega_body: s.three(),
+        armed: false,
+        landed: true,
+        offboard_loss: false,
+        battery: s.next(),
+    }
+}
+
+/// A valid payload of each kind a key takes, to mutate.
+fn valid(key: &str) -> Vec<u8> {
+    let mut s = Sentinels::default();
+    match key {
+        "vehicle/state" => msg::encode(&VehicleState {
+            q_world_from_body: [1.0, 0.0, 0.0, 0.0],
+            battery: 1.0,
+            ..state(&mut s)
+        }),
+        "vehicle/setpoint" => msg::encode(&AttitudeThrust {
+            seq: 3,
+            stamp_s: 1.0,
+            q_world_from_body: [1.0, 0.0, 0.0, 0.0],
+            thrust: 0.5,
+        }),
+        "vehicle/command" => msg::encode(&msg::VehicleCommand::Arm),
+        "map/edit" => msg::encode(&MapEdit::Upsert(Obstacle::new(
+            "m",
+            Shape::Sphere { radius: 0.3 },
+            Vec3::new(1.0, 1.0, 1.0),
+        ))),
+        "map/tracked" => msg::encode(&TrackedObstacles { stamp_s: 1.0, obstacles: vec![] }),
+        "pace" => msg::encode(&Release { stamp_s: 1.0 }),
+        "nav" => msg::encode(&NavRequest::Goto { position: [1.0, 1.0, 1.0] }),
+        "map/state" => msg::encode(&MapQuery),
+        _ => msg::encode(&msg::TreeQuery),
+    }
+}
+
+/// Does `payload` decode as what `key` takes?
+fn decodes(key: &str, payload: &[u8]) -> bool {
+    match key {
+        "vehicle/state" => msg::decode::<VehicleState>(payload).is_ok(),
+        "vehicle/setpoint" => msg::decode::<AttitudeThrust>(payload).is_ok(),
+        "vehicle/command" => msg::decode::<msg::VehicleCommand>(payload).is_ok(),
+        "map/edit" => msg::decode::<MapEdit>(payload).is_ok(),
+        "map/tracked" => msg::decode::<TrackedObstacles>(payload).is_ok(),
+        "pace" => msg::decode::<Release>(payload).is_ok(),
+        "nav" => msg::decode::<NavRequest>(payload).is_ok(),
+        "map/state" => msg::decode::<MapQuery>(payload).is_ok(),
+        _ => msg::decode::<msg::TreeQuery>(payload).is_ok(),
+    }
+}
+
+/// Pub keys the processes subscribe to, and query keys they serve; ground's
+/// status and telemetry keys too (a watching ground listens there).
+const PUT_KEYS: [&str; 6] =
+    ["vehicle/state", "vehicle/setpoint", "vehicle/command", "map/edit", "map/tracked", "pace"];
+const QUERY_KEYS: [&str; 3] = ["nav", "map/state", "tree"];
+const GROUND_KEYS: [&str; 4] = ["status", "plan", "tree", "learning"];
+
+fn campaign(n: usize) {
+    let (sim_port, air_port) = (free_port(), free_port());
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("campaign-{}-{sim_port}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let mut sim_args = vec!["--scenario".into(), scenario.clone()];
+    sim_args.extend(link_flags(Some(sim_port), &[]));
+    let sim = ChildGuard::spawn_logged("rrtqx-sim", &sim_args, &dir.join("sim.log"));
+    let mut air_args = vec!["--scenario".into(), scenario];
+    air_args.extend(link_flags(Some(air_port), &[sim_port]));
+    let mut air = ChildGuard::spawn_logged("rrtqx-air", &air_args, &dir.join("air.log"));
+    let mut watch_args = vec!["watch".to_string(), "--json".into()];
+    watch_args.extend(link_flags(None, &[air_port, sim_port]));
+    let mut watch = Command::new(bin("rrtqx-ground"))
+        .args(&watch_args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn watch");
+
+    let link = test_link(None, &[air_port, sim_port]);
+    let status = StatusWatch::new(&link);
+    assert!(status.wait(Duration::from_secs(30), |s| s.health.vehicle_link), "no vehicle link");
+    let map_before = link
+        .query::<MapQuery, MapSnapshot>(&link.keys().map_state(), &MapQuery, Duration::from_secs(3))
+        .expect("the map");
+    let before = status.status().unwrap();
+
+    // The payloads: every poisoned field first, then random and mutated.
+    let mut payloads: Vec<(&str, Vec<u8>)> = Vec::new();
+    for p in poisoned(state) {
+        payloads.push(("vehicle/state", p));
+    }
+    for p in poisoned(|s| AttitudeThrust {
+        seq: 1,
+        stamp_s: s.next(),
+        q_world_from_body: [s.next(), s.next(), s.next(), s.next()],
+        thrust: s.next(),
+    }) {
+        payloads.push(("vehicle/setpoint", p));
+    }
+    for shape in 0..3 {
+        for p in poisoned(|s| MapEdit::Upsert(obstacle(s, shape))) {
+            payloads.push(("map/edit", p));
+        }
+        for p in poisoned(|s| TrackedObstacles {
+            stamp_s: s.next(),
+            obstacles: vec![obstacle(s, shape)],
+        }) {
+            payloads.push(("map/tracked", p));
+        }
+    }
+    for p in poisoned(|s| Release { stamp_s: s.next() }) {
+        payloads.push(("pace", p));
+    }
+    for p in poisoned(|s| NavRequest::Goto { position: s.three() })
+        .into_iter()
+        .chain(poisoned(|s| NavRequest::Takeoff { altitude: Some(s.next()) }))
+    {
+        payloads.push(("nav", p));
+    }
+    let poisoned_n = payloads.len();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let all_keys: Vec<&str> =
+        PUT_KEYS.iter().chain(&QUERY_KEYS).chain(&GROUND_KEYS).copied().collect();
+    let mut implausible = 0;
+    while payloads.len() < n {
+        let key = all_keys[rng.random_range(0..all_keys.len())];
+        let payload = match rng.random_range(0..4) {
+            0 => (0..rng.random_range(0..64)).map(|_| rng.random()).collect(),
+            1 if key == "vehicle/state" => {
+                // Decodes, but from nowhere: far, and at a random time.
+                implausible += 1;
+                let far = |r: &mut rand_chacha::ChaCha8Rng| r.random_range(50.0..1000.0);
+                msg::encode(&VehicleState {
+                    seq: rng.random(),
+                    stamp_s: rng.random_range(-1.0e6..1.0e6),
+                    p_world: [far(&mut rng), far(&mut rng), far(&mut rng)],
+                    v_world: [0.0; 3],
+                    q_world_from_body: [1.0, 0.0, 0.0, 0.0],
+                    omega_body: [0.0; 3],
+                    armed: rng.random(),
+                    landed: rng.random(),
+                    offboard_loss: rng.random(),
+                    battery: rng.random(),
+                })
+            }
+            _ => {
+                let mut p = valid(key);
+                for _ in 0..rng.random_range(1..4) {
+                    match if p.is_empty() { 2 } else { rng.random_range(0..3) } {
+                        0 => {
+                            let i = rng.random_range(0..p.len());
+                            p[i] ^= 1 << rng.random_range(0..8);
+                        }
+                        1 => p.truncate(rng.random_range(0..p.len())),
+                        _ => p.push(rng.random()),
+                    }
+                }
+                if decodes(key, &p) {
+                    continue; // a valid command is not garbage
+                }
+                p
+            }
+        };
+        payloads.push((key, payload));
+    }
+
+    let session = link.session();
+    let prefix = format!("rrtqx/{}", link.keys().vehicle_id());
+    let publishers: Vec<_> = PUT_KEYS
+        .iter()
+        .chain(&GROUND_KEYS)
+        .map(|k| (*k, session.declare_publisher(format!("{prefix}/{k}")).wait().unwrap()))
+        .collect();
+    for (i, (key, payload)) in payloads.iter().enumerate() {
+        let query = match *key {
+            "nav" | "map/state" => true,
+            "tree" => i % 2 == 0, // air serves it, ground subscribes to it
+            _ => false,
+        };
+        if query {
+            // Answered or not, fast: nothing waits for the reply.
+            let _ = session
+                .get(format!("{prefix}/{key}"))
+                .payload(payload.clone())
+                .timeout(Duration::from_millis(50))
+                .callback(|_| {})
+                .wait();
+        } else {
+            let publisher = &publishers.iter().find(|(k, _)| k == key).unwrap().1;
+            publisher.put(payload.clone()).wait().unwrap();
+        }
+        if i % 500 == 0 {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+
+    // Everyone is up and nothing changed.
+    assert!(air.child.as_mut().unwrap().try_wait().unwrap().is_none(), "air died");
+    assert!(watch.try_wait().unwrap().is_none(), "the watching ground died");
+    let after = status.status().unwrap();
+    assert_eq!(after.mode, before.mode, "{after:?}");
+    assert!(after.health.vehicle_link && !after.health.armed && !after.health.learning_fallback);
+    let moved = (Vec3::from(after.position) - Vec3::from(before.position)).norm();
+    assert!(moved < 0.01, "air's vehicle moved {moved} m: {after:?}");
+    let map_after = link
+        .query::<MapQuery, MapSnapshot>(&link.keys().map_state(), &MapQuery, Duration::from_secs(3))
+        .expect("the map after");
+    assert_eq!(map_after.obstacles, map_before.obstacles);
+    assert_eq!(map_after.tracked, map_before.tracked);
+
+    // And it flies.
+    let mut takeoff = vec!["takeoff".to_string()];
+    takeoff.extend(link_flags(None, &[air_port, sim_port]));
+    let o = ground_cmd(&takeoff, Duration::from_secs(20));
+    assert!(o.status.success(), "takeoff after the campaign: {}", said(&o));
+    assert!(
+        status
+            .wait(Duration::from_secs(20), |s| s.mode.as_str() == "loiter" && s.position[2] > 0.8),
+        "no takeoff after the campaign: {:?}",
+        status.status()
+    );
+
+    let _ = watch.kill();
+    let _ = watch.wait();
+    let (code, _) = air.terminate(Duration::from_secs(10));
+    assert!(code.success(), "air exit {code}");
+    let (code, _) = sim.terminate(Duration::from_secs(10));
+    assert!(code.success(), "sim exit {code}");
+    let air_log = plain(&std::fs::read_to_string(dir.join("air.log")).unwrap());
+    let stopping =
+        air_log.lines().find(|l| l.contains("rrtqx-air stopping")).expect("air's last line");
+    eprintln!(
+        "{} payloads ({poisoned_n} non-finite, {implausible} implausible states); air: {stopping}",
+        payloads.len()
+    );
+    let decode_errors = numbers_after(stopping, "decode_errors=")[0];
+    assert!(decode_errors >= poisoned_n as u64 / 2, "{poisoned_n} poisoned: {stopping}");
+    assert!(air_log.contains("is not finite"), "no field named in air's log");
+    // Every implausible state was dropped by the gate, by field.
+    let dropped: u64 = numbers_after(stopping, "implausible_states=").iter().sum();
+    assert!(implausible > 0 && dropped > 0, "{implausible} sent: {stopping}");
+    let sim_log = plain(&std::fs::read_to_string(dir.join("sim.log")).unwrap());
+    let sim_errors = numbers_after(
+        sim_log.lines().find(|l| l.contains("decode_errors=")).expect("the sim's figures"),
+        "decode_errors=",
+    )[0];
+    assert!(sim_errors > 0, "{sim_log}");
+    eprintln!("sim: {sim_errors} payloads refused");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A log line without its colours.
+fn plain(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\x1b' {
+            for c in chars.by_ref() {
+                if c.is_ascii_alphabetic() {
+                    break;
+                }
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The integers in `line` after `field` up to the next field (`[..]` lists too).
+fn numbers_after(line: &str, field: &str) -> Vec<u64> {
+    let at = line.find(field).unwrap_or_else(|| panic!("{field} in {line}")) + field.len();
+    let rest = &line[at..];
+    let end = if rest.starts_with('[') {
+        rest.find(']').unwrap_or(rest.len())
+    } else {
+        rest.find(' ').unwrap_or(rest.len())
+    };
+    rest[..end]
+        .split(|c: char| !c.is_ascii_digit())
+        .filter(|t| !t.is_empty())
+        .map(|t| t.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn garbage_on_every_key_changes_nothing_and_the_vehicle_then_flies() {
+    let n = std::env::var("RRTQX_CAMPAIGN_N").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);
+    campaign(n);
+}
+
+#[test]
+#[ignore = "the full campaign (100 000 payloads, about a minute): RELIABILITY.md"]
+fn the_full_campaign() {
+    campaign(100_000);
+}
