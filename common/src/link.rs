@@ -85,6 +85,16 @@ pub enum LinkError {
     BadReply { key: String, source: DecodeError },
 }
 
+impl LinkError {
+    /// The user's to fix (a flag, a configuration file), not the network's.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            LinkError::VehicleId(_) | LinkError::ConfigFile { .. } | LinkError::Config { .. }
+        )
+    }
+}
+
 fn zerr(e: zenoh::Error) -> LinkError {
     LinkError::Zenoh(e.to_string())
 }

@@ -344,9 +344,14 @@ impl Scenario {
             reason,
         };
         let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            // The line, and its text: it names the key (`radius = "big"`).
             let field = e
                 .span()
-                .map(|s| format!("line {}", text[..s.start].lines().count().max(1)))
+                .map(|s| {
+                    let n = text[..s.start].lines().count().max(1);
+                    let line = text.lines().nth(n - 1).unwrap_or_default().trim();
+                    format!("line {n} ({line})")
+                })
                 .unwrap_or_else(|| "(document)".into());
             err(field, e.message().to_string())
         })?;

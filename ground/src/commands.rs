@@ -102,8 +102,26 @@ fn unreachable(id: &str) -> i32 {
     EXIT_UNREACHABLE
 }
 
+/// What is wrong with a request before it is sent (a number that is not
+/// one, an altitude below the vehicle).
+fn bad_request(req: &NavRequest) -> Option<String> {
+    match req {
+        NavRequest::Goto { position } if !position.iter().all(|v| v.is_finite()) => {
+            Some(format!("goto: every coordinate must be a finite number, got {position:?}"))
+        }
+        NavRequest::Takeoff { altitude: Some(a) } if !(a.is_finite() && *a > 0.0) => {
+            Some(format!("takeoff: --alt must be a positive number of metres, got {a}"))
+        }
+        _ => None,
+    }
+}
+
 /// Send a nav request and print the answer.
 pub fn nav(common: &Common, req: NavRequest) -> i32 {
+    if let Some(why) = bad_request(&req) {
+        eprintln!("rrtqx-ground {why}");
+        return EXIT_BAD_INPUT;
+    }
     let link = match open(&common.link) {
         Ok(l) => l,
         Err(code) => return code,

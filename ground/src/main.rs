@@ -39,7 +39,7 @@ struct Cli {
 enum Command {
     /// Take off to ALT metres above the start (the air's configured default otherwise).
     Takeoff {
-        #[arg(long, value_name = "M")]
+        #[arg(long, value_name = "M", allow_negative_numbers = true)]
         alt: Option<f64>,
         #[command(flatten)]
         common: commands::Common,

@@ -58,7 +58,7 @@ struct Args {
     #[arg(long, value_name = "MS")]
     lockstep_timeout_ms: Option<u64>,
     /// Stop after this much simulated time (s); runs until SIGINT/SIGTERM otherwise.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Write the judge's summary (JSON) here at exit.
     #[arg(long, value_name = "FILE")]
@@ -141,7 +141,11 @@ fn run(args: Args) -> Result<()> {
         lockstep: args.lockstep,
         ..args.link.clone()
     };
-    let link = Link::open(&link_args).context("opening the Zenoh session")?;
+    let link = match Link::open(&link_args) {
+        Ok(link) => link,
+        Err(e) if e.is_bad_input() => return Err(BadInput(e.to_string()).into()),
+        Err(e) => return Err(anyhow::Error::new(e).context("opening the Zenoh session")),
+    };
     let keys = link.keys().clone();
     let _alive = link.declare_alive(Role::Sim)?;
     let state_pub = link.publisher::<VehicleState>(&keys.vehicle_state(), Qos::Control)?;

@@ -187,7 +187,11 @@ pub fn run(args: FlyArgs) -> Result<()> {
         lockstep: args.lockstep,
         ..args.link.clone()
     };
-    let link = Link::open(&link_args).context("opening the Zenoh session")?;
+    let link = match Link::open(&link_args) {
+        Ok(link) => link,
+        Err(e) if e.is_bad_input() => return Err(BadInput(e.to_string()).into()),
+        Err(e) => return Err(anyhow::Error::new(e).context("opening the Zenoh session")),
+    };
     let keys = link.keys().clone();
     let _alive = link.declare_alive(Role::Air)?;
     let clock = VehicleClock::default();

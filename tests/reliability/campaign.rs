@@ -6,11 +6,10 @@
 //! vehicle then flies.
 //!
 //! CI sends `RRTQX_CAMPAIGN_N` payloads (10 000 by default); the full
-//! campaign (100 000) is the ignored test, `cargo test --test campaign --
+//! campaign (100 000) is the ignored test, `cargo test --test reliability campaign --
 //! --ignored` (RELIABILITY.md).
 
-mod support;
-
+use crate::support::*;
 use rand::{RngExt, SeedableRng};
 use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
 use rrtqx_common::msg::{
@@ -19,7 +18,6 @@ use rrtqx_common::msg::{
 };
 use std::process::{Command, Stdio};
 use std::time::Duration;
-use support::*;
 use zenoh::Wait;
 
 /// Floats that stand out in an encoding: the k-th is found by its bytes.

@@ -3,10 +3,8 @@
 //! off, nothing touched, no child left behind. The 200-flight soak and its
 //! memory figures are in RELIABILITY.md.
 
-mod support;
-
+use crate::support::*;
 use std::time::Duration;
-use support::*;
 
 #[test]
 fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks() {

@@ -3,14 +3,12 @@
 //! time. Strangers and peers with another role's identity try to command
 //! and to forge; nothing they send has an effect and the flight goes on.
 
-mod support;
-
+use crate::support::*;
 use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
 use rrtqx_common::link::{Link, LinkArgs, Qos};
 use rrtqx_common::msg::{MapEdit, MapQuery, MapSnapshot, NavStatus, VehicleCommand, VehicleState};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use support::*;
 
 /// A set of keys and configurations, made by the real command.
 fn keys_init(name: &str) -> PathBuf {

@@ -1,0 +1,125 @@
+//! Files and arguments with errors (issue 12): every binary refuses them
+//! at once with exit 2 and a message that names the file, the field or the
+//! flag and the reason, and nothing starts (no session, no child).
+
+use crate::support::*;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("bad-input-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Run `bin ARGS`; it must exit 2 within a few seconds saying `says`.
+fn refused(bin_name: &str, args: &[String], says: &[&str]) {
+    let began = Instant::now();
+    let mut child = std::process::Command::new(bin(bin_name))
+        .args(args)
+        .env("RRTQX_NO_BUILD", "1")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status = wait_bounded(&mut child, Duration::from_secs(10));
+    let _ = child.kill();
+    let o = child.wait_with_output().unwrap();
+    let all = said(&o);
+    assert_eq!(status.and_then(|s| s.code()), Some(2), "{bin_name} {args:?}: {all}");
+    for s in says {
+        assert!(all.contains(s), "{bin_name} {args:?} does not say '{s}': {all}");
+    }
+    assert!(began.elapsed() < Duration::from_secs(10));
+}
+
+fn strs(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+const GOOD_ARENA: &str = "name = \"bad\"\n[arena]\nmin = [0.0, 0.0, 0.0]\nmax = [4.0, 4.0, 2.0]\n[vehicle]\nradius = 0.2\nstart = [1.0, 1.0, 0.0]\n";
+
+#[test]
+fn scenario_files_with_errors_are_refused_by_every_binary_naming_file_and_field() {
+    let cases = [
+        ("unknown-key.toml", format!("{GOOD_ARENA}colour = \"red\"\n"), "colour"),
+        ("bad-arena.toml", GOOD_ARENA.replace("max = [4.0, 4.0, 2.0]", "max = [4.0, 4.0, -1.0]"), "arena.max"),
+        ("wrong-type.toml", GOOD_ARENA.replace("radius = 0.2", "radius = \"big\""), "radius"),
+        (
+            "bad-obstacle.toml",
+            format!("{GOOD_ARENA}[[obstacle]]\nid = \"o\"\nkind = \"sphere\"\ncenter = [2.0, 2.0, 1.0]\nradius = -0.3\n"),
+            "radius",
+        ),
+        (
+            "bad-step.toml",
+            format!("{GOOD_ARENA}[[step]]\ncommand = \"fly\"\n"),
+            "fly",
+        ),
+        (
+            "bad-reason.toml",
+            format!("{GOOD_ARENA}[[step]]\ncommand = \"takeoff\"\nexpect_rejected = \"because\"\n"),
+            "because",
+        ),
+    ];
+    for (name, text, field) in cases {
+        let path = write(name, &text).display().to_string();
+        refused("rrtqx-sim", &strs(&["--scenario", &path]), &[name, field]);
+        refused("rrtqx-air", &strs(&["--scenario", &path]), &[name, field]);
+        refused("rrtqx-ground", &strs(&["demo", &path]), &[name, field]);
+        refused("rrtqx-ground", &strs(&["run", &path]), &[name, field]);
+    }
+}
+
+#[test]
+fn air_configs_with_errors_are_refused_naming_the_key() {
+    let lab = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    for (name, text, says) in [
+        ("unknown.toml", "[failsafe]\nland_batery = 0.2\n", "land_batery"),
+        ("range.toml", "[failsafe]\nland_battery = 2.0\n", "failsafe.land_battery"),
+        ("type.toml", "[failsafe]\nvehicle_lost_s = \"soon\"\n", "vehicle_lost_s"),
+        (
+            "order.toml",
+            "[failsafe]\nland_battery = 0.5\ntakeoff_min_battery = 0.4\n",
+            "land_battery",
+        ),
+    ] {
+        let path = write(name, text).display().to_string();
+        refused("rrtqx-air", &strs(&["--scenario", &lab, "--config", &path]), &[name, says]);
+    }
+}
+
+#[test]
+fn arguments_out_of_range_are_refused_before_anything_starts() {
+    let lab = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let ground: &[(&[&str], &str)] = &[
+        (&["goto", "nan", "0", "1"], "finite"),
+        (&["goto", "1", "inf", "1"], "finite"),
+        (&["takeoff", "--alt", "-1"], "--alt"),
+        (&["takeoff", "--alt", "0"], "--alt"),
+        (&["run", &lab, "--jobs", "0"], "--jobs"),
+        (&["run", &lab, "--seeds", "0"], "--seeds"),
+        (&["run", &lab, "--shard", "3/2"], "--shard"),
+        (&["run", "scenarios/none.toml"], "none.toml"),
+        (&["soak", "--flights", "0"], "--flights"),
+        (&["kill"], "--confirm"),
+        (&["status", "--vehicle-id", "a/b"], "vehicle id"),
+        (&["status", "--link-faults", "drop=2"], "drop must be in"),
+        (&["status", "--link-faults", "loss=0.1"], "unknown key 'loss'"),
+        (&["status", "--zenoh-config", "/nonexistent/z.json5"], "/nonexistent/z.json5"),
+    ];
+    for (args, says) in ground {
+        refused("rrtqx-ground", &strs(args), &[says]);
+    }
+    refused(
+        "rrtqx-sim",
+        &strs(&["--scenario", &lab, "--lockstep", "--link-faults", "drop=0.1"]),
+        &["--link-faults", "lockstep"],
+    );
+    refused("rrtqx-sim", &strs(&["--scenario", &lab, "--duration", "-1"]), &["--duration"]);
+    refused("rrtqx-air", &strs(&["--scenario", &lab, "--vehicle", "serial"]), &["serial"]);
+    refused("rrtqx-air", &strs(&["--scenario", &lab, "--vehicle-id", "*"]), &["vehicle id"]);
+}
