@@ -16,11 +16,11 @@ use rrtqx_common::geometry::Vec3;
 use rrtqx_common::link::Link;
 use rrtqx_common::msg::{AttitudeThrust, NavStatus, Plan, TreeQuery, TreeUpdate};
 use std::path::PathBuf;
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use support::{
-    bin, demo_json, free_port, ground_cmd, link_flags, repo_path, said, test_link, text,
+    demo_json, free_port, ground_cmd, link_flags, repo_path, said, spawn_watch, test_link, text,
     ChildGuard, StatusWatch,
 };
 
@@ -392,15 +392,7 @@ fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
     let _one = serial();
     let stack = Stack::start("scenarios/lab-21-boxes.toml");
     // A watching operator is the ground's presence.
-    let mut watch_args = vec!["watch".to_string(), "--json".into()];
-    watch_args.extend(link_flags(None, &stack.ports));
-    let mut watch = Command::new(bin("rrtqx-ground"))
-        .args(&watch_args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn watch");
+    let mut watch = spawn_watch(&stack.ports);
     assert!(stack.wait(Duration::from_secs(10), |s| s.health.ground_link), "ground link not seen");
     stack.takeoff();
     let o = stack.ground(&["goto", "3.9", "4.5", "0.95"]);

@@ -16,7 +16,6 @@ use rrtqx_common::msg::{
     self, AttitudeThrust, DecodeError, MapEdit, MapQuery, MapSnapshot, Message, NavRequest,
     Release, TrackedObstacles, VehicleState,
 };
-use std::process::{Command, Stdio};
 use std::time::Duration;
 use zenoh::Wait;
 
@@ -152,15 +151,7 @@ fn campaign(n: usize) {
     let mut air_args = vec!["--scenario".into(), scenario];
     air_args.extend(link_flags(Some(air_port), &[sim_port]));
     let mut air = ChildGuard::spawn_logged("rrtqx-air", &air_args, &dir.join("air.log"));
-    let mut watch_args = vec!["watch".to_string(), "--json".into()];
-    watch_args.extend(link_flags(None, &[air_port, sim_port]));
-    let mut watch = Command::new(bin("rrtqx-ground"))
-        .args(&watch_args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn watch");
+    let mut watch = spawn_watch(&[air_port, sim_port]);
 
     let link = test_link(None, &[air_port, sim_port]);
     let status = StatusWatch::new(&link);

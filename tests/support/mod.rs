@@ -138,6 +138,20 @@ pub fn test_link(listen: Option<u16>, connect: &[u16]) -> Link {
     Link::open(&args).expect("open test link")
 }
 
+/// A watching operator: `rrtqx-ground watch --json` against `ports`, its
+/// output discarded (its liveliness token is the ground's presence).
+pub fn spawn_watch(ports: &[u16]) -> Child {
+    let mut args = vec!["watch".to_string(), "--json".into()];
+    args.extend(link_flags(None, ports));
+    Command::new(bin("rrtqx-ground"))
+        .args(&args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn rrtqx-ground watch")
+}
+
 /// `rrtqx-ground ARGS`, killed if it runs longer than `limit`.
 pub fn ground_cmd(args: &[String], limit: Duration) -> Output {
     ground_cmd_at(&bin("rrtqx-ground"), args, limit)
