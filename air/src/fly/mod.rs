@@ -332,11 +332,17 @@ pub fn run(args: FlyArgs) -> Result<()> {
         None => config.vehicle.interface.parse().map_err(BadInput)?,
     };
     let state_tx = input_tx.clone();
-    // A simulator that (re)starts begins a new stream of states.
+    // A simulator that comes back after it was gone (a restart) begins a
+    // new stream of states. Its first token is no restart: it may arrive
+    // after its first states (a sim that started late), and resetting then
+    // would fly the first state twice, differently from run to run.
     let _new_stream_watch = {
         let tx = Mutex::new(input_tx.clone());
+        let gone = AtomicBool::new(false);
         link.watch_alive(Role::Sim, move |alive| {
-            if alive {
+            if !alive {
+                gone.store(true, Ordering::SeqCst);
+            } else if gone.swap(false, Ordering::SeqCst) {
                 let _ = lock(&tx).send(Input::NewStream);
             }
         })?
