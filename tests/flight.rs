@@ -135,6 +135,17 @@ impl Stack {
         self.air = Some(ChildGuard::spawn("rrtqx-air", &self.air_args));
     }
 
+    /// Land on request and wait until disarmed on the ground.
+    fn land(&self) {
+        let o = self.ground(&["land"]);
+        assert!(o.status.success(), "land: {}", said(&o));
+        assert!(
+            self.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
+            "did not land: {:?}",
+            self.status()
+        );
+    }
+
     fn takeoff(&self) {
         let o = self.ground(&["takeoff"]);
         assert!(o.status.success(), "takeoff: {}", text(&o.stderr));
@@ -280,13 +291,7 @@ fn air_restarted_mid_flight_finds_the_vehicle_in_the_air_and_holds() {
     assert!(now.mode.as_str() == "loiter" && now.health.armed, "{now:?}");
     let drift = (Vec3::from(now.position) - Vec3::from(held)).norm();
     assert!(now.position[2] > 0.3 && drift < 0.3, "did not hold at {held:?}: {now:?}");
-    let o = stack.ground(&["land"]);
-    assert!(o.status.success(), "land: {}", said(&o));
-    assert!(
-        stack.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
-        "did not land: {:?}",
-        stack.status()
-    );
+    stack.land();
     let summary = stack.sim_summary();
     assert_eq!(summary["collisions"], 0, "{summary}");
 }
@@ -310,13 +315,7 @@ fn over_a_lossy_link_the_vehicle_reaches_the_goal_and_touches_nothing() {
         "goal not reached over the lossy link: {:?}",
         stack.status()
     );
-    let o = stack.ground(&["land"]);
-    assert!(o.status.success(), "land: {}", said(&o));
-    assert!(
-        stack.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
-        "did not land: {:?}",
-        stack.status()
-    );
+    stack.land();
     let summary = stack.sim_summary();
     eprintln!("over the lossy link: {summary}");
     assert_eq!(summary["collisions"], 0, "{summary}");
