@@ -188,7 +188,12 @@ impl AirConfig {
 
     /// The defaults as a TOML document.
     pub fn defaults_toml() -> String {
-        toml::to_string_pretty(&AirConfig::default()).expect("the defaults serialise")
+        AirConfig::default().to_toml()
+    }
+
+    /// Every parameter, as a file `parse` reads back.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("an air config serialises")
     }
 
     /// The first out-of-range value, named.

@@ -3,7 +3,9 @@
 //! - `rrtqx-air --scenario FILE [link flags]` (no subcommand) runs the flight
 //!   process: navigator, RRTˣ planner thread, Q-learning controller loop and
 //!   the vehicle interface, over Zenoh.
-//! - `rrtqx-air --print-config` prints every parameter with its default.
+//! - `rrtqx-air --print-config [--config FILE]` prints every parameter: the
+//!   defaults, or FILE's values over them once FILE is checked (exit 2 and
+//!   the key at fault when it is not; ground checks `--air-config` so).
 //! - `rrtqx-air plan SCENARIO` plans offline on a scenario's map with the
 //!   RRTˣ replanner and reports first-path time, costs and per-event repairs.
 
@@ -21,7 +23,9 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Option<Cmd>,
-    /// Print every parameter of the stack (TOML, with the defaults) and exit.
+    /// Print every parameter of the stack (TOML: the defaults, or --config's
+    /// values over them after checking the file) and exit; exit 2 naming the
+    /// key when --config is bad.
     #[arg(long)]
     print_config: bool,
     #[command(flatten)]
@@ -45,10 +49,16 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        None if cli.print_config => {
-            print!("{}", rrtqx_air::config::AirConfig::defaults_toml());
-            ExitCode::SUCCESS
-        }
+        None if cli.print_config => match fly::effective_config(&cli.fly) {
+            Ok(config) => {
+                print!("{}", config.to_toml());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("rrtqx-air: {e:#}");
+                ExitCode::from(2)
+            }
+        },
         None => {
             tracing_subscriber::fmt()
                 .with_env_filter(

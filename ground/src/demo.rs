@@ -5,7 +5,7 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
-use crate::procs::sibling;
+use crate::procs::{air_bin_checked, exit_code_for, sibling};
 use anyhow::{Context, Result};
 use rrtqx_common::scenario::Scenario;
 use std::path::{Path, PathBuf};
@@ -47,7 +47,7 @@ pub fn run(scenario_path: &Path, options: &DemoArgs) -> i32 {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rrtqx-ground demo: {e:#}");
-            EXIT_REFUSED
+            exit_code_for(&e)
         }
     }
 }
@@ -65,7 +65,7 @@ fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
         link: options.link,
         lockstep: options.lockstep,
         sim_bin: sibling("rrtqx-sim")?,
-        air_bin: sibling("rrtqx-air")?,
+        air_bin: air_bin_checked(options.air_config.as_deref())?,
         work_dir: std::env::temp_dir().join(format!(
             "rrtqx-demo-{}-{}",
             std::process::id(),

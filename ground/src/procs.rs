@@ -65,6 +65,43 @@ pub fn sibling(name: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// An `--air-config` file air would refuse: caught before anything starts.
+#[derive(Debug, thiserror::Error)]
+#[error("--air-config: {0}")]
+pub struct BadAirConfig(String);
+
+/// The air binary, once it accepts `config` (`rrtqx-air --print-config
+/// --config FILE` checks every key as a flight would).
+pub fn air_bin_checked(config: Option<&Path>) -> Result<PathBuf> {
+    let air = sibling("rrtqx-air")?;
+    let Some(config) = config else {
+        return Ok(air);
+    };
+    let out = Command::new(&air)
+        .arg("--print-config")
+        .arg("--config")
+        .arg(config)
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("starting {}", air.display()))?;
+    if !out.status.success() {
+        let said = String::from_utf8_lossy(&out.stderr);
+        let said = said.trim().trim_start_matches("rrtqx-air: ");
+        return Err(BadAirConfig(said.to_string()).into());
+    }
+    Ok(air)
+}
+
+/// The exit code for a failed `demo`, `run` or `soak`: 2 for input the user
+/// must fix, 1 otherwise.
+pub fn exit_code_for(e: &anyhow::Error) -> i32 {
+    if e.is::<BadAirConfig>() {
+        crate::commands::EXIT_BAD_INPUT
+    } else {
+        crate::commands::EXIT_REFUSED
+    }
+}
+
 /// A child that is stopped when dropped.
 pub struct Proc {
     pub name: &'static str,

@@ -12,7 +12,7 @@
 use crate::air_config::AirConfigKeys;
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
-use crate::procs::sibling;
+use crate::procs::{air_bin_checked, exit_code_for, sibling};
 use crate::report;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -148,7 +148,7 @@ pub fn run(args: &RunArgs) -> i32 {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rrtqx-ground run: {e:#}");
-            EXIT_REFUSED
+            exit_code_for(&e)
         }
     }
 }
@@ -173,6 +173,7 @@ fn fly_all(
     learned: Option<&Path>,
 ) -> anyhow::Result<i32> {
     let jobs = plan(scenarios, args.seeds, args.shard);
+    let (sim_bin, air_bin) = (sibling("rrtqx-sim")?, air_bin_checked(args.air_config.as_deref())?);
     // A single run uses the configured file itself (air resolves it).
     let copied_from = learned.filter(|_| jobs.len() > 1).map(Path::to_path_buf);
     std::fs::create_dir_all(&args.out)
@@ -181,7 +182,6 @@ fn fly_all(
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("installing the Ctrl-C handler")?;
-    let (sim_bin, air_bin) = (sibling("rrtqx-sim")?, sibling("rrtqx-air")?);
 
     let bar = ProgressBar::new(jobs.len() as u64);
     bar.set_style(

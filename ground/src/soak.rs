@@ -6,7 +6,7 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{FlightSetup, Running, VehicleLink};
-use crate::procs::sibling;
+use crate::procs::{air_bin_checked, exit_code_for, sibling};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use rrtqx_common::scenario::Scenario;
@@ -63,7 +63,7 @@ pub fn run(args: &SoakArgs) -> i32 {
         Ok(false) => EXIT_REFUSED,
         Err(e) => {
             eprintln!("rrtqx-ground soak: {e:#}");
-            EXIT_REFUSED
+            exit_code_for(&e)
         }
     }
 }
@@ -101,7 +101,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         link: VehicleLink::Zenoh,
         lockstep: true,
         sim_bin: sibling("rrtqx-sim")?,
-        air_bin: sibling("rrtqx-air")?,
+        air_bin: air_bin_checked(args.air_config.as_deref())?,
         work_dir: work_dir.clone(),
         viewer: None,
     };

@@ -89,7 +89,30 @@ fn air_configs_with_errors_are_refused_naming_the_key() {
     ] {
         let path = write(name, text).display().to_string();
         refused("rrtqx-air", &strs(&["--scenario", &lab, "--config", &path]), &[name, says]);
+        refused("rrtqx-air", &strs(&["--print-config", "--config", &path]), &[name, says]);
+        // Ground checks the file with air before it starts anything.
+        let out = write("never", "").with_file_name(format!("out-{name}"));
+        let out_flag = out.display().to_string();
+        for args in [
+            vec!["run", &lab, "--air-config", &path, "--out", &out_flag],
+            vec!["demo", &lab, "--air-config", &path],
+            vec!["soak", &lab, "--flights", "1", "--air-config", &path, "--out", &out_flag],
+        ] {
+            refused("rrtqx-ground", &strs(&args), &["--air-config", name, says]);
+            assert!(!out.exists(), "{args:?} made {}", out.display());
+        }
     }
+    // A good file is printed with its values over the defaults.
+    let good = write("good.toml", "[failsafe]\nland_battery = 0.25\n");
+    let o = std::process::Command::new(bin("rrtqx-air"))
+        .args(["--print-config", "--config"])
+        .arg(&good)
+        .output()
+        .unwrap();
+    let printed = text(&o.stdout);
+    assert!(o.status.success(), "{}", said(&o));
+    assert!(printed.contains("land_battery = 0.25"), "{printed}");
+    assert!(printed.contains("takeoff_min_battery = 0.3"), "{printed}");
 }
 
 #[test]

@@ -142,7 +142,9 @@ impl PlannerSink for Telemetry {
     }
 }
 
-pub fn run(args: FlyArgs) -> Result<()> {
+/// The parameters a flight with `args` uses: `--config`'s file over the
+/// defaults, then `--seed`.
+pub fn effective_config(args: &FlyArgs) -> Result<AirConfig, BadInput> {
     let mut config = match &args.config {
         Some(path) => AirConfig::load(path).map_err(|e| BadInput(e.to_string()))?,
         None => AirConfig::default(),
@@ -151,6 +153,11 @@ pub fn run(args: FlyArgs) -> Result<()> {
         config.planner.seed = seed;
         config.control.learning.probing_seed = seed;
     }
+    Ok(config)
+}
+
+pub fn run(args: FlyArgs) -> Result<()> {
+    let config = effective_config(&args)?;
     let map_path = args
         .scenario
         .clone()
