@@ -6,7 +6,10 @@
 //! - a tracked sphere crossing the corridors (`scenarios/lab-crossing.toml`);
 //! - rejections with their reasons, nothing changed;
 //! - ground killed mid-flight → the vehicle finishes and loiters; sim killed
-//!   → air reports "vehicle lost" and stops commanding.
+//!   → air reports "vehicle lost" and stops commanding; both restarted →
+//!   air takes the new vehicle idle on the ground, and the new ground flies it;
+//! - air killed and restarted mid-flight → it holds the vehicle in the air;
+//! - a lossy link; the operator's kill; the low-battery failsafe.
 //!
 //! The flights run one at a time (real-time sims on a 2-core machine).
 
@@ -40,13 +43,16 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 struct Stack {
     sim: Option<ChildGuard>,
     air: Option<ChildGuard>,
+    sim_args: Vec<String>,
     air_args: Vec<String>,
     ports: [u16; 2],
     summary: PathBuf,
     watch: StatusWatch,
     link: Link,
     plans: Arc<Mutex<Vec<(Instant, Plan)>>>,
-    setpoints: Arc<Mutex<Option<Instant>>>,
+    /// Set-points air sent, as a peer with a faultless link saw them: how
+    /// many, and when the last one came.
+    setpoints: Arc<Mutex<(u64, Option<Instant>)>>,
     _subs: Vec<rrtqx_common::link::Subscription>,
 }
 
@@ -57,6 +63,11 @@ impl Stack {
 
     /// With `extra` flags for both sim and air.
     fn start_with(scenario: &str, extra: &[&str]) -> Stack {
+        Self::start_full(scenario, extra, &[])
+    }
+
+    /// With `extra` flags for both sim and air, and `air_extra` for air.
+    fn start_full(scenario: &str, extra: &[&str], air_extra: &[&str]) -> Stack {
         let (sim_port, air_port) = (free_port(), free_port());
         let summary = std::env::temp_dir()
             .join(format!("rrtqx-flight-{}-{sim_port}.json", std::process::id()));
@@ -68,25 +79,27 @@ impl Stack {
         let sim = ChildGuard::spawn("rrtqx-sim", &sim_args);
         let mut air_args = vec!["--scenario".into(), scenario];
         air_args.extend(link_flags(Some(air_port), &[sim_port]));
-        air_args.extend(extra.iter().map(|s| s.to_string()));
+        air_args.extend(extra.iter().chain(air_extra).map(|s| s.to_string()));
         let air = ChildGuard::spawn("rrtqx-air", &air_args);
         let air_args_kept = air_args.clone();
         let link = test_link(None, &[air_port, sim_port]);
         let keys = link.keys().clone();
         let plans = Arc::new(Mutex::new(Vec::new()));
-        let setpoints = Arc::new(Mutex::new(None));
+        let setpoints = Arc::new(Mutex::new((0, None)));
         let (p, q) = (plans.clone(), setpoints.clone());
         let subs = vec![
             link.subscribe::<Plan, _>(&keys.plan(), move |m| lock(&p).push((Instant::now(), m)))
                 .unwrap(),
             link.subscribe::<AttitudeThrust, _>(&keys.vehicle_setpoint(), move |_| {
-                *lock(&q) = Some(Instant::now())
+                let mut seen = lock(&q);
+                *seen = (seen.0 + 1, Some(Instant::now()));
             })
             .unwrap(),
         ];
         let stack = Stack {
             sim: Some(sim),
             air: Some(air),
+            sim_args,
             air_args: air_args_kept,
             ports: [air_port, sim_port],
             summary,
@@ -126,6 +139,12 @@ impl Stack {
         let text = std::fs::read_to_string(&self.summary).expect("sim summary");
         let _ = std::fs::remove_file(&self.summary);
         serde_json::from_str(&text).expect("summary JSON")
+    }
+
+    /// A new sim process (the vehicle restarted: on the ground at the start).
+    fn restart_sim(&mut self) {
+        drop(self.sim.take());
+        self.sim = Some(ChildGuard::spawn("rrtqx-sim", &self.sim_args));
     }
 
     /// SIGKILL air (a crash), then start it again after `down_for`.
@@ -320,6 +339,14 @@ fn over_a_lossy_link_the_vehicle_reaches_the_goal_and_touches_nothing() {
     eprintln!("over the lossy link: {summary}");
     assert_eq!(summary["collisions"], 0, "{summary}");
     assert!(summary["min_clearance_m"].as_f64().unwrap() > 0.0, "{summary}");
+    // The faults were there: of the set-points air sent (seen whole by this
+    // test's faultless peer) the sim got about 0.8 × 1.02, not all.
+    let sent = lock(&stack.setpoints).0 as f64;
+    let received = summary["setpoints_received"].as_f64().unwrap();
+    assert!(
+        (0.7 * sent..0.9 * sent).contains(&received),
+        "the sim received {received} of {sent} set-points: the link was not lossy"
+    );
 }
 
 #[test]
@@ -377,7 +404,7 @@ fn kill_needs_confirm_then_stops_the_motors_where_the_vehicle_is() {
     assert!(stack.status().unwrap().health.message.contains("killed by the operator"));
     let killed_at = Instant::now();
     std::thread::sleep(Duration::from_millis(1000));
-    let last = lock(&stack.setpoints).expect("set-points were seen");
+    let last = lock(&stack.setpoints).1.expect("set-points were seen");
     assert!(last < killed_at, "air kept commanding after the kill");
     assert!(
         stack.status().unwrap().position[2] < 0.2,
@@ -424,8 +451,80 @@ fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
     );
     let lost_at = Instant::now();
     std::thread::sleep(Duration::from_millis(1500));
-    let last = lock(&stack.setpoints).expect("set-points were seen");
+    let last = lock(&stack.setpoints).1.expect("set-points were seen");
     assert!(last < lost_at, "air kept commanding after the vehicle was lost");
+
+    // The sim restarts (a new vehicle on the ground at the start): air takes
+    // its states from seq 0 again and waits, idle, for the operator.
+    stack.restart_sim();
+    assert!(
+        stack.wait(Duration::from_secs(15), |s| {
+            !s.health.vehicle_lost
+                && s.health.vehicle_link
+                && s.mode.as_str() == "idle"
+                && !s.health.armed
+                && Vec3::from(s.position).norm() < 0.1
+        }),
+        "air did not take the restarted sim, idle on the ground: {:?}",
+        stack.status()
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let idle = lock(&stack.setpoints).1.expect("set-points were seen");
+    assert!(idle < lost_at, "air commanded the restarted vehicle unasked");
+    // The operator comes back: air sees the ground again and it commands.
+    let mut watch = spawn_watch(&stack.ports);
+    assert!(
+        stack.wait(Duration::from_secs(10), |s| s.health.ground_link),
+        "air did not see the restarted ground"
+    );
+    stack.takeoff();
+    stack.land();
+    let _ = watch.kill();
+    let _ = watch.wait();
+    let summary = stack.sim_summary();
+    assert_eq!(summary["collisions"], 0, "{summary}");
+}
+
+/// The low-battery failsafe flown: a battery losing 10 % of its thrust a
+/// minute and a land level just under full make air land on the way to the
+/// far goal, at a free spot, where the operator did not ask.
+#[test]
+fn a_low_battery_lands_the_vehicle_before_the_goal() {
+    let _one = serial();
+    let config =
+        std::env::temp_dir().join(format!("rrtqx-low-battery-{}.toml", std::process::id()));
+    std::fs::write(&config, "[failsafe]\ntakeoff_min_battery = 1.0\nland_battery = 0.985\n")
+        .unwrap();
+    let air_extra = ["--config", config.to_str().unwrap()];
+    let mut stack = Stack::start_full("scenarios/wind-sag-mass.toml", &[], &air_extra);
+    let o = stack.ground(&["takeoff", "--alt", "1.2"]);
+    assert!(o.status.success(), "takeoff: {}", said(&o));
+    assert!(stack.wait(Duration::from_secs(20), |s| s.mode.as_str() == "loiter"), "no takeoff");
+    let far = [4.8, 4.6, 1.5];
+    let o = stack.ground(&["goto", "4.8", "4.6", "1.5"]);
+    assert!(o.status.success(), "goto: {}", said(&o));
+    assert!(
+        stack.wait(Duration::from_secs(30), |s| s
+            .health
+            .message
+            .contains("below failsafe.land_battery")),
+        "the low battery did not land the vehicle: {:?}",
+        stack.status()
+    );
+    assert!(
+        stack.wait(Duration::from_secs(30), |s| s.mode.as_str() == "idle" && !s.health.armed),
+        "did not touch down: {:?}",
+        stack.status()
+    );
+    let down = stack.status().unwrap();
+    assert!(down.position[2] < 0.1, "{down:?}");
+    assert!(
+        (Vec3::from(down.position) - Vec3::from(far)).norm() > 0.5,
+        "reached the goal: {down:?}"
+    );
+    let summary = stack.sim_summary();
+    let _ = std::fs::remove_file(&config);
+    assert_eq!(summary["collisions"], 0, "{summary}");
 }
 
 #[test]
