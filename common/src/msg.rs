@@ -323,7 +323,7 @@ impl Message for NavStatus {
         if let Some(g) = &self.goal {
             c.finite("goal", g)?;
         }
-        Ok(())
+        c.finite("path_cost", self.path_cost.as_slice())
     }
 }
 
@@ -524,8 +524,11 @@ impl Message for Plan {
     const NAME: &'static str = "Plan";
     fn validate(&self) -> Result<(), DecodeError> {
         let c = Check(Self::NAME);
-        c.finite("stamp_s", &[self.stamp_s, self.replan_ms, self.compute_us])?;
+        c.finite("stamp_s", &[self.stamp_s])?;
+        c.finite("replan_ms", &[self.replan_ms])?;
+        c.finite("compute_us", &[self.compute_us])?;
         c.finite("goal", &self.goal)?;
+        c.finite("cost", self.cost.as_slice())?;
         self.waypoints.iter().try_for_each(|w| c.finite("waypoints", w))
     }
 }
@@ -548,6 +551,16 @@ pub struct TreeUpdate {
 impl Message for TreeUpdate {
     const TAG: u8 = 11;
     const NAME: &'static str = "TreeUpdate";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s])?;
+        let finite =
+            |(_, edge): &(u32, [[f32; 3]; 2])| edge.iter().flatten().all(|v| v.is_finite());
+        if !self.upserts.iter().all(finite) {
+            return Err(DecodeError::NonFinite { message: Self::NAME, field: "upserts" });
+        }
+        Ok(())
+    }
 }
 
 /// A question for the `tree` queryable: the whole tree now.
@@ -614,6 +627,35 @@ pub struct LearningStatus {
 impl Message for LearningStatus {
     const TAG: u8 = 12;
     const NAME: &'static str = "LearningStatus";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        let scalars = [
+            ("stamp_s", self.stamp_s),
+            ("q_hat", self.q_hat),
+            ("critic_norm", self.critic_norm),
+            ("actor_norm", self.actor_norm),
+            ("e_c1", self.e_c1),
+            ("e_c2", self.e_c2),
+            ("tracking_cost", self.tracking_cost),
+            ("tracking_rms_m", self.tracking_rms_m),
+            ("tracked_s", self.tracked_s),
+            ("update_us_p50", self.update_us_p50),
+            ("update_us_p99", self.update_us_p99),
+            ("e_c1_rms", self.e_c1_rms),
+            ("e_a_rms", self.e_a_rms),
+            ("actor_critic_gap", self.actor_critic_gap),
+            ("excitation_value", self.excitation_value),
+            ("excitation_advantage", self.excitation_advantage),
+            ("actor_drift", self.actor_drift),
+        ];
+        scalars.iter().try_for_each(|(field, v)| c.finite(field, &[*v]))?;
+        c.finite("x_bar", &self.x_bar)?;
+        c.finite("u", &self.u)?;
+        c.finite("p_ref", &self.p_ref)?;
+        c.finite("e_a", &self.e_a)?;
+        c.finite("disturbance", &self.disturbance)?;
+        c.finite("probe", &self.probe)
+    }
 }
 
 /// Every learned weight (`learning/weights`, at most 1 Hz): the diagnostics
@@ -630,6 +672,12 @@ pub struct LearningWeights {
 impl Message for LearningWeights {
     const TAG: u8 = 14;
     const NAME: &'static str = "LearningWeights";
+    fn validate(&self) -> Result<(), DecodeError> {
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s])?;
+        c.finite("w_c", &self.w_c)?;
+        c.finite("w_a", &self.w_a)
+    }
 }
 
 /// Shapes travel inside obstacles; keep the type reachable from here.

@@ -31,6 +31,9 @@ pub struct ViewArgs {
     /// viewer can be had).
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
+    /// No viewer: only record to --record's file (a headless ground box).
+    #[arg(long, requires = "record", conflicts_with = "rerun_url")]
+    pub no_viewer: bool,
     #[command(flatten)]
     pub link: LinkArgs,
 }
@@ -48,7 +51,8 @@ pub fn run(args: &ViewArgs) -> i32 {
         }
     };
     let name = format!("{} live", link.keys().vehicle_id());
-    let opened = match open_stream(&name, args.record.as_deref(), Some(&viewer)) {
+    let viewer = (!args.no_viewer).then_some(viewer);
+    let opened = match open_stream(&name, args.record.as_deref(), viewer.as_ref()) {
         Ok(o) => o,
         Err(e @ RecordError::NoViewer) => {
             eprintln!("rrtqx-ground view: {e}");
@@ -96,7 +100,7 @@ pub fn run(args: &ViewArgs) -> i32 {
         );
     }
     let mut to: Vec<String> = Vec::new();
-    if opened.viewer_error.is_none() {
+    if viewer.is_some() && opened.viewer_error.is_none() {
         to.push("the viewer".into());
     }
     if let Some(p) = &args.record {
@@ -114,6 +118,10 @@ pub fn run(args: &ViewArgs) -> i32 {
     }
     if let Some(p) = &args.record {
         eprintln!("wrote {} (open it with: rerun {})", p.display(), p.display());
+    }
+    let refused = link.decode_stats().total();
+    if refused > 0 {
+        eprintln!("rrtqx-ground view: dropped {refused} payloads that did not decode");
     }
     let _ = link.close();
     0

@@ -13,15 +13,16 @@ use crate::support::*;
 use rand::{RngExt, SeedableRng};
 use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
 use rrtqx_common::msg::{
-    self, AttitudeThrust, DecodeError, MapEdit, MapQuery, MapSnapshot, Message, NavRequest,
-    Release, TrackedObstacles, VehicleState,
+    self, AttitudeThrust, DecodeError, Health, LearningStatus, LearningWeights, MapEdit, MapQuery,
+    MapSnapshot, Message, Mode, NavRequest, NavStatus, Plan, Release, TrackedObstacles, TreeUpdate,
+    VehicleState,
 };
 use std::time::Duration;
 use zenoh::Wait;
 
 /// Floats that stand out in an encoding: the k-th is found by its bytes.
 #[derive(Default)]
-struct Sentinels(Vec<f64>);
+struct Sentinels(Vec<f64>, Vec<f32>);
 
 impl Sentinels {
     fn next(&mut self) -> f64 {
@@ -31,6 +32,14 @@ impl Sentinels {
     }
     fn three(&mut self) -> [f64; 3] {
         [self.next(), self.next(), self.next()]
+    }
+    fn next32(&mut self) -> f32 {
+        let v = 5_000.0 + self.1.len() as f32 + 0.625;
+        self.1.push(v);
+        v
+    }
+    fn three32(&mut self) -> [f32; 3] {
+        [self.next32(), self.next32(), self.next32()]
     }
 }
 
@@ -43,20 +52,27 @@ fn poisoned<M: Message + std::fmt::Debug>(build: impl Fn(&mut Sentinels) -> M) -
     let m = build(&mut s);
     let clean = msg::encode(&m);
     let mut out = Vec::new();
-    for v in &s.0 {
-        let needle = v.to_le_bytes();
+    let wide = s.0.iter().map(|v| {
+        let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY].map(|b| b.to_le_bytes().to_vec());
+        (v.to_le_bytes().to_vec(), bad)
+    });
+    let narrow = s.1.iter().map(|v| {
+        let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY].map(|b| b.to_le_bytes().to_vec());
+        (v.to_le_bytes().to_vec(), bad)
+    });
+    for (needle, bads) in wide.chain(narrow) {
         let at = clean
-            .windows(8)
+            .windows(needle.len())
             .position(|w| w == needle)
-            .unwrap_or_else(|| panic!("{}: sentinel {v} not in its encoding", M::NAME));
-        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            .unwrap_or_else(|| panic!("{}: sentinel {needle:?} not in its encoding", M::NAME));
+        for bad in bads {
             let mut p = clean.clone();
-            p[at..at + 8].copy_from_slice(&bad.to_le_bytes());
+            p[at..at + needle.len()].copy_from_slice(&bad);
             match msg::decode::<M>(&p) {
                 Err(DecodeError::NonFinite { .. }) => {}
                 // Set-points are judged by the vehicle, not the decoder.
                 Ok(_) if M::NAME == "AttitudeThrust" => {}
-                other => panic!("{} with {bad} at byte {at}: {other:?}", M::NAME),
+                other => panic!("{} with {bad:?} at byte {at}: {other:?}", M::NAME),
             }
             out.push(p);
         }
@@ -86,6 +102,74 @@ fn state(s: &mut Sentinels) -> VehicleState {
         offboard_loss: false,
         battery: s.next(),
     }
+}
+
+/// What air tells ground, every number a sentinel.
+fn telemetry() -> Vec<(&'static str, Vec<u8>)> {
+    let status = poisoned(|s| NavStatus {
+        stamp_s: s.next(),
+        mode: Mode::Idle,
+        position: s.three(),
+        velocity: s.three(),
+        goal: Some(s.three()),
+        waypoint_index: 0,
+        path_cost: Some(s.next()),
+        health: Health::default(),
+    });
+    let plan = poisoned(|s| Plan {
+        stamp_s: s.next(),
+        goal: s.three(),
+        waypoints: vec![s.three(), s.three()],
+        cost: Some(s.next()),
+        tree_nodes: 2,
+        replan_ms: s.next(),
+        compute_us: s.next(),
+    });
+    let tree = poisoned(|s| TreeUpdate {
+        stamp_s: s.next(),
+        nodes: 2,
+        full: false,
+        upserts: vec![(1, [s.three32(), s.three32()])],
+        removed: vec![],
+    });
+    let learning = poisoned(|s| LearningStatus {
+        stamp_s: s.next(),
+        q_hat: s.next(),
+        x_bar: [s.next(), s.next(), s.next(), s.next(), s.next(), s.next()],
+        u: s.three(),
+        p_ref: s.three(),
+        critic_norm: s.next(),
+        actor_norm: s.next(),
+        e_c1: s.next(),
+        e_c2: s.next(),
+        e_a: s.three(),
+        tracking_cost: s.next(),
+        tracking_rms_m: s.next(),
+        tracked_s: s.next(),
+        update_us_p50: s.next(),
+        update_us_p99: s.next(),
+        e_c1_rms: s.next(),
+        e_a_rms: s.next(),
+        actor_critic_gap: s.next(),
+        excitation_value: s.next(),
+        excitation_advantage: s.next(),
+        actor_drift: s.next(),
+        disturbance: s.three(),
+        probe: s.three(),
+        ..Default::default()
+    });
+    let weights = poisoned(|s| LearningWeights {
+        stamp_s: s.next(),
+        w_c: vec![s.next(), s.next()],
+        w_a: vec![s.next(), s.next()],
+    });
+    let keyed = |key: &'static str, ps: Vec<Vec<u8>>| ps.into_iter().map(move |p| (key, p));
+    keyed("status", status)
+        .chain(keyed("plan", plan))
+        .chain(keyed("tree", tree))
+        .chain(keyed("learning", learning))
+        .chain(keyed("learning/weights", weights))
+        .collect()
 }
 
 /// A valid payload of each kind a key takes, to mutate.
@@ -137,7 +221,7 @@ fn decodes(key: &str, payload: &[u8]) -> bool {
 const PUT_KEYS: [&str; 6] =
     ["vehicle/state", "vehicle/setpoint", "vehicle/command", "map/edit", "map/tracked", "pace"];
 const QUERY_KEYS: [&str; 3] = ["nav", "map/state", "tree"];
-const GROUND_KEYS: [&str; 4] = ["status", "plan", "tree", "learning"];
+const GROUND_KEYS: [&str; 5] = ["status", "plan", "tree", "learning", "learning/weights"];
 
 fn campaign(n: usize) {
     let (sim_port, air_port) = (free_port(), free_port());
@@ -152,8 +236,21 @@ fn campaign(n: usize) {
     air_args.extend(link_flags(Some(air_port), &[sim_port]));
     let mut air = ChildGuard::spawn_logged("rrtqx-air", &air_args, &dir.join("air.log"));
     let mut watch = spawn_watch(&[air_port, sim_port]);
+    // The ground that listens to every telemetry key: a recorder. It
+    // listens too, so that this test's peer reaches it (peers do not relay).
+    let view_port = free_port();
+    let mut view_args = vec!["view".to_string(), "--no-viewer".into(), "--record".into()];
+    view_args.push(dir.join("live.rrd").display().to_string());
+    view_args.extend(link_flags(Some(view_port), &[air_port, sim_port]));
+    let mut view = ChildGuard::spawn_logged("rrtqx-ground", &view_args, &dir.join("view.log"));
+    let view_log = || std::fs::read_to_string(dir.join("view.log")).unwrap_or_default();
+    assert!(
+        wait_until(Duration::from_secs(30), || view_log().contains("Ctrl-C stops")),
+        "the recorder did not start: {}",
+        view_log()
+    );
 
-    let link = test_link(None, &[air_port, sim_port]);
+    let link = test_link(None, &[air_port, sim_port, view_port]);
     let status = StatusWatch::new(&link);
     assert!(status.wait(Duration::from_secs(30), |s| s.health.vehicle_link), "no vehicle link");
     let map_before = link
@@ -194,6 +291,7 @@ fn campaign(n: usize) {
     {
         payloads.push(("nav", p));
     }
+    payloads.extend(telemetry());
     let poisoned_n = payloads.len();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
     let all_keys: Vec<&str> =
@@ -251,7 +349,8 @@ fn campaign(n: usize) {
     for (i, (key, payload)) in payloads.iter().enumerate() {
         let query = match *key {
             "nav" | "map/state" => true,
-            "tree" => i % 2 == 0, // air serves it, ground subscribes to it
+            // Air serves it and ground subscribes to it; poisoned: for ground.
+            "tree" => i >= poisoned_n && i % 2 == 0,
             _ => false,
         };
         if query {
@@ -275,6 +374,7 @@ fn campaign(n: usize) {
     // Everyone is up and nothing changed.
     assert!(air.child.as_mut().unwrap().try_wait().unwrap().is_none(), "air died");
     assert!(watch.try_wait().unwrap().is_none(), "the watching ground died");
+    assert!(view.child.as_mut().unwrap().try_wait().unwrap().is_none(), "the viewing ground died");
     let after = status.status().unwrap();
     assert_eq!(after.mode, before.mode, "{after:?}");
     assert!(after.health.vehicle_link && !after.health.armed && !after.health.learning_fallback);
@@ -300,6 +400,20 @@ fn campaign(n: usize) {
 
     let _ = watch.kill();
     let _ = watch.wait();
+    let (code, _) = view.terminate(Duration::from_secs(10));
+    assert!(code.success(), "view exit {code}");
+    // Ground refused what it listens to, naming the message and the field.
+    let view_log = plain(&view_log());
+    for message in ["NavStatus", "Plan", "TreeUpdate", "LearningStatus"] {
+        assert!(
+            view_log.contains(&format!("error={message}.")) && view_log.contains("is not finite"),
+            "ground did not refuse a non-finite {message}: {view_log}"
+        );
+    }
+    let refused_line = view_log.lines().find(|l| l.contains("payloads that did not decode"));
+    let ground_refused = refused_line.map_or(0, |l| numbers_after(l, "dropped ")[0]);
+    eprintln!("ground (view): {ground_refused} payloads refused");
+    assert!(ground_refused > 0, "{view_log}");
     let (code, _) = air.terminate(Duration::from_secs(10));
     assert!(code.success(), "air exit {code}");
     let (code, _) = sim.terminate(Duration::from_secs(10));

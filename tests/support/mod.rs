@@ -141,13 +141,22 @@ pub fn test_link(listen: Option<u16>, connect: &[u16]) -> Link {
 /// A watching operator: `rrtqx-ground watch --json` against `ports`, its
 /// output discarded (its liveliness token is the ground's presence).
 pub fn spawn_watch(ports: &[u16]) -> Child {
+    watch_with_stderr(ports, Stdio::null())
+}
+
+/// A watching operator whose log (stderr) goes to `log`.
+pub fn spawn_watch_logged(ports: &[u16], log: &Path) -> Child {
+    watch_with_stderr(ports, Stdio::from(std::fs::File::create(log).expect("the watch's log")))
+}
+
+fn watch_with_stderr(ports: &[u16], stderr: Stdio) -> Child {
     let mut args = vec!["watch".to_string(), "--json".into()];
     args.extend(link_flags(None, ports));
     Command::new(bin("rrtqx-ground"))
         .args(&args)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(stderr)
         .spawn()
         .expect("spawn rrtqx-ground watch")
 }
