@@ -19,7 +19,7 @@ use crate::config::FailsafeParams;
 use crate::control::{StateEstimate, Tracker, TrackerStatus, TrackingMode};
 use crate::learned::{LearnedError, LearnedStore, LoadOutcome};
 use crate::mapping::{MapEvent, ObstacleMap, PointProblem};
-use crate::navigator::{NavCommand, Navigator, Rejection, VehicleView};
+use crate::navigator::{Geofence, NavCommand, Navigator, Rejection, VehicleView};
 use crate::tracking_figures::TrackingFigures;
 use crate::vehicle::VehicleEvent;
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -83,6 +83,9 @@ pub struct FlightCore {
     kill_pending: bool,
     /// The low-battery failsafe already acted in this flight.
     battery_acted: bool,
+    /// No reference leaves it; how many were moved inside.
+    fence: Option<Geofence>,
+    fence_clamps: u64,
 }
 
 /// How far outside the arena a measured position may be for a takeoff.
@@ -111,7 +114,19 @@ impl FlightCore {
             battery: None,
             kill_pending: false,
             battery_acted: false,
+            fence: None,
+            fence_clamps: 0,
         }
+    }
+
+    /// Keep every reference inside `fence` from now on.
+    pub fn set_geofence(&mut self, fence: Geofence) {
+        self.fence = Some(fence);
+    }
+
+    /// References the geofence moved inside.
+    pub fn geofence_clamps(&self) -> u64 {
+        self.fence_clamps
     }
 
     /// Pre-arm levels, the low-battery failsafe (defaults otherwise).
@@ -218,11 +233,23 @@ impl FlightCore {
         if !navigating {
             self.path_cost = None;
         }
-        let Some(reference) = out.reference else {
+        let Some(mut reference) = out.reference else {
             self.status = None;
             self.figures.pause();
             return tick;
         };
+        if let Some(inside) = self.fence.and_then(|f| f.clamp(&reference)) {
+            if self.fence_clamps == 0 {
+                tracing::warn!(
+                    ?reference,
+                    ?inside,
+                    "a reference outside the geofence: moved inside"
+                );
+                self.nav.note("geofence: a reference outside the arena was moved inside");
+            }
+            self.fence_clamps += 1;
+            reference = inside;
+        }
         self.tracker.set_mode(match self.nav.mode() {
             Mode::Loiter => TrackingMode::Hold,
             Mode::NavigateToPose if self.nav.is_blocked() => TrackingMode::Hold,
@@ -947,5 +974,29 @@ mod tests {
         let (mut core, _) = core_and_map();
         core.on_state(&state(0, 0.0, true));
         assert_eq!(core.mode(), Mode::Idle);
+    }
+
+    #[test]
+    fn no_reference_leaves_the_geofence() {
+        // Found flying outside the arena (blown out): the hold aims inside.
+        let (mut core, map) = core_and_map();
+        core.set_geofence(Geofence::new(&map.arena(), 0.2));
+        let tick = core.on_state(&at(500, [5.5, 2.0, 4.5]));
+        assert_eq!(core.mode(), Mode::Loiter);
+        assert!(tick.setpoint.is_some());
+        let aim = core.tracker().reference().map(|r| r.p_world);
+        assert_eq!(aim, Some(Vec3::new(4.8, 2.0, 3.8)));
+        assert!(core.geofence_clamps() >= 1);
+        assert!(
+            core.navigator().last_event().contains("geofence"),
+            "{}",
+            core.navigator().last_event()
+        );
+        // Without the fence the hold would aim where the vehicle is.
+        let (mut unfenced, _) = core_and_map();
+        unfenced.on_state(&at(500, [5.5, 2.0, 4.5]));
+        let aim = unfenced.tracker().reference().map(|r| r.p_world);
+        assert_eq!(aim, Some(Vec3::new(5.5, 2.0, 4.5)));
+        assert_eq!(unfenced.geofence_clamps(), 0);
     }
 }

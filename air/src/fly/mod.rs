@@ -28,7 +28,7 @@ use rrtqx_air::config::AirConfig;
 use rrtqx_air::control::Tracker;
 use rrtqx_air::flight::{FlightCore, RequestOutcome};
 use rrtqx_air::mapping::ObstacleMap;
-use rrtqx_air::navigator::Navigator;
+use rrtqx_air::navigator::{Geofence, Navigator};
 use rrtqx_air::vehicle::mavlink::MavlinkVehicle;
 use rrtqx_air::vehicle::state_gate::StateGate;
 use rrtqx_air::vehicle::{sim::SimVehicle, VehicleInterface, VehicleSpec};
@@ -179,6 +179,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let tracker = Tracker::new(config.control).map_err(|e| BadInput(format!("control: {e}")))?;
     let mut flight_core = FlightCore::new(Navigator::new(config.navigator.clone()), tracker);
     flight_core.set_failsafe(config.failsafe.clone());
+    flight_core.set_geofence(Geofence::new(&scenario.arena(), scenario.vehicle_radius()));
     if let Some(path) = learned_path {
         let outcome = flight_core
             .attach_learned(rrtqx_air::learned::LearnedStore::new(&path))
@@ -448,6 +449,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         decode_errors = link.decode_stats().total(),
         implausible_states = ?control.gate.rejected(),
         reanchored = control.gate.reanchored(),
+        geofence_clamps = lock(&control.core).geofence_clamps(),
         "rrtqx-air stopping"
     );
     // Every sender to the planner goes before joining its thread.

@@ -10,8 +10,10 @@
 //! ([`Navigator::begin_navigation`]); repaired paths arrive through
 //! [`Navigator::on_path`].
 
+mod geofence;
 mod params;
 
+pub use geofence::Geofence;
 pub use params::NavParams;
 
 use rrtqx_common::geometry::Vec3;
