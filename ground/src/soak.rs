@@ -116,6 +116,9 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     );
     let mark = args.flights.min(10);
     let mut at_mark = [None, None];
+    // RSS (kB) of air and sim every tenth of the soak: does it level off?
+    let every = (args.flights / 10).max(1);
+    let mut trace = Vec::new();
     let mut failed = Vec::new();
     let mut sim_time_s = 0.0;
     let mut flown = 0;
@@ -135,6 +138,10 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         }
         if flight == mark {
             at_mark = pids.map(rss_kb);
+        }
+        if flight % every == 0 {
+            let [air, sim] = pids.map(rss_kb);
+            trace.push(json!({ "flight": flight, "air": air, "sim": sim }));
         }
         bar.set_message(format!("{} failed", failed.len()));
         bar.inc(1);
@@ -166,6 +173,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
             "sim": { "after_flight": mark, "first": at_mark[1], "last": at_end[1] },
         },
         "rss_growth_pct": { "air": growth[0], "sim": growth[1] },
+        "rss_trace_kb": trace,
         "max_rss_growth_pct": args.max_rss_growth_pct,
         "leaked_pids": leaked,
         "sim_time_s": sim_time_s,
