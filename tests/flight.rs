@@ -343,6 +343,7 @@ fn over_a_lossy_link_the_vehicle_reaches_the_goal_and_touches_nothing() {
     // test's faultless peer) the sim got about 0.8 × 1.02, not all.
     let sent = lock(&stack.setpoints).0 as f64;
     let received = summary["setpoints_received"].as_f64().unwrap();
+    eprintln!("the sim received {received} of the {sent} set-points air sent");
     assert!(
         (0.7 * sent..0.9 * sent).contains(&received),
         "the sim received {received} of {sent} set-points: the link was not lossy"

@@ -105,14 +105,12 @@ pub fn init(dir: &Path, hosts: &[String], force: bool) -> Result<Vec<PathBuf>> {
         let key_path = dir.join(format!("{name}-key.pem"));
         files.write(&cert_path, &cert.pem(), false)?;
         files.write(&key_path, &key.serialize_pem(), true)?;
-        let tls = tls_config(&dir.join("ca.pem"), &cert_path, &key_path);
-        files.write(&dir.join(format!("{name}.json5")), &pretty(&tls), true)?;
-
         let password: String =
             rand::rng().sample_iter(rand::distr::Alphanumeric).take(32).map(char::from).collect();
         dictionary.push_str(&format!("{name}:{password}\n"));
-        let usrpwd = usrpwd_config(role, &password, &dir.join("usrpwd/passwords.txt"));
-        files.write(&dir.join(format!("usrpwd/{name}.json5")), &pretty(&usrpwd), true)?;
+        let [tls, usrpwd] = role_configs(&dir, role, &password);
+        files.write(&dir.join(format!("{name}.json5")), &tls, true)?;
+        files.write(&dir.join(format!("usrpwd/{name}.json5")), &usrpwd, true)?;
     }
     files.write(&dir.join("usrpwd/passwords.txt"), &dictionary, true)?;
     Ok(files.written)
@@ -130,6 +128,15 @@ fn planned_files() -> Vec<String> {
         ]);
     }
     names
+}
+
+/// A role's two configurations, TLS and user/password, for keys in `dir`.
+fn role_configs(dir: &Path, role: Role, password: &str) -> [String; 2] {
+    let name = role.as_str();
+    let (cert, key) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}-key.pem")));
+    let tls = tls_config(&dir.join("ca.pem"), &cert, &key);
+    let usrpwd = usrpwd_config(role, password, &dir.join("usrpwd/passwords.txt"));
+    [pretty(&tls), pretty(&usrpwd)]
 }
 
 /// What every role's configuration shares: peer mode, the list, and no
@@ -237,5 +244,30 @@ mod tests {
         let again = init(&dir, &[], false).unwrap_err().to_string();
         assert!(again.contains("exists"), "{again}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `config/secure/` ships what `keys init /etc/rrtqx/keys` writes, the
+    /// passwords left out; `RRTQX_BLESS=1` rewrites it after a change.
+    #[test]
+    fn the_shipped_examples_are_what_keys_init_writes() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/secure");
+        let bless = std::env::var_os("RRTQX_BLESS").is_some();
+        for role in ROLES {
+            let configs = role_configs(Path::new("/etc/rrtqx/keys"), role, "FROM-keys-init");
+            for (kind, text) in ["tls", "usrpwd"].iter().zip(configs) {
+                let path = shipped.join(format!("{kind}/{}.json5", role.as_str()));
+                if bless {
+                    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+                    std::fs::write(&path, &text).unwrap();
+                }
+                let file = std::fs::read_to_string(&path).unwrap_or_default();
+                assert!(
+                    file == text,
+                    "{} differs from what keys init writes (RRTQX_BLESS=1 rewrites it)",
+                    path.display()
+                );
+                zenoh::Config::from_file(&path).unwrap();
+            }
+        }
     }
 }
