@@ -400,6 +400,11 @@ impl FlightCore {
                 ),
             );
         }
+        if v.armed && !v.landed {
+            // Armed in the air while idle: a refused disarm (the navigator
+            // lands again) or a pilot's flight; not ours to take off.
+            return fail("on the ground", "the vehicle is armed and in the air".into());
+        }
         let p = v.p_world;
         // On the floor is inside: a measured position a few cm below it
         // (noise, a soft floor) too.
@@ -459,7 +464,7 @@ impl FlightCore {
         self.battery_acted = true;
         let outcome = self.request_land(map);
         let why = format!(
-            "battery {battery:.2} below failsafe.land_battery {:.2}",
+            "battery {battery:.3} below failsafe.land_battery {:.3}",
             self.failsafe.land_battery
         );
         match &outcome {
@@ -895,8 +900,11 @@ mod tests {
         core.on_state(&VehicleState { p_world: [6.0, 0.0, 0.0], ..state(1, 0.0, false) });
         assert!(rejected_check(core.request(&takeoff, &map)).contains("'arena'"));
         assert_eq!(core.mode(), Mode::Idle);
+        core.on_state(&at(2, [0.0, 0.0, 0.3]));
+        assert!(rejected_check(core.request(&takeoff, &map)).contains("'on the ground'"));
+        assert_eq!(core.mode(), Mode::Idle);
         // On the floor at the start is inside the arena.
-        core.on_state(&state(2, 0.0, false));
+        core.on_state(&state(3, 0.0, false));
         assert_eq!(core.request(&takeoff, &map), RequestOutcome::Reply(NavReply::Accepted));
 
         let crate_ = Obstacle::new(
@@ -946,7 +954,7 @@ mod tests {
         assert_eq!(core.battery_failsafe(&map), Some(RequestOutcome::Reply(NavReply::Accepted)));
         assert_eq!(core.mode(), Mode::Land);
         let message = core.status(0.0, Health::default()).health.message;
-        assert!(message.contains("battery 0.24 below failsafe.land_battery 0.25"), "{message}");
+        assert!(message.contains("battery 0.240 below failsafe.land_battery 0.250"), "{message}");
         // Once: landing, and the battery lower still, it does nothing more.
         core.on_state(&VehicleState { battery: 0.2, ..at(3, [0.0, 0.0, 2.9]) });
         assert_eq!(core.battery_failsafe(&map), None);

@@ -346,7 +346,11 @@ pub fn run(
                         });
                         mode == Some(Mode::Loiter) && at_goal
                     }
-                    Command::Land => mode == Some(Mode::Idle),
+                    // Landed means disarmed on the ground: a disarm the
+                    // vehicle refuses sends air back to land.
+                    Command::Land => {
+                        mode == Some(Mode::Idle) && status.as_ref().is_some_and(|s| !s.health.armed)
+                    }
                     Command::Wait { seconds } => now - since_sim >= *seconds,
                     _ => true,
                 };

@@ -78,6 +78,10 @@ pub struct Navigator {
     reference: Option<Vec3>,
     reference_dirty: bool,
     last_arm_request: Option<f64>,
+    /// When touchdown sent the disarm: a vehicle still armed `arm_retry_s`
+    /// later refused it (touchdown judged a few cm up): in the air it is
+    /// landed again, on the ground the disarm is sent again.
+    disarmed_at: Option<f64>,
     pending_command: Option<NavCommand>,
     event: String,
 }
@@ -91,6 +95,7 @@ impl Navigator {
             reference: None,
             reference_dirty: false,
             last_arm_request: None,
+            disarmed_at: None,
             pending_command: None,
             event: String::new(),
         }
@@ -211,6 +216,7 @@ impl Navigator {
             ));
         }
         self.start = Some(v.p_world);
+        self.disarmed_at = None;
         self.state = State::Takeoff { target };
         self.set_reference(target);
         self.last_arm_request = None;
@@ -317,12 +323,17 @@ impl Navigator {
         let p = vehicle.map(|v| v.p_world).or(self.reference).ok_or_else(|| {
             Rejection::new(RejectReason::VehicleNotReady, "no vehicle state received")
         })?;
+        self.descend_at(p);
+        self.event = "landing".into();
+        Ok(())
+    }
+
+    /// Land mode: down to below the ground under `p`.
+    fn descend_at(&mut self, p: Vec3) {
         let ground = self.start.map_or(0.0, |s| s.z);
         let target = Vec3::new(p.x, p.y, ground - self.params.land_push_m);
         self.state = State::Land { target, touchdown_since: None };
         self.set_reference(target);
-        self.event = "landing".into();
-        Ok(())
     }
 
     /// The first state shows the vehicle armed in the air (this process
@@ -343,6 +354,7 @@ impl Navigator {
         if self.is_airborne_mode() {
             self.event = "vehicle lost: stopped commanding".into();
         }
+        self.disarmed_at = None;
         self.state = State::Idle;
         self.reference = None;
     }
@@ -356,6 +368,7 @@ impl Navigator {
     /// mission, stop commanding, and say why.
     pub fn stand_down(&mut self, why: impl Into<String>) {
         self.event = why.into();
+        self.disarmed_at = None;
         self.state = State::Idle;
         self.reference = None;
     }
@@ -365,7 +378,22 @@ impl Navigator {
         let p = &self.params;
         let speed = v.v_world.norm();
         match &mut self.state {
-            State::Idle => {}
+            State::Idle => match self.disarmed_at {
+                Some(_) if !v.armed => self.disarmed_at = None,
+                // On the ground now (it settled after the refusal): again.
+                Some(at) if v.landed && v.t - at >= p.arm_retry_s => {
+                    self.disarmed_at = Some(v.t);
+                    self.pending_command = Some(NavCommand::Disarm);
+                }
+                Some(at) if v.t - at >= p.arm_retry_s => {
+                    self.disarmed_at = None;
+                    self.descend_at(v.p_world);
+                    self.event =
+                        "the disarm was refused, the vehicle is still in the air: landing again"
+                            .into();
+                }
+                _ => {}
+            },
             State::Takeoff { target } => {
                 let target = *target;
                 if !v.armed {
@@ -412,6 +440,7 @@ impl Navigator {
                     if v.t - since >= p.touchdown_hold_s || (v.landed && !v.armed) {
                         self.state = State::Idle;
                         self.reference = None;
+                        self.disarmed_at = Some(v.t);
                         self.pending_command = Some(NavCommand::Disarm);
                         self.event = "landed: disarmed, idle".into();
                     }

@@ -126,6 +126,57 @@ fn land_touches_down_disarms_and_idles() {
     assert_eq!(out.reference, None);
 }
 
+/// Seen in a 600-flight soak: the touchdown heuristic (low and slow for
+/// the hold) fired a few cm above the floor, the vehicle refused the
+/// disarm as airborne, and air sat idle with it armed in the air.
+#[test]
+fn a_refused_disarm_in_the_air_lands_again() {
+    let mut n = airborne_at(Vec3::new(1.0, 1.0, 1.0));
+    n.request_land(Some(&at(3.0, Vec3::new(1.0, 1.0, 1.0), true, false))).unwrap();
+    let hover = Vec3::new(1.0, 1.0, 0.04);
+    n.on_state(&at(5.0, hover, true, false));
+    let out = n.on_state(&at(5.6, hover, true, false));
+    assert_eq!(out.command, Some(NavCommand::Disarm));
+    assert_eq!(n.mode(), Mode::Idle);
+    // Still armed in the air: at first the disarm may be on its way ...
+    assert_eq!(n.on_state(&at(5.9, hover, true, false)).reference, None);
+    assert_eq!(n.mode(), Mode::Idle);
+    // ... then it was refused: down again, below the floor.
+    let out = n.on_state(&at(6.2, hover, true, false));
+    assert_eq!(n.mode(), Mode::Land);
+    assert!(out.reference.is_some_and(|r| r.z < 0.0), "{out:?}");
+    assert!(n.last_event().contains("disarm was refused"), "{}", n.last_event());
+    // Touching down this time, the disarm is taken.
+    n.on_state(&at(6.5, Vec3::new(1.0, 1.0, 0.0), true, true));
+    let out = n.on_state(&at(7.1, Vec3::new(1.0, 1.0, 0.0), true, true));
+    assert_eq!(out.command, Some(NavCommand::Disarm));
+    n.on_state(&at(7.2, Vec3::new(1.0, 1.0, 0.0), false, true));
+    n.on_state(&at(9.0, Vec3::new(1.0, 1.0, 0.0), false, true));
+    assert_eq!(n.mode(), Mode::Idle);
+    // Refused in the air, then settled on the floor armed: disarm again,
+    // every arm_retry_s, until it is taken.
+    let mut n = airborne_at(Vec3::new(1.0, 1.0, 1.0));
+    n.request_land(Some(&at(3.0, Vec3::new(1.0, 1.0, 1.0), true, false))).unwrap();
+    n.on_state(&at(5.0, hover, true, false));
+    assert_eq!(n.on_state(&at(5.6, hover, true, false)).command, Some(NavCommand::Disarm));
+    let floor = Vec3::new(1.0, 1.0, 0.0);
+    assert_eq!(n.on_state(&at(5.8, floor, true, true)).command, None);
+    assert_eq!(n.on_state(&at(6.1, floor, true, true)).command, Some(NavCommand::Disarm));
+    assert_eq!(n.on_state(&at(6.3, floor, true, true)).command, None);
+    assert_eq!(n.on_state(&at(6.6, floor, true, true)).command, Some(NavCommand::Disarm));
+    n.on_state(&at(6.7, floor, false, true));
+    assert_eq!(n.on_state(&at(8.0, floor, false, true)).command, None);
+    assert_eq!(n.mode(), Mode::Idle);
+    // A disarm that is taken leaves it idle.
+    let mut n = airborne_at(Vec3::new(1.0, 1.0, 1.0));
+    n.request_land(Some(&at(3.0, Vec3::new(1.0, 1.0, 1.0), true, false))).unwrap();
+    n.on_state(&at(5.0, Vec3::new(1.0, 1.0, 0.0), true, true));
+    n.on_state(&at(5.6, Vec3::new(1.0, 1.0, 0.0), true, true));
+    n.on_state(&at(5.7, Vec3::new(1.0, 1.0, 0.0), false, true));
+    n.on_state(&at(9.0, Vec3::new(1.0, 1.0, 0.0), false, true));
+    assert_eq!(n.mode(), Mode::Idle);
+}
+
 #[test]
 fn cancel_and_new_goal_while_navigating() {
     let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
