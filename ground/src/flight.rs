@@ -252,6 +252,14 @@ impl Running {
     }
 }
 
+/// The `q` quantile (0 = least, 1 = most; nearest rank) of `values`,
+/// which it sorts; None when empty.
+pub fn quantile(values: &mut [f64], q: f64) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let last = values.len().checked_sub(1)?;
+    Some(values[(last as f64 * q).round() as usize])
+}
+
 fn count(summary: &Value, key: &str) -> u64 {
     summary[key].as_u64().unwrap_or(u64::MAX)
 }
@@ -289,11 +297,9 @@ pub fn verdict(scenario: &Scenario, result: &RunResult, summary: &Value) -> (boo
 fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
     let o = monitor.observed.lock().unwrap_or_else(|p| p.into_inner());
     let mut repairs = o.repairs_ms.clone();
-    repairs.sort_by(f64::total_cmp);
+    let repair_count = repairs.len();
     let compute_max = o.repairs_compute_us.iter().copied().reduce(f64::max);
-    let pick = |q: f64| {
-        (!repairs.is_empty()).then(|| repairs[((repairs.len() - 1) as f64 * q).round() as usize])
-    };
+    let mut pick = |q: f64| quantile(&mut repairs, q);
     let seconds = sim_time_s.max(1e-9);
     let total = o.bytes_by_key.values().sum::<u64>().saturating_sub(o.repeated_status_bytes);
     let per_key: serde_json::Map<String, Value> = o
@@ -302,7 +308,7 @@ fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
         .map(|(k, b)| (k.clone(), json!((*b as f64 / seconds).round())))
         .collect();
     json!({
-        "repairs": repairs.len(),
+        "repairs": repair_count,
         "repair_ms_p50": pick(0.5),
         "repair_ms_max": pick(1.0),
         "repair_compute_us_max": compute_max,
@@ -369,4 +375,18 @@ pub fn events_text(flight: &Flight) -> String {
 /// Where a flight's files go: DIR/<name>-s<seed>.
 pub fn run_dir(out: &Path, scenario: &Scenario, seed: u64) -> PathBuf {
     out.join(format!("{}-s{seed}", scenario.name()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::quantile;
+
+    #[test]
+    fn quantiles_by_nearest_rank() {
+        let mut v = [30.0, 22.0, 25.0, 40.0, 21.0];
+        assert_eq!(quantile(&mut v, 0.5), Some(25.0));
+        assert_eq!(quantile(&mut v, 0.0), Some(21.0));
+        assert_eq!(quantile(&mut v, 1.0), Some(40.0));
+        assert_eq!(quantile(&mut [], 0.5), None);
+    }
 }

@@ -3,13 +3,15 @@
 //! takes off from where the last one landed. It reports failures, the
 //! resident memory of air and sim after the tenth flight (or the first,
 //! when fewer) and after the last, and checks that no child outlives it.
+//! After a failed flight it resets the vehicle (land, then settle) so one
+//! failure is not the cause of the next.
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
-use crate::flight::{FlightSetup, Running, VehicleLink};
+use crate::flight::{quantile, FlightSetup, Running, VehicleLink};
 use crate::procs::{air_bin_checked, exit_code_for, sibling};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use rrtqx_common::scenario::Scenario;
+use rrtqx_common::scenario::{Command, Scenario, Step};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -85,6 +87,24 @@ fn growth_pct(first: u64, last: u64) -> f64 {
     100.0 * (last as f64 - first as f64) / first.max(1) as f64
 }
 
+/// How far the vehicle settles after the reset's land (sim seconds): a land
+/// refused because air is already landing completes in it.
+const RESET_SETTLE_S: f64 = 15.0;
+
+/// The script that brings the vehicle back to rest after a failed flight:
+/// land (refused when air is idle or already landing), then settle, with
+/// the script's default time limit rather than the flight's `[expect]`.
+fn reset_of(scenario: &Scenario) -> Scenario {
+    let step = |command| Step { at_s: None, command, expect_rejected: None };
+    let mut reset = Scenario {
+        steps: vec![step(Command::Land), step(Command::Wait { seconds: RESET_SETTLE_S })],
+        expect_outcomes: Vec::new(),
+        ..scenario.clone()
+    };
+    reset.file.expect = None;
+    reset
+}
+
 fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
@@ -117,11 +137,14 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     let mark = args.flights.min(10);
     let mut at_mark = [None, None];
     // RSS (kB) of air and sim every tenth of the soak: does it level off?
+    // And the median flight's sim time over that tenth: do flights slow?
     let every = (args.flights / 10).max(1);
     let mut trace = Vec::new();
     let mut failed = Vec::new();
     let mut sim_time_s = 0.0;
     let mut flown = 0;
+    let mut tenth_s = Vec::new();
+    let reset = reset_of(scenario);
     for flight in 1..=args.flights {
         if stop.load(Ordering::SeqCst) {
             break;
@@ -129,11 +152,17 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         let result = running.script(scenario, &setup, &stop)?;
         flown = flight;
         sim_time_s += result.sim_time_s;
+        tenth_s.push(result.sim_time_s);
         if result.outcome != "landed" || !result.unexpected.is_empty() {
+            // Whatever air was doing (still flying after a timeout, landing),
+            // the next flight starts disarmed on the ground.
+            let reset = running.script(&reset, &setup, &stop)?;
+            sim_time_s += reset.sim_time_s;
             failed.push(json!({
                 "flight": flight,
                 "outcome": result.outcome,
                 "unexpected": result.unexpected,
+                "reset": reset.outcome,
             }));
         }
         if flight == mark {
@@ -141,7 +170,14 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         }
         if flight % every == 0 {
             let [air, sim] = pids.map(rss_kb);
-            trace.push(json!({ "flight": flight, "air": air, "sim": sim }));
+            let median_flight_s = quantile(&mut tenth_s, 0.5);
+            tenth_s.clear();
+            trace.push(json!({
+                "flight": flight,
+                "air": air,
+                "sim": sim,
+                "median_flight_s": median_flight_s,
+            }));
         }
         bar.set_message(format!("{} failed", failed.len()));
         bar.inc(1);
@@ -205,4 +241,24 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         println!("{}  (logs in {})", if pass { "PASS" } else { "FAIL" }, work_dir.display());
     }
     Ok(pass)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_reset_lands_then_settles_with_no_map_edits() {
+        let scenario = Scenario::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/soak-shuttle.toml"
+        )))
+        .expect("the soak scenario loads");
+        let reset = reset_of(&scenario);
+        let commands: Vec<&Command> = reset.steps.iter().map(|s| &s.command).collect();
+        assert_eq!(commands, [&Command::Land, &Command::Wait { seconds: RESET_SETTLE_S }]);
+        assert!(reset.steps.iter().all(|s| s.at_s.is_none() && s.expect_rejected.is_none()));
+        assert_eq!(reset.obstacles, scenario.obstacles);
+        assert!(reset.file.expect.is_none(), "the flight's within_s would cut the reset short");
+    }
 }

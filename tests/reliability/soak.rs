@@ -1,21 +1,20 @@
 //! The soak (issue 12), short: `rrtqx-ground soak --flights 5` against one
 //! long-lived sim and air in lockstep — every flight lands where it took
 //! off, nothing touched, no child left behind. The 200-flight soak and its
-//! memory figures are in RELIABILITY.md.
+//! memory figures are in RELIABILITY.md. And a flight that fails is
+//! followed by a reset, so the next one starts from the ground.
 
 use crate::support::*;
 use std::time::Duration;
 
-#[test]
-fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks() {
-    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("soak-{}", std::process::id()));
+/// `rrtqx-ground soak SCENARIO --flights N --json --out OUT`, its JSON.
+fn soak(scenario: &std::path::Path, flights: u32, out: &std::path::Path) -> serde_json::Value {
     let o = ground_cmd(
         &[
             "soak".into(),
-            repo_path("scenarios/soak-shuttle.toml").display().to_string(),
+            scenario.display().to_string(),
             "--flights".into(),
-            "5".into(),
+            flights.to_string(),
             "--json".into(),
             "--out".into(),
             out.display().to_string(),
@@ -24,7 +23,20 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
     );
     let v: serde_json::Value = serde_json::from_str(text(&o.stdout).trim())
         .unwrap_or_else(|e| panic!("soak JSON: {e}: {}", said(&o)));
-    assert_eq!(o.status.code(), Some(0), "{v}");
+    let pass = v["pass"] == true;
+    assert_eq!(o.status.code(), Some(if pass { 0 } else { 1 }), "{v}");
+    v
+}
+
+fn out_dir(what: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("soak-{what}-{}", std::process::id()))
+}
+
+#[test]
+fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks() {
+    let out = out_dir("five");
+    let v = soak(&repo_path("scenarios/soak-shuttle.toml"), 5, &out);
     assert_eq!(v["pass"], true, "{v}");
     assert_eq!(v["flights"], 5, "{v}");
     assert_eq!(v["failures"], 0, "{v}");
@@ -39,5 +51,33 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
     // Each flight is a whole takeoff-to-landing script: five of them take
     // five times its sim time.
     assert!(v["sim_time_s"].as_f64().unwrap() > 5.0 * 10.0, "{v}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The shuttle with too little time (12 s of a ~22 s flight): every flight
+/// times out in the air. Without the reset the next takeoff would find air
+/// still flying and be refused (wrong_mode), and so on down the soak.
+#[test]
+fn after_a_failed_flight_the_soak_resets_the_vehicle_so_the_next_starts_clean() {
+    let out = out_dir("reset");
+    std::fs::create_dir_all(&out).expect("the out folder");
+    let shuttle = std::fs::read_to_string(repo_path("scenarios/soak-shuttle.toml"))
+        .expect("the soak scenario");
+    assert!(shuttle.contains("within_s = 60"), "the shuttle's time limit moved");
+    let short = out.join("soak-short.toml");
+    std::fs::write(&short, shuttle.replace("within_s = 60", "within_s = 12"))
+        .expect("the short scenario");
+    let v = soak(&short, 3, &out.join("logs"));
+    assert_eq!(v["pass"], false, "{v}");
+    assert_eq!(v["failures"], 3, "{v}");
+    for f in v["failed"].as_array().expect("failed flights") {
+        assert_eq!(f["outcome"], "timeout", "a failure cascaded: {v}");
+        assert_eq!(f["unexpected"], serde_json::json!([]), "a step was refused: {v}");
+        let reset = f["reset"].as_str().unwrap_or("");
+        // Landed, or refused as air was already landing, then settled.
+        assert!(["landed", "rejected"].contains(&reset), "{v}");
+    }
+    assert_eq!(v["collisions"], 0, "{v}");
+    assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
     let _ = std::fs::remove_dir_all(&out);
 }
