@@ -357,7 +357,10 @@ impl FlightCore {
                         self.nav.request_takeoff(
                             *altitude,
                             view.as_ref(),
-                            map.arena().max[2] - map.inflation_m(),
+                            // The fixed clearance, not the kinodynamic
+                            // margin a past flight grew: that would refuse
+                            // the default takeoff in a low room.
+                            map.arena().max[2] - (map.inflation_m() - map.margin_m()),
                         )
                     })
                 }
