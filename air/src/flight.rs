@@ -892,6 +892,30 @@ mod tests {
         }
     }
 
+    /// Under a 1.3 m ceiling (the lab's) the default 1 m takeoff stays
+    /// allowed after a flight grew the kinodynamic margin to its cap; the
+    /// fixed clearance (radius 0.2 + floor 0.05) still bounds it.
+    #[test]
+    fn a_grown_margin_does_not_refuse_the_takeoff_under_a_low_ceiling() {
+        let tracker = Tracker::new(TrackerParams::default()).unwrap();
+        let mut core = FlightCore::new(Navigator::new(NavParams::default()), tracker);
+        let arena = Arena { min: [-1.0, -1.0, 0.0], max: [5.0, 5.0, 1.3] };
+        let mut map = ObstacleMap::new(MapParams::default(), arena, 0.2, &Default::default(), &[]);
+        assert!(map.observe_deviation(1.0).is_some());
+        assert!(1.3 - map.inflation_m() < 1.0, "the margin did not grow enough to matter");
+        core.on_state(&state(0, 0.0, false));
+        let too_high = NavRequest::Takeoff { altitude: Some(1.1) };
+        assert!(matches!(
+            core.request(&too_high, &map),
+            RequestOutcome::Reply(NavReply::Rejected {
+                reason: RejectReason::GoalOutsideArena,
+                ..
+            })
+        ));
+        let takeoff = NavRequest::Takeoff { altitude: None };
+        assert_eq!(core.request(&takeoff, &map), RequestOutcome::Reply(NavReply::Accepted));
+    }
+
     #[test]
     fn each_pre_arm_check_refuses_a_takeoff_by_name_and_changes_nothing() {
         let takeoff = NavRequest::Takeoff { altitude: None };
