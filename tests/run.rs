@@ -135,7 +135,10 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     // with Zenoh's 1 s / 2 s retries and ground not waiting to be connected
     // to the sim, the drop's path length read 9.2 m of 15.0, the states
     // flown before the connection unseen; the quicker retry alone makes the
-    // gap rare, not impossible, and the wait closes it).
+    // gap rare, not impossible, and the wait closes it). That sim also
+    // re-sends a state after 40 ms without an answer, which a loaded CI
+    // machine made happen once in 2 s: traffic counted by arrival then
+    // read 42 161 B/s against 42 158.
     let out = std::env::temp_dir().join(format!("rrtqx-det-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let scenarios = ["scenarios/lab-box-drop.toml", "scenarios/lab-crossing.toml"]

@@ -370,20 +370,18 @@ impl Link {
         Ok(Subscription { _inner: inner })
     }
 
-    /// Every sample on `key_expr` (wildcards allowed) as (key, payload size):
-    /// traffic accounting without decoding.
-    pub fn subscribe_sizes<F>(
-        &self,
-        key_expr: &str,
-        on_sample: F,
-    ) -> Result<Subscription, LinkError>
+    /// Every sample on `key_expr` (wildcards allowed) as (key, payload
+    /// bytes), undecoded: traffic accounting.
+    pub fn subscribe_raw<F>(&self, key_expr: &str, on_sample: F) -> Result<Subscription, LinkError>
     where
-        F: Fn(&str, usize) + Send + Sync + 'static,
+        F: Fn(&str, &[u8]) + Send + Sync + 'static,
     {
         let inner = self
             .session
             .declare_subscriber(key_expr.to_string())
-            .callback(move |sample| on_sample(sample.key_expr().as_str(), sample.payload().len()))
+            .callback(move |sample| {
+                on_sample(sample.key_expr().as_str(), &sample.payload().to_bytes())
+            })
             .wait()
             .map_err(zerr)?;
         Ok(Subscription { _inner: inner })

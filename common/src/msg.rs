@@ -90,6 +90,26 @@ pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, DecodeError> {
     Ok(m)
 }
 
+/// The vehicle-clock stamp of any stamped catalogue message (None for one
+/// without a stamp, or bytes that do not decode): what sim time a payload
+/// belongs to, whatever its key, e.g. to count a flight's traffic by the
+/// vehicle's clock rather than by when it arrived.
+pub fn stamp_of(bytes: &[u8]) -> Option<f64> {
+    match *bytes.get(1)? {
+        NavStatus::TAG => decode::<NavStatus>(bytes).ok().map(|m| m.stamp_s),
+        TrackedObstacles::TAG => decode::<TrackedObstacles>(bytes).ok().map(|m| m.stamp_s),
+        Release::TAG => decode::<Release>(bytes).ok().map(|m| m.stamp_s),
+        MapSnapshot::TAG => decode::<MapSnapshot>(bytes).ok().map(|m| m.stamp_s),
+        VehicleState::TAG => decode::<VehicleState>(bytes).ok().map(|m| m.stamp_s),
+        AttitudeThrust::TAG => decode::<AttitudeThrust>(bytes).ok().map(|m| m.stamp_s),
+        Plan::TAG => decode::<Plan>(bytes).ok().map(|m| m.stamp_s),
+        TreeUpdate::TAG => decode::<TreeUpdate>(bytes).ok().map(|m| m.stamp_s),
+        LearningStatus::TAG => decode::<LearningStatus>(bytes).ok().map(|m| m.stamp_s),
+        LearningWeights::TAG => decode::<LearningWeights>(bytes).ok().map(|m| m.stamp_s),
+        _ => None,
+    }
+}
+
 fn tag_name(tag: u8) -> String {
     let name = match tag {
         NavRequest::TAG => NavRequest::NAME,
@@ -708,6 +728,18 @@ mod tests {
         assert_eq!(decode::<VehicleState>(&encode(&s)).unwrap(), s);
         let r = NavRequest::Goto { position: [1.0, 2.0, 1.0] };
         assert_eq!(decode::<NavRequest>(&encode(&r)).unwrap(), r);
+    }
+
+    #[test]
+    fn the_stamp_of_a_payload_is_read_by_its_type_tag() {
+        assert_eq!(stamp_of(&encode(&state())), Some(1.5));
+        assert_eq!(stamp_of(&encode(&Release { stamp_s: 2.25 })), Some(2.25));
+        let unstamped = encode(&NavRequest::Goto { position: [1.0, 2.0, 1.0] });
+        assert_eq!(stamp_of(&unstamped), None);
+        let mut bytes = encode(&state());
+        bytes.truncate(bytes.len() - 1);
+        assert_eq!(stamp_of(&bytes), None, "a payload that does not decode has no stamp");
+        assert_eq!(stamp_of(&[]), None);
     }
 
     #[test]

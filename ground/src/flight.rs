@@ -301,9 +301,10 @@ fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
     let compute_max = o.repairs_compute_us.iter().copied().reduce(f64::max);
     let mut pick = |q: f64| quantile(&mut repairs, q);
     let seconds = sim_time_s.max(1e-9);
-    let total = o.bytes_by_key.values().sum::<u64>().saturating_sub(o.repeated_status_bytes);
+    let total = o.traffic.total();
     let per_key: serde_json::Map<String, Value> = o
-        .bytes_by_key
+        .traffic
+        .by_key()
         .iter()
         .map(|(k, b)| (k.clone(), json!((*b as f64 / seconds).round())))
         .collect();

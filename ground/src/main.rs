@@ -21,6 +21,7 @@ mod report;
 mod run;
 mod script;
 mod soak;
+mod traffic;
 mod view;
 
 use clap::{Parser, Subcommand};

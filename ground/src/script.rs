@@ -13,6 +13,7 @@
 //! Unpaced, it polls the latest status every 20 ms of wall time.
 
 use crate::commands::ask;
+use crate::traffic::Traffic;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
 use rrtqx_common::msg::{
@@ -37,10 +38,8 @@ pub struct Observed {
     pub repairs_ms: Vec<f64>,
     /// The planner's compute for each of those repairs (µs, wall clock).
     pub repairs_compute_us: Vec<f64>,
-    /// Payload bytes seen on this vehicle's keys, by key.
-    pub bytes_by_key: BTreeMap<String, u64>,
-    /// Statuses air said again because ground asked (not flight traffic).
-    pub repeated_status_bytes: u64,
+    /// This vehicle's traffic, by the vehicle's clock.
+    pub traffic: Traffic,
     /// The last learning telemetry (tracking figures, update times).
     pub learning: Option<LearningStatus>,
 }
@@ -59,13 +58,7 @@ impl Monitor {
         let observed = Arc::new(Mutex::new(Observed::default()));
         let o = observed.clone();
         let status = link.subscribe::<NavStatus, _>(&link.keys().status(), move |s| {
-            let mut o = lock(&o);
-            if o.status.as_ref().is_some_and(|p| p.stamp_s == s.stamp_s) {
-                // Air said its held status again because we asked: that
-                // copy is not traffic of the flight.
-                o.repeated_status_bytes += rrtqx_common::msg::encode(&s).len() as u64;
-            }
-            o.status = Some(s);
+            lock(&o).status = Some(s);
         })?;
         let o = observed.clone();
         let state = link.subscribe::<VehicleState, _>(&link.keys().vehicle_state(), move |s| {
@@ -91,8 +84,9 @@ impl Monitor {
             *goal = Some(p.goal);
         })?;
         let o = observed.clone();
-        let traffic = link.subscribe_sizes(&link.keys().all(), move |key, bytes| {
-            *lock(&o).bytes_by_key.entry(key.to_string()).or_default() += bytes as u64;
+        let traffic = link.subscribe_raw(&link.keys().all(), move |key, payload| {
+            let stamp_s = rrtqx_common::msg::stamp_of(payload);
+            lock(&o).traffic.on_payload(key, payload, stamp_s);
         })?;
         let o = observed.clone();
         let learning = link.subscribe::<LearningStatus, _>(&link.keys().learning(), move |l| {
@@ -106,12 +100,10 @@ impl Monitor {
     pub fn status(&self) -> Option<NavStatus> {
         lock(&self.observed).status.clone()
     }
-    /// Count traffic from now on (the script's start: what start-up took,
-    /// on a busy machine or a quiet one, does not count).
-    pub fn restart_traffic(&self) {
-        let mut o = lock(&self.observed);
-        o.bytes_by_key.clear();
-        o.repeated_status_bytes = 0;
+    /// Count traffic stamped after `t0_s`, the script's first status (what
+    /// start-up took, on a busy machine or a quiet one, does not count).
+    pub fn restart_traffic(&self, t0_s: f64) {
+        lock(&self.observed).traffic.restart(t0_s);
     }
 }
 
@@ -242,7 +234,7 @@ pub fn run(
         }
     };
     let t0 = clock(status.as_ref()).unwrap_or(0.0);
-    monitor.restart_traffic();
+    monitor.restart_traffic(t0);
     let mut index = 0;
     let mut progress = Progress::Start;
     let mut blocked_since: Option<f64> = None;

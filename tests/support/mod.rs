@@ -169,7 +169,9 @@ pub fn ground_cmd(args: &[String], limit: Duration) -> Output {
 /// A directory holding rrtqx-ground beside an rrtqx-sim that starts 1.2 s
 /// late and an rrtqx-air 0.4 s late (shell scripts that sleep, then exec the
 /// real binaries): ground's first connection to the sim is refused, and air
-/// reaches the sim before ground does. Returns that ground.
+/// reaches the sim before ground does. The sim also re-sends a lockstep
+/// state after 40 ms without an answer instead of 2 s, as a loaded machine
+/// makes it do now and then: air answers each again. Returns that ground.
 pub fn ground_with_late_peers() -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("late-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("create the late-peers directory");
@@ -178,12 +180,14 @@ pub fn ground_with_late_peers() -> PathBuf {
     if std::fs::hard_link(bin("rrtqx-ground"), &ground).is_err() {
         std::fs::copy(bin("rrtqx-ground"), &ground).expect("copy rrtqx-ground");
     }
-    for (name, delay_s) in [("rrtqx-sim", "1.2"), ("rrtqx-air", "0.4")] {
+    for (name, delay_s, extra) in
+        [("rrtqx-sim", "1.2", " --lockstep-resend-ms 40"), ("rrtqx-air", "0.4", "")]
+    {
         let script = dir.join(name);
         let real = bin(name);
         std::fs::write(
             &script,
-            format!("#!/bin/sh\nsleep {delay_s}\nexec '{}' \"$@\"\n", real.display()),
+            format!("#!/bin/sh\nsleep {delay_s}\nexec '{}' \"$@\"{extra}\n", real.display()),
         )
         .expect("write a late-start script");
         use std::os::unix::fs::PermissionsExt;
