@@ -100,10 +100,15 @@ impl Monitor {
     pub fn status(&self) -> Option<NavStatus> {
         lock(&self.observed).status.clone()
     }
-    /// Count traffic stamped after `t0_s`, the script's first status (what
-    /// start-up took, on a busy machine or a quiet one, does not count).
-    pub fn restart_traffic(&self, t0_s: f64) {
-        lock(&self.observed).traffic.restart(t0_s);
+    /// A script starts at its first status, stamped `t0_s`: count traffic
+    /// stamped after it (what start-up took, on a busy machine or a quiet
+    /// one, does not count), and the flown path and top speed from zero (a
+    /// soak flies many scripts on one monitor).
+    pub fn start_script(&self, t0_s: f64) {
+        let mut o = lock(&self.observed);
+        o.traffic.restart(t0_s);
+        o.path_length_m = 0.0;
+        o.max_speed_mps = 0.0;
     }
 }
 
@@ -234,7 +239,7 @@ pub fn run(
         }
     };
     let t0 = clock(status.as_ref()).unwrap_or(0.0);
-    monitor.restart_traffic(t0);
+    monitor.start_script(t0);
     let mut index = 0;
     let mut progress = Progress::Start;
     let mut blocked_since: Option<f64> = None;

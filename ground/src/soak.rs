@@ -4,15 +4,18 @@
 //! resident memory of air and sim after the tenth flight (or the first,
 //! when fewer) and after the last, and checks that no child outlives it.
 //! After a failed flight it resets the vehicle (land, then settle) so one
-//! failure is not the cause of the next.
+//! failure is not the cause of the next. Each flight's end and air's last
+//! learning telemetry go to `flights.jsonl` in its folder.
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{quantile, FlightSetup, Running, VehicleLink};
 use crate::procs::{air_bin_checked, exit_code_for, sibling};
+use crate::script::RunResult;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use rrtqx_common::scenario::{Command, Scenario, Step};
 use serde_json::json;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -105,6 +108,25 @@ fn reset_of(scenario: &Scenario) -> Scenario {
     reset
 }
 
+/// One line of `flights.jsonl` in the soak's folder: how the flight ended,
+/// how long it took, and air's last learning telemetry (weight norms,
+/// drift from the initial law, fallback trips, tracking error), to see what
+/// changes in a long-lived air when flights start to slow.
+fn log_flight(log: &mut impl Write, flight: u32, result: &RunResult, running: &Running) {
+    let learning =
+        running.monitor.observed.lock().unwrap_or_else(|p| p.into_inner()).learning.clone();
+    let line = json!({
+        "flight": flight,
+        "outcome": result.outcome,
+        "sim_time_s": result.sim_time_s,
+        "path_length_m": result.path_length_m,
+        "learning": learning,
+    });
+    if let Err(e) = writeln!(log, "{line}") {
+        tracing::warn!(error = %e, "could not log the flight");
+    }
+}
+
 fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
@@ -145,11 +167,15 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     let mut flown = 0;
     let mut tenth_s = Vec::new();
     let reset = reset_of(scenario);
+    let log_path = work_dir.join("flights.jsonl");
+    let mut flights_log = std::fs::File::create(&log_path)
+        .with_context(|| format!("creating {}", log_path.display()))?;
     for flight in 1..=args.flights {
         if stop.load(Ordering::SeqCst) {
             break;
         }
         let result = running.script(scenario, &setup, &stop)?;
+        log_flight(&mut flights_log, flight, &result, &running);
         flown = flight;
         sim_time_s += result.sim_time_s;
         tenth_s.push(result.sim_time_s);
