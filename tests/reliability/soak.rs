@@ -51,6 +51,20 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
     // Each flight is a whole takeoff-to-landing script: five of them take
     // five times its sim time.
     assert!(v["sim_time_s"].as_f64().unwrap() > 5.0 * 10.0, "{v}");
+    // One line per flight in flights.jsonl, each with that flight's own
+    // path (the shuttle's ~10 m, not the sum of every flight so far) and
+    // air's learning telemetry.
+    let log = std::fs::read_to_string(out.join("flights.jsonl")).expect("flights.jsonl");
+    let lines: Vec<serde_json::Value> =
+        log.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
+    assert_eq!(lines.len(), 5, "{log}");
+    for (i, f) in lines.iter().enumerate() {
+        assert_eq!(f["flight"], i + 1, "{f}");
+        assert_eq!(f["outcome"], "landed", "{f}");
+        let path = f["path_length_m"].as_f64().unwrap_or(0.0);
+        assert!((5.0..20.0).contains(&path), "flight {}: {path} m flown", i + 1);
+        assert!(f["learning"]["tracked_s"].as_f64().unwrap_or(0.0) > 5.0, "{f}");
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 
