@@ -114,11 +114,12 @@ fn print(name: &str, f: &Flown, pd: Option<&Flown>) {
         format!(" (× PD {:.3})", r.goto_cost() / pd.report.goto_cost())
     });
     eprintln!(
-        "{name}: goto cost {:.1}{ratio} | gain err {:.3}, x at τ=0 kp {:.2} kd {:.2} | trips {} fallback updates {} | collisions {} | margin {:.3} m (deviation {:.3} m) | reach [{}] s",
+        "{name}: goto cost {:.1}{ratio} | gain err {:.3}, x at τ=0 kp {:.2} kd {:.2}, drift {:.2} | trips {} fallback updates {} | collisions {} | margin {:.3} m (deviation {:.3} m) | reach [{}] s",
         r.goto_cost(),
         f.gain_err,
         f.gain0.0,
         f.gain0.1,
+        r.telemetry.last().map_or(0.0, |l| l.actor_drift),
         r.trips,
         r.fallback_updates,
         r.collisions,

@@ -90,6 +90,15 @@ pub struct SafetyParams {
     /// |e_c1| / √(1 + σᵀσ) is below this (dead-zone against drift from noise,
     /// attitude lag and thrust error).
     pub dead_zone: f64,
+    /// Switching σ-modification (leakage): while learning, every learned
+    /// weight also moves toward the initial law's, Ẇ = (20)/(21) −
+    /// σ_s (Ŵ − Ŵ₀), with σ_s = 0 while the actor's drift ‖Ŵ_a − Ŵ_a0‖ is
+    /// within `leakage_radius` and rising linearly to `leakage_per_s` (1/s)
+    /// at twice the radius. Inside the ball learning is unbiased; outside
+    /// it the weights cannot wander off (parameter drift). Radius 0: plain
+    /// σ-modification; rate 0: off.
+    pub leakage_per_s: f64,
+    pub leakage_radius: f64,
     /// Fallback: V = ½x̄ᵀP(T)x̄ above `trip_growth` × max(V at the start of
     /// the horizon, V of a `trip_floor_m` position error) trips it.
     pub trip_growth: f64,
@@ -113,6 +122,8 @@ impl Default for SafetyParams {
             cross_gain_max: 0.5,
             isotropic: true,
             dead_zone: 0.5,
+            leakage_per_s: 0.05,
+            leakage_radius: 3.0,
             trip_growth: 2.0,
             trip_floor_m: 0.25,
             rearm_s: 10.0,
@@ -462,6 +473,8 @@ impl LearningParams {
         check("safety.max_lag_s", s.max_lag_s, s.max_lag_s >= 0.0, "must be ≥ 0")?;
         check("safety.cross_gain_max", s.cross_gain_max, s.cross_gain_max >= 0.0, "must be ≥ 0")?;
         check("safety.dead_zone", s.dead_zone, s.dead_zone >= 0.0, "must be ≥ 0")?;
+        check("safety.leakage_per_s", s.leakage_per_s, s.leakage_per_s >= 0.0, "must be ≥ 0")?;
+        check("safety.leakage_radius", s.leakage_radius, s.leakage_radius >= 0.0, "must be ≥ 0")?;
         check("safety.trip_growth", s.trip_growth, s.trip_growth > 1.0, "must be > 1")?;
         check("safety.trip_floor_m", s.trip_floor_m, s.trip_floor_m > 0.0, "must be > 0")?;
         check("safety.rearm_s", s.rearm_s, s.rearm_s >= 0.0, "must be ≥ 0")?;

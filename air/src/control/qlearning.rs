@@ -980,6 +980,13 @@ impl QLearner {
             self.learn_q_coordinates(dt, b, xbar, u_hat);
         }
 
+        let outside = if safety.leakage_radius > 0.0 {
+            (self.actor_drift() / safety.leakage_radius - 1.0).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.leak(dt * safety.leakage_per_s * outside, b);
+
         // actor (18), (21), then the projection onto the stabilising set
         if let Some(greedy) = self.greedy_gain(b) {
             let e_a = gain * xbar - greedy * xbar;
@@ -997,6 +1004,30 @@ impl QLearner {
         if !self.weights_ok() {
             self.supervisor.trip(self.interval.t0 + dt);
             self.on_trip();
+        }
+    }
+
+    /// Leakage: the weights of the nodes this interval touched move
+    /// the fraction `k` of the way back to the initial law's. The actor
+    /// stays in the stabilising set, which is convex and holds the initial
+    /// law. The value–advantage form's Q_uu (R) does not learn or leak.
+    fn leak(&mut self, k: f64, b: &SVector<f64, N_NODES>) {
+        if k <= 0.0 {
+            return;
+        }
+        let k = k.min(1.0);
+        let (w, w0) = (&mut self.w, &self.init);
+        for j in 0..N_NODES {
+            if b[j] == 0.0 && self.interval.b0[j] == 0.0 {
+                continue;
+            }
+            let kj = k * b[j].max(self.interval.b0[j]);
+            w.va_g[j] += (w0.va_g[j] - w.va_g[j]) * kj;
+            w.wa[j] += (w0.wa[j] - w.wa[j]) * kj;
+            let mut s = w.va_s.column_mut(j);
+            s.axpy(kj, &w0.va_s.column(j), 1.0 - kj);
+            let mut c = w.wc.column_mut(j);
+            c.axpy(kj, &w0.wc.column(j), 1.0 - kj);
         }
     }
 
@@ -1255,5 +1286,60 @@ mod tests {
             }
         }
         assert!(l.actor_drift() > 0.5, "the actor did move");
+    }
+
+    /// A learner whose critic and actor agree on a softer law than the
+    /// initial one (so the actor's own step is nil), with the critic's rate
+    /// at 0: the leakage alone moves the weights, back toward the initial
+    /// law, and without it nothing moves.
+    fn drift_after_20_s(leakage_per_s: f64, leakage_radius: f64) -> (f64, f64) {
+        let mut params = LearningParams { alpha_c: 0.0, ..LearningParams::default() };
+        params.safety.leakage_per_s = leakage_per_s;
+        params.safety.leakage_radius = leakage_radius;
+        let mut l = QLearner::new(&params).unwrap();
+        let r = Matrix3::from_diagonal(&Vector3::from_column_slice(&params.r_diag));
+        let mut soft = Gain::zeros();
+        for i in 0..3 {
+            soft[(i, i)] = -1.0;
+            soft[(i, i + 3)] = -2.0;
+        }
+        let mut wc = l.critic_weights();
+        for j in 0..N_NODES {
+            let mut q = l.critic_matrix(crate::control::bases::NODE_TAU[j]);
+            // Q_ux = −R K: the greedy gain is the soft law
+            let g: Gain = -(r * soft);
+            q.fixed_view_mut::<3, 6>(6, 0).copy_from(&g);
+            q.fixed_view_mut::<6, 3>(0, 6).copy_from(&g.transpose());
+            wc.set_column(j, &(svec(&q) * 0.5));
+        }
+        l.set_weights(&wc, &[soft.transpose(); N_NODES]).unwrap();
+        let before = l.actor_drift();
+        let x = XBar::from_column_slice(&[0.4, -0.2, 0.1, 0.1, 0.0, -0.1]);
+        for i in 0..2500 {
+            l.step(
+                i as f64 * 0.008,
+                &x,
+                StepGate { learn: true, probe: false, hold: false },
+                |u| u,
+            );
+        }
+        (before, l.actor_drift())
+    }
+
+    #[test]
+    fn leakage_pulls_drifted_weights_back_to_the_initial_law() {
+        let (before, without) = drift_after_20_s(0.0, 0.0);
+        assert!((without - before).abs() < 1e-6 * before, "{before} → {without}");
+        // inside the radius: no leakage
+        let (before, inside) = drift_after_20_s(0.2, 1.1 * before);
+        assert!((inside - before).abs() < 1e-6 * before, "{before} → {inside}");
+        // beyond twice the radius: the full rate
+        let (before, beyond) = drift_after_20_s(0.2, 0.25 * before);
+        assert!(beyond < 0.8 * before, "{before} → {beyond}");
+        // the nodes are weighted by their hat functions: the one at τ = 1
+        // gets a twentieth of the time, the one at τ = 0 a quarter
+        let (before, with) = drift_after_20_s(0.2, 0.0);
+        assert!(with < 0.8 * before, "{before} → {with}");
+        assert!(with > 0.2 * before, "not faster than σ: {before} → {with}");
     }
 }
