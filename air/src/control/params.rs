@@ -96,7 +96,7 @@ pub struct SafetyParams {
     /// within `leakage_radius` and rising linearly to `leakage_per_s` (1/s)
     /// at twice the radius. Inside the ball learning is unbiased; outside
     /// it the weights cannot wander off (parameter drift). Radius 0: plain
-    /// σ-modification; rate 0: off.
+    /// σ-modification; rate 0 (the default): off, see ARCHITECTURE.md.
     pub leakage_per_s: f64,
     pub leakage_radius: f64,
     /// Fallback: V = ½x̄ᵀP(T)x̄ above `trip_growth` × max(V at the start of
@@ -122,7 +122,7 @@ impl Default for SafetyParams {
             cross_gain_max: 0.5,
             isotropic: true,
             dead_zone: 0.5,
-            leakage_per_s: 0.05,
+            leakage_per_s: 0.0,
             leakage_radius: 3.0,
             trip_growth: 2.0,
             trip_floor_m: 0.25,
