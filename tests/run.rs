@@ -175,28 +175,43 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     }
 }
 
-/// Issue 11: a tracked sphere crossing the corridor at 1 m/s is planned
-/// against as the volume it sweeps over the next 0.5 s. Over 10 seeds every
-/// flight lands with no contact and keeps 5 cm from everything (planned
-/// against its snapshot instead, seed 8 hit it twice, −0.13 m).
-#[test]
-fn a_sphere_crossing_the_corridor_at_1_mps_is_avoided_over_ten_seeds() {
-    let out = std::env::temp_dir().join(format!("rrtqx-crossing-{}", std::process::id()));
+/// Flies `seeds` seeds of a scenario with a tracked sphere and asserts each
+/// lands with no contact and at least 5 cm from everything.
+fn crossing_keeps_five_cm(scenario: &str, seeds: u32) {
+    let name = scenario.trim_start_matches("scenarios/").trim_end_matches(".toml");
+    let out = std::env::temp_dir().join(format!("rrtqx-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let scenario = repo_path("scenarios/corridor-crossing.toml").display().to_string();
-    let o = out.display().to_string();
+    let scenario = repo_path(scenario).display().to_string();
+    let (o, n) = (out.display().to_string(), seeds.to_string());
     let (code, v, all) =
-        ground(&["run", &scenario, "--seeds", "10", "--jobs", "2", "--json", "--out", &o]);
+        ground(&["run", &scenario, "--seeds", &n, "--jobs", "2", "--json", "--out", &o]);
     let results = v.as_array().unwrap_or_else(|| panic!("stdout is not one JSON array: {all}"));
-    assert_eq!(results.len(), 10, "{v}");
+    assert_eq!(results.len(), seeds as usize, "{v}");
     for r in results {
         assert_eq!(r["outcome"], "landed", "{r}");
         assert_eq!(r["collisions"], 0, "{r}");
         let clearance = r["min_clearance_m"].as_f64().unwrap();
-        assert!(clearance >= 0.05, "seed {}: {clearance:.3} m from the sphere", r["seed"]);
+        assert!(clearance >= 0.05, "{name} seed {}: {clearance:.3} m", r["seed"]);
     }
     assert_eq!(code, Some(0), "{all}");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 11: a tracked sphere crossing the corridor at 1 m/s is planned
+/// against as the volume it sweeps over the next 1 s. Over 10 seeds every
+/// flight lands with no contact and keeps 5 cm from everything (planned
+/// against its snapshot instead, seed 8 hit it twice, −0.13 m).
+#[test]
+fn a_sphere_crossing_the_corridor_at_1_mps_is_avoided_over_ten_seeds() {
+    crossing_keeps_five_cm("scenarios/corridor-crossing.toml", 10);
+}
+
+/// The lab's sphere crosses at 0.1 m/s and is re-sent every 5 cm, so every
+/// 0.5 s: a sweep horizon of 0.5 s left its far end unguarded just before
+/// each send, and seed 2's path, pulled tight round it, came to 3.6 cm.
+#[test]
+fn the_lab_crossing_keeps_five_cm_with_the_sweep_outlasting_the_sends() {
+    crossing_keeps_five_cm("scenarios/lab-crossing.toml", 3);
 }
 
 fn flights_in(file: &std::path::Path) -> u64 {

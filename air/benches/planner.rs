@@ -8,13 +8,17 @@
 //!   on the middle of the current path of an n-node tree (untimed between
 //!   iterations: the sphere is removed again and the tree settled);
 //! - printed, not criterion: the first-path median over 41 seeds, the
-//!   median repair time over 51 drops, the cost after 200 ms relative to the
-//!   best cost within 10 s (set `RRTQX_BENCH_LONG_S` to change the 10 s),
-//!   and memory per node
+//!   median repair time over 51 drops, the cost after 200 ms over 21 seeds
+//!   relative to the scene's near-optimal reference
+//!   (`tests/data/reference_costs.toml`), and memory per node
 //!   (`Rrtx::memory_bytes() / node_count()`: capacities of the node store,
 //!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
 
+#[path = "../tests/common/reference.rs"]
+mod reference;
+
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use reference::reference_cost;
 use rrtqx_air::planner::{PlannerConfig, Rrtx, StepProgress, UntilNodes};
 use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
 use rrtqx_common::scenario::{Command, Scenario};
@@ -161,11 +165,9 @@ fn bench_repair(c: &mut Criterion) {
     g.finish();
 }
 
-/// Printed figures: median repair, cost after 200 ms vs the long-run best,
+/// Printed figures: median repair, cost after 200 ms vs the reference,
 /// memory per node.
 fn report(_c: &mut Criterion) {
-    let long =
-        std::env::var("RRTQX_BENCH_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(10.0);
     println!("\n== printed planner figures ==");
     for s in scenes() {
         // First path over 41 seeds: the distribution is heavy-tailed where
@@ -198,26 +200,23 @@ fn report(_c: &mut Criterion) {
                 p.memory_bytes() as f64 / p.node_count() as f64
             );
         }
-        let mut p = planner(&s, 4);
-        let t0 = Instant::now();
-        let short = Duration::from_millis(200);
-        p.step(|_: &StepProgress| t0.elapsed() >= short);
-        let c200 = p.path().map(|q| q.cost);
-        let n200 = p.node_count();
-        let mut best = c200.unwrap_or(f64::INFINITY);
-        let end = Duration::from_secs_f64(long);
-        while t0.elapsed() < end {
-            p.step(|q: &StepProgress| q.iterations >= 2000 || t0.elapsed() >= end);
-            if let Some(q) = p.path() {
-                best = best.min(q.cost);
-            }
-        }
+        // Cost after 200 ms over 21 seeds against the scene's near-optimal
+        // reference (tests/data/reference_costs.toml), not a later best of
+        // the same run.
+        let reference = reference_cost(s.name);
+        let mut ratios: Vec<f64> = (200..221u64)
+            .map(|seed| {
+                let mut p = planner(&s, seed);
+                let t0 = Instant::now();
+                let short = Duration::from_millis(200);
+                p.step(|_: &StepProgress| t0.elapsed() >= short);
+                p.path().map_or(f64::INFINITY, |q| q.cost / reference)
+            })
+            .collect();
+        ratios.sort_by(f64::total_cmp);
         println!(
-            "{:14} cost after 200 ms: {:?} m ({n200} nodes); best in {long} s: {best:.3} m ({} nodes); ratio {:.4}",
-            s.name,
-            c200,
-            p.node_count(),
-            c200.map_or(f64::NAN, |c| c / best)
+            "{:14} cost after 200 ms over 21 seeds / reference {reference:.3} m: median {:.4}, max {:.4}",
+            s.name, ratios[10], ratios[20]
         );
     }
 }

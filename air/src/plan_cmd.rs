@@ -39,6 +39,11 @@ pub struct PlanArgs {
     /// the RRT-Connect seed trees (`planner.rrtx.connect = false`).
     #[arg(long)]
     pub no_connect: bool,
+    /// Override the share of samples drawn from the current path's informed
+    /// set once a path is known (`planner.rrtx.informed_fraction`; 0 turns
+    /// informed sampling off).
+    #[arg(long)]
+    pub informed: Option<f64>,
 }
 
 struct EventResult {
@@ -83,6 +88,7 @@ pub fn run(args: &PlanArgs) -> Result<ExitCode> {
     config.delta = args.delta.unwrap_or(config.delta);
     config.goal_bias = args.goal_bias.unwrap_or(config.goal_bias);
     config.connect = !args.no_connect;
+    config.informed_fraction = args.informed.unwrap_or(config.informed_fraction);
     let mut planner = Rrtx::new(
         config,
         arena,

@@ -4,11 +4,9 @@
 
 mod common;
 
-use common::{brute_segment_free, check_invariants, check_path};
+use common::{brute_segment_free, check_invariants, check_path, ScenarioProblem};
 use rrtqx_air::planner::{Iterations, PlanError, PlannerConfig, Rrtx, StepProgress, UntilNodes};
 use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
-use rrtqx_common::scenario::Scenario;
-use std::path::Path;
 
 /// A 12 × 6 × 3 m hall split by a wall at x = 6 with a door in the middle.
 fn hall() -> (Arena, Vec<Obstacle>) {
@@ -301,33 +299,20 @@ fn plan_command_reports_bad_input_with_exit_code_2() {
 }
 
 /// Iterations to the first path over seeds 0..12 on a scenario's first goto
-/// (from the takeoff height), sorted, each path checked by brute force.
+/// (from the takeoff altitude), sorted, each path checked by brute force.
 /// Iterations, not time: deterministic.
 fn first_path_iterations(scenario: &str, connect: bool, cap: usize) -> Vec<usize> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(scenario);
-    let sc = Scenario::load(&path).expect("scenario");
-    let arena = sc.arena();
-    let start = sc.start() + Vec3::new(0.0, 0.0, 1.0);
-    let goal = sc.first_goal().expect("a goto");
-    let config = PlannerConfig { connect, ..PlannerConfig::for_arena(&arena) };
+    let problem = ScenarioProblem::load(scenario);
+    let config = PlannerConfig { connect, ..PlannerConfig::for_arena(&problem.arena) };
     let mut iterations: Vec<usize> = (0..12)
         .map(|seed| {
-            let mut p = Rrtx::new(
-                config.clone(),
-                arena,
-                &sc.obstacles,
-                sc.vehicle_radius(),
-                start,
-                goal,
-                seed,
-            )
-            .unwrap();
+            let mut p = problem.planner(config.clone(), seed);
             // The budget ends the step early only when a path exists
             // mid-growth (`step` looks for a robot target once more at its
             // end anyway).
             let report = p.step(|q: &StepProgress| q.has_path || q.iterations >= cap);
             if p.has_path() {
-                check_path(&p, sc.vehicle_radius(), &arena, &sc.obstacles, &goal).unwrap();
+                problem.check(&p).unwrap();
                 report.iterations
             } else {
                 usize::MAX

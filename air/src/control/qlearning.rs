@@ -980,12 +980,14 @@ impl QLearner {
             self.learn_q_coordinates(dt, b, xbar, u_hat);
         }
 
-        let outside = if safety.leakage_radius > 0.0 {
-            (self.actor_drift() / safety.leakage_radius - 1.0).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
-        self.leak(dt * safety.leakage_per_s * outside, b);
+        if safety.leakage_per_s > 0.0 {
+            let outside = if safety.leakage_radius > 0.0 {
+                (self.actor_drift() / safety.leakage_radius - 1.0).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.leak(dt * safety.leakage_per_s * outside, b);
+        }
 
         // actor (18), (21), then the projection onto the stabilising set
         if let Some(greedy) = self.greedy_gain(b) {
@@ -1251,6 +1253,13 @@ mod tests {
         assert_eq!(l.actor_weights(), l.initial_actor_weights());
     }
 
+    /// `steps` learning steps of 8 ms at the fixed state `x`, unprobed.
+    fn learn_at(l: &mut QLearner, x: &XBar, steps: usize) {
+        for i in 0..steps {
+            l.step(i as f64 * 0.008, x, StepGate { learn: true, probe: false, hold: false }, |u| u);
+        }
+    }
+
     #[test]
     fn the_actor_stays_in_the_stabilising_set() {
         // a large actor rate and a critic that wants a positive gain
@@ -1268,15 +1277,7 @@ mod tests {
         }
         let wa = *l.actor_weights();
         l.set_weights(&wc, &wa).unwrap();
-        let x = XBar::from_column_slice(&[1.0, -0.5, 0.2, 0.1, 0.0, -0.3]);
-        for i in 0..2000 {
-            l.step(
-                i as f64 * 0.008,
-                &x,
-                StepGate { learn: true, probe: false, hold: false },
-                |u| u,
-            );
-        }
+        learn_at(&mut l, &XBar::from_column_slice(&[1.0, -0.5, 0.2, 0.1, 0.0, -0.3]), 2000);
         let s = params.safety;
         for j in 0..N_NODES {
             let k = l.actor_weights()[j].transpose();
@@ -1314,15 +1315,7 @@ mod tests {
         }
         l.set_weights(&wc, &[soft.transpose(); N_NODES]).unwrap();
         let before = l.actor_drift();
-        let x = XBar::from_column_slice(&[0.4, -0.2, 0.1, 0.1, 0.0, -0.1]);
-        for i in 0..2500 {
-            l.step(
-                i as f64 * 0.008,
-                &x,
-                StepGate { learn: true, probe: false, hold: false },
-                |u| u,
-            );
-        }
+        learn_at(&mut l, &XBar::from_column_slice(&[0.4, -0.2, 0.1, 0.1, 0.0, -0.1]), 2500);
         (before, l.actor_drift())
     }
 

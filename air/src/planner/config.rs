@@ -49,6 +49,15 @@ pub struct PlannerConfig {
     /// grown again: a map with no way through must not grow memory for
     /// ever.
     pub seed_max_nodes: usize,
+    /// Once a path is known, the share of samples drawn from its informed
+    /// set (the prolate spheroid with foci robot and goal and the path's
+    /// cost as diameter: the only points that can shorten it). The rest
+    /// stay uniform, so the tree keeps covering the space repairs need.
+    pub informed_fraction: f64,
+    /// Clearance (m) beyond the inflation that a corner the returned path's
+    /// string pulling cuts keeps: the vehicle cuts the inside of a corner,
+    /// toward the obstacle the corner wraps.
+    pub pull_slack_m: f64,
 }
 
 impl Default for PlannerConfig {
@@ -63,9 +72,11 @@ impl Default for PlannerConfig {
             inject_samples: 24,
             robot_reach: 0.1,
             min_clearance_m: 0.05,
-            sweep_horizon_s: 0.5,
+            sweep_horizon_s: 1.0,
             connect: true,
             seed_max_nodes: 20_000,
+            informed_fraction: 0.0,
+            pull_slack_m: 0.01,
         }
     }
 }
@@ -106,6 +117,15 @@ impl PlannerConfig {
                 "min_clearance_m must be non-negative, got {}",
                 self.min_clearance_m
             ));
+        }
+        if !(0.0..=1.0).contains(&self.informed_fraction) {
+            return Err(format!(
+                "informed_fraction must be in [0, 1], got {}",
+                self.informed_fraction
+            ));
+        }
+        if !(self.pull_slack_m.is_finite() && self.pull_slack_m >= 0.0) {
+            return Err(format!("pull_slack_m must be non-negative, got {}", self.pull_slack_m));
         }
         if self.seed_max_nodes == 0 {
             return Err("seed_max_nodes must be positive".into());

@@ -10,7 +10,9 @@
 //! - `events`: obstacle add / remove / move, margin changes;
 //! - `robot`: the robot's node; `path`: path extraction and views;
 //! - `connect`: before the first path, a tree from the robot that meets
-//!   the RRTˣ tree greedily (RRT-Connect) and joins it.
+//!   the RRTˣ tree greedily (RRT-Connect) and joins it;
+//! - `informed`: once a path is known, samples from the set that could
+//!   still shorten it (the robot–goal prolate spheroid).
 //!
 //! A new goal means a new tree: construct a new [`Rrtx`].
 
@@ -19,6 +21,7 @@ mod connect;
 pub mod error;
 mod events;
 pub mod graph;
+mod informed;
 pub mod obstacles;
 mod path;
 pub mod queue;

@@ -30,6 +30,9 @@ pub struct NodeInfo<'a> {
     pub children: &'a [u32],
 }
 
+/// Halvings of the edge past the last vertex in sight (a 64th of it).
+const PULL_BISECTIONS: usize = 6;
+
 impl Rrtx {
     /// The best robot → goal path (shortcut when configured), or `None` when
     /// the goal is unreachable at the moment.
@@ -67,20 +70,50 @@ impl Rrtx {
         Some(out)
     }
 
-    /// Greedy forward shortcutting: from each kept waypoint jump to the
-    /// farthest later one reachable by a free segment (scanning forward until
-    /// the first blocked one).
+    /// Shortcutting, two passes of [`Self::pull_string`]: the tree path's
+    /// corners are cut where the map allows, so the cost read is close to
+    /// the shortest path in the tree path's homotopy class.
     fn shortcut(&self, w: &[Vec3]) -> Vec<Vec3> {
+        let once = self.pull_string(w);
+        self.pull_string(&once)
+    }
+
+    /// Greedy forward shortcutting along the polyline: from each kept
+    /// waypoint jump to the farthest later vertex reachable by a free
+    /// segment (scanning forward until the first blocked one), then on past
+    /// it along the next edge, bisected to the farthest point still in
+    /// sight ([`PULL_BISECTIONS`] halvings) with `pull_slack_m` more than
+    /// the inflation: a vehicle cuts the inside of a corner, toward what the
+    /// corner wraps. The new waypoint lies on an edge of the input, so the
+    /// rest of that edge stays free.
+    fn pull_string(&self, w: &[Vec3]) -> Vec<Vec3> {
         let inflation = self.inflation();
+        let free = |a: &Vec3, b: &Vec3| self.obstacles.segment_free(a, b, inflation);
+        let corner = inflation + self.cfg.pull_slack_m;
+        let corner_free = |a: &Vec3, b: &Vec3| self.obstacles.segment_free(a, b, corner);
         let mut out = vec![w[0]];
-        let mut i = 0;
-        while i + 1 < w.len() {
-            let mut j = i + 1;
-            while j + 1 < w.len() && self.obstacles.segment_free(&w[i], &w[j + 1], inflation) {
+        let mut from = w[0];
+        let mut j = 0;
+        while j + 1 < w.len() {
+            j += 1;
+            while j + 1 < w.len() && free(&from, &w[j + 1]) {
                 j += 1;
             }
-            out.push(w[j]);
-            i = j;
+            let mut to = w[j];
+            if j + 1 < w.len() {
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..PULL_BISECTIONS {
+                    let t = 0.5 * (lo + hi);
+                    if corner_free(&from, &w[j].lerp(&w[j + 1], t)) {
+                        lo = t;
+                    } else {
+                        hi = t;
+                    }
+                }
+                to = w[j].lerp(&w[j + 1], lo);
+            }
+            out.push(to);
+            from = to;
         }
         out
     }

@@ -328,6 +328,15 @@ impl Rrtx {
         if self.cfg.goal_bias > 0.0 && self.rng.random::<f64>() < self.cfg.goal_bias {
             return (self.robot_world, true);
         }
+        // Drawn only with a path, so the stream before it is unchanged.
+        if self.cfg.informed_fraction > 0.0
+            && self.has_path()
+            && self.rng.random::<f64>() < self.cfg.informed_fraction
+        {
+            if let Some(p) = self.informed_sample() {
+                return (p, false);
+            }
+        }
         (self.uniform_sample(), false)
     }
 

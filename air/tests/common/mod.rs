@@ -3,6 +3,8 @@
 //! sampling) and the invariant checks of RRTˣ's graph.
 #![allow(dead_code)]
 
+pub mod reference;
+
 use rrtqx_air::planner::Rrtx;
 use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
 
@@ -213,4 +215,49 @@ pub fn check_invariants(
         }
     }
     Ok(())
+}
+
+/// A scenario's first goto as a planning problem, from the start lifted to
+/// the takeoff altitude as `rrtqx-air plan` does.
+pub struct ScenarioProblem {
+    pub scenario: rrtqx_common::scenario::Scenario,
+    pub arena: Arena,
+    pub start: Vec3,
+    pub goal: Vec3,
+}
+
+impl ScenarioProblem {
+    /// `scenarios/<file>`.
+    pub fn load(file: &str) -> ScenarioProblem {
+        use rrtqx_common::scenario::{Command, Scenario};
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(file);
+        let scenario = Scenario::load(&path).expect("scenario");
+        let arena = scenario.arena();
+        let mut start = scenario.start();
+        if let Some(Command::Takeoff { altitude }) = scenario.steps.first().map(|s| &s.command) {
+            start.z = arena.min[2].max(start.z) + altitude;
+        }
+        let goal = scenario.first_goal().expect("a goto");
+        ScenarioProblem { scenario, arena, start, goal }
+    }
+
+    pub fn planner(&self, config: rrtqx_air::planner::PlannerConfig, seed: u64) -> Rrtx {
+        let sc = &self.scenario;
+        Rrtx::new(
+            config,
+            self.arena,
+            &sc.obstacles,
+            sc.vehicle_radius(),
+            self.start,
+            self.goal,
+            seed,
+        )
+        .expect("a valid problem")
+    }
+
+    /// Is the planner's path valid, by brute force?
+    pub fn check(&self, p: &Rrtx) -> Result<(), String> {
+        let sc = &self.scenario;
+        check_path(p, sc.vehicle_radius(), &self.arena, &sc.obstacles, &self.goal)
+    }
 }
