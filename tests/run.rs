@@ -175,9 +175,9 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     }
 }
 
-/// Flies `seeds` seeds of a scenario with a tracked sphere and asserts each
-/// lands with no contact and at least 5 cm from everything.
-fn crossing_keeps_five_cm(scenario: &str, seeds: u32) {
+/// Flies `seeds` seeds of a scenario and asserts each lands with no contact
+/// and at least 5 cm from everything.
+fn flights_keep_five_cm(scenario: &str, seeds: u32) {
     let name = scenario.trim_start_matches("scenarios/").trim_end_matches(".toml");
     let out = std::env::temp_dir().join(format!("rrtqx-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
@@ -203,7 +203,7 @@ fn crossing_keeps_five_cm(scenario: &str, seeds: u32) {
 /// against its snapshot instead, seed 8 hit it twice, −0.13 m).
 #[test]
 fn a_sphere_crossing_the_corridor_at_1_mps_is_avoided_over_ten_seeds() {
-    crossing_keeps_five_cm("scenarios/corridor-crossing.toml", 10);
+    flights_keep_five_cm("scenarios/corridor-crossing.toml", 10);
 }
 
 /// The lab's sphere crosses at 0.1 m/s and is re-sent every 5 cm, so every
@@ -211,7 +211,16 @@ fn a_sphere_crossing_the_corridor_at_1_mps_is_avoided_over_ten_seeds() {
 /// each send, and seed 2's path, pulled tight round it, came to 3.6 cm.
 #[test]
 fn the_lab_crossing_keeps_five_cm_with_the_sweep_outlasting_the_sends() {
-    crossing_keeps_five_cm("scenarios/lab-crossing.toml", 3);
+    flights_keep_five_cm("scenarios/lab-crossing.toml", 3);
+}
+
+/// The returned path is string-pulled round the lab's boxes; a vehicle cuts
+/// the inside of each corner, so a cut corner keeps 2 cm beyond the
+/// inflation (`planner.rrtx.pull_slack_m`). With 1 cm, seed 1 of the tour
+/// came to 4.4 cm (it deviated 6.7 cm before its margin grew from 5 cm).
+#[test]
+fn the_lab_tour_keeps_five_cm_round_pulled_corners() {
+    flights_keep_five_cm("scenarios/lab-tour.toml", 2);
 }
 
 fn flights_in(file: &std::path::Path) -> u64 {

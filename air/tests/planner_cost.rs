@@ -35,7 +35,7 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// 40 000 iterations past the first path and the median of 21 seeds is
-/// within 3 % of the reference on each scene (lab 1.027, forest 1.011, maze
+/// within 3 % of the reference on each scene (lab 1.026, forest 1.013, maze
 /// 1.011 when written). With the returned path shortcut between tree
 /// vertices only (one pass, no string pulling) the lab's median was 1.042
 /// (1.029–1.074) and the test failed: the corners the tree's vertices leave

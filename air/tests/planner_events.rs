@@ -326,11 +326,13 @@ fn first_path_iterations(scenario: &str, connect: bool, cap: usize) -> Vec<usize
 /// The lab's winding corridor. Grown from the goal alone, seeds 0–11 took
 /// 670–2 205 iterations (median 1 178) with the robot targeting and the
 /// clearance floor; with the RRT-Connect seeding from the robot, 230–1 011
-/// (median 778), and those iterations are plain-tree steps, not RRTˣ
-/// insertions (0.6 ms median over 21 seeds, BENCHMARKS.md).
+/// (median 778), and 253–1 118 (median 604) since goal-bias samples wait for
+/// the first path; those iterations are plain-tree steps, not RRTˣ
+/// insertions (0.4 ms median over 21 seeds, BENCHMARKS.md).
 #[test]
 fn the_lab_first_path_comes_within_a_few_hundred_iterations() {
     let with = first_path_iterations("lab-21-boxes.toml", true, 3_000);
+    eprintln!("lab first-path iterations {with:?}");
     assert!(with[11] < 1_500, "{with:?}");
     assert!(with[6] <= 900, "median {}: {with:?}", with[6]);
 }
@@ -338,10 +340,13 @@ fn the_lab_first_path_comes_within_a_few_hundred_iterations() {
 /// The 3-level maze: floors with one hole each at opposite corners. Grown
 /// from the goal alone the tree waits for uniform samples to find the
 /// holes: 10 881–22 901 iterations (median 17 736) over seeds 0–11; two
-/// trees marching greedily toward each other, 4 019–14 363 (median 9 010).
+/// trees marching greedily toward each other, 4 019–14 363 (median 9 010),
+/// and 5 307–11 247 (median 8 249) with no goal-bias RRTˣ insertions while
+/// they grow.
 #[test]
 fn the_maze_first_path_comes_from_the_seed_trees_meeting() {
     let with = first_path_iterations("maze-3-level.toml", true, 40_000);
+    eprintln!("maze first-path iterations {with:?}");
     assert!(with[11] < 16_000, "{with:?}");
     assert!(with[6] <= 11_000, "median {}: {with:?}", with[6]);
 }

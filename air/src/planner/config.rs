@@ -56,7 +56,8 @@ pub struct PlannerConfig {
     pub informed_fraction: f64,
     /// Clearance (m) beyond the inflation that a corner the returned path's
     /// string pulling cuts keeps: the vehicle cuts the inside of a corner,
-    /// toward the obstacle the corner wraps.
+    /// toward the obstacle the corner wraps (1 cm let lab-tour seed 1 come
+    /// to 4.4 cm).
     pub pull_slack_m: f64,
 }
 
@@ -76,7 +77,7 @@ impl Default for PlannerConfig {
             connect: true,
             seed_max_nodes: 20_000,
             informed_fraction: 0.0,
-            pull_slack_m: 0.01,
+            pull_slack_m: 0.02,
         }
     }
 }

@@ -325,7 +325,11 @@ impl Rrtx {
         if let Some(p) = self.pending.pop_front() {
             return (p, false);
         }
-        if self.cfg.goal_bias > 0.0 && self.rng.random::<f64>() < self.cfg.goal_bias {
+        // While the seed trees grow (connect, before the first path) the
+        // robot's own tree already reaches from the robot: a goal-bias
+        // sample would only grow the RRTˣ tree by a full insertion.
+        let seeding = !self.had_path && self.can_seek();
+        if self.cfg.goal_bias > 0.0 && !seeding && self.rng.random::<f64>() < self.cfg.goal_bias {
             return (self.robot_world, true);
         }
         // Drawn only with a path, so the stream before it is unchanged.
