@@ -46,5 +46,11 @@ fn bench_hold(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_update, bench_hold);
+criterion_group! {
+    name = benches;
+    // No plots: criterion's plotters backend needs system fonts, and
+    // panicked without them on this VM (FontUnavailable).
+    config = Criterion::default().without_plots();
+    targets = bench_update, bench_hold
+}
 criterion_main!(benches);

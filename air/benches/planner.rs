@@ -221,5 +221,11 @@ fn report(_c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_first_path, bench_grow, bench_repair, report);
+criterion_group! {
+    name = benches;
+    // No plots: criterion's plotters backend needs system fonts, and
+    // panicked without them on this VM (FontUnavailable).
+    config = Criterion::default().without_plots();
+    targets = bench_first_path, bench_grow, bench_repair, report
+}
 criterion_main!(benches);
