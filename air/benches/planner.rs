@@ -4,13 +4,17 @@
 //!   (a new seed each iteration);
 //! - `grow_20k/<scene>`: growth from scratch to 20 000 nodes (throughput in
 //!   nodes/s);
-//! - `repair/<scene>/<n>`: repair (+ path extraction) after a sphere is dropped
-//!   on the middle of the current path of an n-node tree (untimed between
+//! - `repair/<scene>/<n>`: a map event handled as the flight process does
+//!   it (the event, settling the whole queue, reading the path the navigator
+//!   would fly) after a sphere is dropped on or beside the current path of
+//!   an n-node tree, cycling over 51 distinct spots (untimed between
 //!   iterations: the sphere is removed again and the tree settled);
-//! - printed, not criterion: the first-path median over 41 seeds, the
-//!   median repair time over 51 drops, the cost after 200 ms over 21 seeds
-//!   relative to the scene's near-optimal reference
-//!   (`tests/data/reference_costs.toml`), and memory per node
+//! - printed, not criterion: the first-path median over 41 seeds; repair
+//!   quantiles over the 51 drops and over the re-sends of a tracked sphere
+//!   crossing the path, with the time of each phase and the repaired cost
+//!   against the unchanged map's reference; the cost after 200 ms over 21
+//!   seeds relative to the scene's near-optimal reference
+//!   (`tests/data/reference_costs.toml`); memory per node
 //!   (`Rrtx::memory_bytes() / node_count()`: capacities of the node store,
 //!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
 
@@ -64,6 +68,9 @@ fn planner(s: &Scene, seed: u64) -> Rrtx {
     .expect("valid problem")
 }
 
+/// Distinct drop spots per repair figure.
+const DROPS: usize = 51;
+
 fn until_path(p: &StepProgress) -> bool {
     p.has_path || p.iterations >= 2_000_000
 }
@@ -82,36 +89,151 @@ fn grown(s: &Scene, seed: u64, nodes: usize) -> Rrtx {
     p
 }
 
-/// The point halfway along the current path.
-fn path_middle(p: &Rrtx) -> Vec3 {
-    let path = p.path().expect("a path");
-    let w = &path.waypoints;
-    let mut left = 0.5 * path.cost;
-    for s in w.windows(2) {
-        let l = (s[1] - s[0]).norm();
-        if left <= l {
-            return s[0] + (s[1] - s[0]) * (left / l);
+/// The point at arc length `s_m` along a polyline, and the direction of
+/// the segment it lies on.
+fn along(w: &[Vec3], s_m: f64) -> (Vec3, Vec3) {
+    let mut left = s_m;
+    for seg in w.windows(2) {
+        let l = (seg[1] - seg[0]).norm();
+        if l > 0.0 && left <= l {
+            return (seg[0] + (seg[1] - seg[0]) * (left / l), (seg[1] - seg[0]) / l);
         }
         left -= l;
     }
-    w[w.len() - 1]
+    let n = w.len();
+    (w[n - 1], (w[n - 1] - w[n - 2]).normalize())
 }
 
-/// Drop a sphere on the middle of the path, repair, read the path; returns
-/// the repair time. Untimed around it: the tree is settled first (every
-/// node consistent, so each drop starts from the same kind of tree and its
-/// time is its own repair, not work left queued by the previous removal),
-/// and the sphere is removed again afterwards.
-fn drop_and_repair(p: &mut Rrtx, radius: f64) -> Duration {
+/// A horizontal unit vector across `dir` (the x axis for a vertical one).
+fn across(dir: &Vec3) -> Vec3 {
+    let h = Vec3::new(-dir.y, dir.x, 0.0);
+    if h.norm() < 1e-6 {
+        Vec3::x()
+    } else {
+        h.normalize()
+    }
+}
+
+/// Drop number `i` of `n`: spread along the current path, kept
+/// `radius + 0.3 m` from both ends, every third on the path and the others
+/// beside it (0.7 radii to either side), so no two land on the same spot.
+fn drop_spot(p: &Rrtx, radius: f64, i: usize, n: usize) -> Vec3 {
+    let path = p.path().expect("a path");
+    let end = radius + 0.3;
+    let span = (path.cost - 2.0 * end).max(0.0);
+    let (c, dir) = along(&path.waypoints, end + span * (i as f64 + 0.5) / n as f64);
+    let side = [0.0, 0.7, -0.7][i % 3] * radius;
+    c + across(&dir) * side
+}
+
+/// One map event timed as the flight process handles it: the event, the
+/// settling of the whole queue (`Rrtx::settle`, as `PlannerWork::work`
+/// does), and the read of the path the navigator would fly.
+#[derive(Clone, Copy, Default)]
+struct Repair {
+    event: Duration,
+    settle: Duration,
+    read: Duration,
+    /// Cost of the path read (INFINITY when none).
+    cost: f64,
+}
+
+impl Repair {
+    fn total(&self) -> Duration {
+        self.event + self.settle + self.read
+    }
+}
+
+fn timed_repair(p: &mut Rrtx, event: impl FnOnce(&mut Rrtx)) -> Repair {
+    let t0 = Instant::now();
+    event(p);
+    let t1 = Instant::now();
     p.settle();
-    let c = path_middle(p);
-    let o = Obstacle::new("drop", Shape::Sphere { radius }, c);
-    let t = Instant::now();
-    p.add_obstacle(o).expect("valid obstacle");
-    black_box(p.path());
-    let dt = t.elapsed();
+    let t2 = Instant::now();
+    let cost = black_box(p.path()).map_or(f64::INFINITY, |q| q.cost);
+    let t3 = Instant::now();
+    Repair { event: t1 - t0, settle: t2 - t1, read: t3 - t2, cost }
+}
+
+/// Drop a sphere at `spot`, timed ([`timed_repair`]); untimed, it is
+/// removed again and the tree settled, so each drop starts from a settled
+/// tree with the same map.
+fn drop_and_repair(p: &mut Rrtx, radius: f64, spot: Vec3) -> Repair {
+    p.settle();
+    let o = Obstacle::new("drop", Shape::Sphere { radius }, spot);
+    let r = timed_repair(p, |p| p.add_obstacle(o).expect("valid obstacle"));
     p.remove_obstacle("drop");
-    dt
+    p.settle();
+    r
+}
+
+/// A tracked sphere crossing the path at its middle at 1 m/s, from 2 m to
+/// one side to 2 m to the other, re-sent every 5 cm of motion as air's
+/// tracker does (with its velocity: planned against as a swept volume);
+/// every re-send timed ([`timed_repair`]). Removed again afterwards.
+fn crossing(p: &mut Rrtx, radius: f64) -> Vec<Repair> {
+    p.settle();
+    let path = p.path().expect("a path");
+    let (mid, dir) = along(&path.waypoints, 0.5 * path.cost);
+    let side = across(&dir);
+    let (speed, step) = (1.0, 0.05);
+    let steps = (4.0 / step) as usize;
+    let out = (0..=steps)
+        .map(|k| {
+            let mut o = Obstacle::new(
+                "crossing",
+                Shape::Sphere { radius },
+                mid + side * (2.0 - step * k as f64),
+            );
+            o.velocity = (-side * speed).into();
+            timed_repair(p, |p| p.add_obstacle(o).expect("valid obstacle"))
+        })
+        .collect();
+    p.remove_obstacle("crossing");
+    p.settle();
+    out
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Median, p95 and max of `x` (sorted in place).
+fn quantiles(x: &mut [f64]) -> (f64, f64, f64) {
+    x.sort_by(f64::total_cmp);
+    let at = |q: f64| x[((x.len() - 1) as f64 * q).round() as usize];
+    (at(0.5), at(0.95), x[x.len() - 1])
+}
+
+/// One printed line: total time quantiles, the median of each phase, and
+/// the repaired cost against the unchanged map's reference (an obstacle
+/// only lengthens the optimum, so this ratio bounds the one against the
+/// changed map's optimum from above).
+fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
+    let mut total: Vec<f64> = repairs.iter().map(|r| ms(r.total())).collect();
+    let (p50, p95, max) = quantiles(&mut total);
+    let phase = |f: fn(&Repair) -> Duration| {
+        let mut x: Vec<f64> = repairs.iter().map(|r| ms(f(r))).collect();
+        quantiles(&mut x).0
+    };
+    let (event, settle, read) = (phase(|r| r.event), phase(|r| r.settle), phase(|r| r.read));
+    // A drop that closes the only passage leaves no path: counted, and left
+    // out of the ratio.
+    let mut ratio: Vec<f64> =
+        repairs.iter().map(|r| r.cost / reference).filter(|r| r.is_finite()).collect();
+    let blocked = repairs.len() - ratio.len();
+    let (r50, rmax) = if ratio.is_empty() {
+        (f64::NAN, f64::NAN)
+    } else {
+        let (r50, _, rmax) = quantiles(&mut ratio);
+        (r50, rmax)
+    };
+    println!(
+        "  {label:34} n={:3}: median {p50:.3} ms, p95 {p95:.3} ms, max {max:.3} ms \
+         (event {event:.3} + settle {settle:.3} + read {read:.3}); no path after {blocked}; \
+         cost / unchanged reference: median {r50:.4}, max {rmax:.4}",
+        repairs.len()
+    );
 }
 
 fn bench_first_path(c: &mut Criterion) {
@@ -155,9 +277,17 @@ fn bench_repair(c: &mut Criterion) {
     for s in scenes() {
         for n in [5_000usize, 20_000] {
             let mut p = grown(&s, 2, n);
+            let spots: Vec<Vec3> =
+                (0..DROPS).map(|i| drop_spot(&p, s.drop_radius, i, DROPS)).collect();
+            let mut next = spots.iter().cycle();
             g.bench_function(format!("{}/{n}", s.name), |b| {
                 b.iter_custom(|iters| {
-                    (0..iters).map(|_| drop_and_repair(&mut p, s.drop_radius)).sum()
+                    (0..iters)
+                        .map(|_| {
+                            let spot = *next.next().expect("cycles");
+                            drop_and_repair(&mut p, s.drop_radius, spot).total()
+                        })
+                        .sum()
                 })
             });
         }
@@ -184,26 +314,27 @@ fn report(_c: &mut Criterion) {
             "{:14} first path over 41 seeds: median {:.3} ms, p90 {:.3} ms, max {:.3} ms",
             s.name, t[20], t[36], t[40]
         );
+        let reference = reference_cost(s.name);
         for n in [5_000usize, 20_000] {
             let mut p = grown(&s, 3, n);
-            let mut t: Vec<f64> = (0..51)
-                .map(|_| drop_and_repair(&mut p, s.drop_radius).as_secs_f64() * 1e3)
-                .collect();
-            t.sort_by(f64::total_cmp);
+            let spots: Vec<Vec3> =
+                (0..DROPS).map(|i| drop_spot(&p, s.drop_radius, i, DROPS)).collect();
+            let drops: Vec<Repair> =
+                spots.iter().map(|&c| drop_and_repair(&mut p, s.drop_radius, c)).collect();
             println!(
-                "{:14} repair at {:6} nodes: median {:.3} ms, p90 {:.3} ms, max {:.3} ms; memory {:.0} B/node",
+                "{:14} at {:6} nodes (memory {:.0} B/node, path / reference {:.4}):",
                 s.name,
                 p.node_count(),
-                t[25],
-                t[45],
-                t[50],
-                p.memory_bytes() as f64 / p.node_count() as f64
+                p.memory_bytes() as f64 / p.node_count() as f64,
+                p.path().map_or(f64::INFINITY, |q| q.cost) / reference
             );
+            print_repairs(&format!("{DROPS} drops along and beside the path"), &drops, reference);
+            let moves = crossing(&mut p, s.drop_radius);
+            print_repairs("tracked sphere crossing, 1 m/s", &moves, reference);
         }
         // Cost after 200 ms over 21 seeds against the scene's near-optimal
         // reference (tests/data/reference_costs.toml), not a later best of
         // the same run.
-        let reference = reference_cost(s.name);
         let mut ratios: Vec<f64> = (200..221u64)
             .map(|seed| {
                 let mut p = planner(&s, seed);

@@ -78,3 +78,60 @@ fn injected_samples_stay_bounded_past_max_nodes() {
     rrtx.settle();
     assert!(rrtx.has_path());
 }
+
+/// Ten minutes of a tracked sphere crossing the lab's corridors back and
+/// forth at 1 m/s, re-sent every 5 cm (12 000 events, as air's tracker sends
+/// them), against a tree at its node cap, repaired and read after every
+/// event as the flight process does: memory after ten minutes is within 5 %
+/// of memory after one, the injected samples stay bounded, and the nodes
+/// the sphere covers are out of the kd-tree.
+#[test]
+fn ten_minutes_of_a_moving_obstacle_leave_memory_flat() {
+    let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
+    let lab = Scenario::load(&lab).expect("lab scenario");
+    let (arena, radius) = (lab.arena(), lab.vehicle_radius());
+    let (robot, goal) = (Vec3::new(2.0, 0.6, 0.95), Vec3::new(3.9, 4.5, 0.95));
+    let cfg = PlannerConfig::default();
+    let cap = rrtqx_air::planner::MAX_PENDING_EVENTS * cfg.inject_samples;
+    let max_nodes = 4_000;
+    let mut rrtx = Rrtx::new(cfg, arena, &lab.obstacles, radius, robot, goal, 5).unwrap();
+    rrtx.step(UntilNodes { nodes: max_nodes, max_iterations: 1_000_000 });
+    // Bouncing between the arena's south and north faces, at the boxes'
+    // height, through all three corridors.
+    let (speed, step, events_per_minute) = (1.0, 0.05, 1_200);
+    let (y_lo, y_hi) = (0.0, 4.4);
+    let sphere = |k: usize| {
+        let span = y_hi - y_lo;
+        let s = (step * k as f64) % (2.0 * span);
+        let (y, vy) = if s < span { (y_lo + s, speed) } else { (y_hi - (s - span), -speed) };
+        Obstacle {
+            id: "walker".into(),
+            shape: Shape::Sphere { radius: 0.15 },
+            center: [1.5, y, 0.6],
+            velocity: [0.0, vy, 0.0],
+        }
+    };
+    let mut after_one_minute = 0;
+    for k in 0..10 * events_per_minute {
+        rrtx.add_obstacle(sphere(k)).unwrap();
+        rrtx.settle();
+        let _ = rrtx.path();
+        rrtx.update_robot(robot);
+        assert!(rrtx.pending_samples() <= cap);
+        assert_eq!(rrtx.live_nodes() + rrtx.dead_nodes(), rrtx.node_count());
+        if k + 1 == events_per_minute {
+            after_one_minute = rrtx.memory_bytes();
+        }
+    }
+    assert_eq!(rrtx.node_count(), max_nodes, "no growth past the cap");
+    assert!(rrtx.dead_nodes() > 0, "the sphere covers nodes wherever it is");
+    let after_ten = rrtx.memory_bytes();
+    assert!(
+        (after_ten as f64) <= 1.05 * after_one_minute as f64,
+        "memory {after_one_minute} B after 1 min, {after_ten} B after 10"
+    );
+    assert!(rrtx.remove_obstacle("walker"));
+    rrtx.settle();
+    assert_eq!(rrtx.dead_nodes(), 0);
+    assert!(rrtx.has_path());
+}

@@ -1,5 +1,5 @@
 //! Obstacle events of RRTˣ: AddNewObstacle (block edges, VerrifyOrphan,
-//! PropagateDescendants), RemoveObstacle (re-check blocked edges,
+//! PropagateDescendants, covered nodes out of the kd-tree), RemoveObstacle (re-check blocked edges,
 //! UpdateLMC, inject samples into the freed region), moving an obstacle
 //! (remove + add in one repair) and changing the kinodynamic margin (re-runs
 //! the events for every obstacle and for the arena faces).
@@ -86,6 +86,10 @@ impl Rrtx {
         // The seed tree's edges were checked against the old map.
         self.drop_seed();
         let inflation = self.inflation();
+        if !removed.is_empty() || old_inflation > inflation {
+            // Back into the kd-tree first, so the re-check below finds them.
+            self.revive_freed();
+        }
         let mut changed = Vec::new();
         for e in removed {
             self.unblock_near(e, old_inflation, &mut changed);
@@ -161,11 +165,12 @@ impl Rrtx {
         let region = self.region_around(e, inflation);
         let hits =
             self.region_edges(&region, |a, b, d| d < INF && segment_hits(e, a, b, inflation));
-        self.region = region;
         for (v, slot) in hits {
             let u = self.graph.set_edge_cost_at(v, slot, INF);
             self.orphan_if_parent_edge(v, u);
         }
+        self.bury_covered(e, inflation, &region);
+        self.region = region;
     }
 
     fn block_edge(&mut self, v: u32, u: u32) {

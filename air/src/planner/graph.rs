@@ -106,11 +106,13 @@ pub struct Node {
     pub children: Vec<u32>,
     /// Every neighbour, tagged with its sets (see the module doc).
     pub nbrs: Vec<Nbr>,
+    /// Covered by an obstacle and out of the kd-tree (`dead.rs`).
+    pub dead: bool,
 }
 
 impl Node {
     pub fn new(p_world: Vec3) -> Self {
-        Node { p_world, children: Vec::new(), nbrs: Vec::new() }
+        Node { p_world, children: Vec::new(), nbrs: Vec::new(), dead: false }
     }
 
     /// N+(v): the entries tagged ORIG or RUN_OUT.

@@ -8,6 +8,7 @@
 //! - [`queue`]: the `(min(g, lmc), g)` inconsistency queue;
 //! - [`rrtx`]: the growth loop, UpdateLMC, Rewire, ReduceInconsistency;
 //! - `events`: obstacle add / remove / move, margin changes;
+//! - `dead`: nodes an obstacle covers, out of the kd-tree until freed;
 //! - `robot`: the robot's node; `path`: path extraction and views;
 //! - `connect`: before the first path, a tree from the robot that meets
 //!   the RRTˣ tree greedily (RRT-Connect) and joins it;
@@ -18,6 +19,7 @@
 
 pub mod config;
 mod connect;
+mod dead;
 pub mod error;
 mod events;
 pub mod graph;

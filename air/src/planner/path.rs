@@ -179,15 +179,17 @@ impl Rrtx {
     }
 
     /// Bytes held by the planner's graph, kd-tree (estimated: point, item and
-    /// a 1/3 leaf slack, plus stems), queue and scratch, for memory-per-node
-    /// figures. Capacities, not lengths.
+    /// a 1/3 leaf slack, plus stems), queue, injected samples, dead list and
+    /// scratch, for memory-per-node figures and the memory-flat test.
+    /// Capacities, not lengths.
     pub fn memory_bytes(&self) -> usize {
         let nodes = self.graph.heap_bytes();
         let kd = self.graph.len() * (3 * 8 + 4) * 4 / 3 + self.graph.len() / 32 * 16;
         // priority-queue: index map (key u32 + Key 24 B + hash/slot ~16 B) + heap u32.
         let queue = self.queue.capacity() * (4 + 24 + 16 + 8);
         let scratch = self.stamp.capacity() * 4 + self.region.capacity() * 4;
-        nodes + kd + queue + scratch
+        let events = self.pending.capacity() * 24 + self.dead.capacity() * 4;
+        nodes + kd + queue + scratch + events
     }
 
     /// Smallest / largest finite lmc (debug aid).

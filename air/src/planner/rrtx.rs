@@ -45,6 +45,8 @@ pub struct Rrtx {
     pub(crate) max_edge: f64,
     /// Samples injected into freed regions, used before random ones.
     pub(crate) pending: VecDeque<Vec3>,
+    /// Nodes an obstacle covers, out of the kd-tree (`dead.rs`).
+    pub(crate) dead: Vec<u32>,
     /// Before the first path: the trees grown from the robot and the goal
     /// (`connect`).
     pub(crate) seed: Option<Seeds>,
@@ -155,6 +157,7 @@ impl Rrtx {
             gamma,
             max_edge: 0.0,
             pending: VecDeque::new(),
+            dead: Vec::new(),
             seed: None,
             had_path: false,
             near: Vec::new(),
