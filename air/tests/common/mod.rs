@@ -255,6 +255,42 @@ impl ScenarioProblem {
         .expect("a valid problem")
     }
 
+    /// Apply the scenario's map steps in order, as `rrtqx-air plan` does (a
+    /// repair each, no growth after it), checking each repaired path by
+    /// brute force against the map as it then is: (step index, repaired cost
+    /// or `None`) per map step.
+    pub fn apply_map_steps(&self, p: &mut Rrtx) -> Vec<(usize, Option<f64>)> {
+        use rrtqx_common::scenario::Command;
+        let sc = &self.scenario;
+        let mut map = sc.obstacles.clone();
+        let mut out = Vec::new();
+        for (i, step) in sc.steps.iter().enumerate() {
+            match &step.command {
+                Command::MapAdd { obstacle } => {
+                    map.retain(|o| o.id != obstacle.id);
+                    map.push(obstacle.clone());
+                    p.add_obstacle(obstacle.clone()).expect("a valid obstacle");
+                }
+                Command::MapRemove { id } => {
+                    map.retain(|o| &o.id != id);
+                    assert!(p.remove_obstacle(id), "step {i}: unknown {id}");
+                }
+                Command::MapMove { id, center } => {
+                    let o = map.iter_mut().find(|o| &o.id == id).expect("a known obstacle");
+                    o.center = (*center).into();
+                    assert!(p.move_obstacle(id, *center), "step {i}: unknown {id}");
+                }
+                _ => continue,
+            }
+            if p.has_path() {
+                check_path(p, sc.vehicle_radius(), &self.arena, &map, &self.goal)
+                    .unwrap_or_else(|e| panic!("step {i}: {e}"));
+            }
+            out.push((i, p.path().map(|q| q.cost)));
+        }
+        out
+    }
+
     /// Is the planner's path valid, by brute force?
     pub fn check(&self, p: &Rrtx) -> Result<(), String> {
         let sc = &self.scenario;
