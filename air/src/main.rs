@@ -9,12 +9,17 @@
 //! - `rrtqx-air plan SCENARIO` plans offline on a scenario's map with the
 //!   RRTˣ replanner and reports first-path time, costs and per-event repairs.
 
+mod access_refusals;
 mod fly;
 mod plan_cmd;
 
+use access_refusals::AccessRefusals;
 use clap::{Parser, Subcommand};
 use rrtqx_common::link::QUIET_DUPLICATE_LINKS;
 use std::process::ExitCode;
+use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::Layer;
 
 /// rrtqx airborne stack: navigator, dynamic RRTˣ replanner, continuous-time
 /// Q-learning tracker, Mellinger conversion, vehicle interface.
@@ -60,15 +65,21 @@ fn main() -> ExitCode {
             }
         },
         None => {
-            tracing_subscriber::fmt()
-                .with_env_filter(
-                    tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-                        format!("info,zenoh=warn,kiddo=error,{QUIET_DUPLICATE_LINKS}").into()
-                    }),
+            let logs = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                format!("info,zenoh=warn,kiddo=error,{QUIET_DUPLICATE_LINKS}").into()
+            });
+            let refusals = AccessRefusals::default();
+            tracing_subscriber::registry()
+                .with(
+                    tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_filter(logs),
                 )
-                .with_writer(std::io::stderr)
+                .with(refusals.clone().with_filter(AccessRefusals::filter()))
                 .init();
-            match fly::run(cli.fly) {
+            let flown = fly::run(cli.fly);
+            if refusals.count() > 0 {
+                eprintln!("rrtqx-air: access control refused {} attempts in all", refusals.count());
+            }
+            match flown {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("rrtqx-air: {e:#}");

@@ -193,6 +193,15 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
         Duration::from_millis(1500),
     );
     assert!(asked.is_err(), "air answered a map query from the sim's identity");
+    // Air counted those refusals: Zenoh's trace event is the only sign of
+    // them (`air/src/access_refusals.rs`).
+    let air_log = log_dir.join("air.log");
+    assert!(
+        wait_until(Duration::from_secs(5), || std::fs::read_to_string(&air_log)
+            .is_ok_and(|l| l.contains("access control refused"))),
+        "air counted no refusal of the sim's nav query, map edit or map query; {}",
+        air_log.display()
+    );
     let state = as_ground
         .publisher::<VehicleState>(&as_ground.keys().vehicle_state(), Qos::Control)
         .unwrap();
