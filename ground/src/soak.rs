@@ -156,7 +156,10 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         ProgressStyle::with_template("{bar:30} {pos}/{len} flights  {msg}  [{elapsed}]")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let mark = args.flights.min(10);
+    // Memory is compared from the tenth flight (past the warm-up) or, in a
+    // soak of ten or fewer, from the first: never from the last, which
+    // would compare the last flight with itself.
+    let mark = if args.flights > 10 { 10 } else { 1 };
     let mut at_mark = [None, None];
     // RSS (kB) of air and sim every tenth of the soak: does it level off?
     // And the median flight's sim time over that tenth: do flights slow?

@@ -43,10 +43,14 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
     assert_eq!(v["collisions"], 0, "{v}");
     assert_eq!(v["boundary_violations"], 0, "{v}");
     assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
+    // Memory from the first flight to the fifth, within the soak's 5 %
+    // (its pass): read after different flights, not the fifth twice.
     for p in ["air", "sim"] {
+        assert_eq!(v["rss_kb"][p]["after_flight"], 1, "{v}");
         let first = v["rss_kb"][p]["first"].as_u64().unwrap_or(0);
         let last = v["rss_kb"][p]["last"].as_u64().unwrap_or(0);
         assert!(first > 1000 && last > 1000, "{p}'s memory not read: {v}");
+        eprintln!("{p}: {first} kB after flight 1, {last} kB after flight 5");
     }
     // Each flight is a whole takeoff-to-landing script: five of them take
     // five times its sim time.
