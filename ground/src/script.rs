@@ -23,7 +23,7 @@ use rrtqx_common::msg::{
 use rrtqx_common::scenario::{Command, Scenario, Step};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// What the vehicle and the navigator last said, and the flown distance.
@@ -46,6 +46,9 @@ pub struct Observed {
 
 pub struct Monitor {
     pub observed: Arc<Mutex<Observed>>,
+    /// Rung (under `observed`'s lock) on every status: a paced script wakes
+    /// on it instead of polling.
+    status_bell: Arc<Condvar>,
     _subs: [Subscription; 5],
 }
 
@@ -56,9 +59,11 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 impl Monitor {
     pub fn new(link: &Link) -> Result<Monitor, LinkError> {
         let observed = Arc::new(Mutex::new(Observed::default()));
-        let o = observed.clone();
+        let status_bell = Arc::new(Condvar::new());
+        let (o, bell) = (observed.clone(), status_bell.clone());
         let status = link.subscribe::<NavStatus, _>(&link.keys().status(), move |s| {
             lock(&o).status = Some(s);
+            bell.notify_all();
         })?;
         let o = observed.clone();
         let state = link.subscribe::<VehicleState, _>(&link.keys().vehicle_state(), move |s| {
@@ -92,13 +97,25 @@ impl Monitor {
         let learning = link.subscribe::<LearningStatus, _>(&link.keys().learning(), move |l| {
             lock(&o).learning = Some(l);
         })?;
-        Ok(Monitor { observed, _subs: [status, state, plan, traffic, learning] })
+        Ok(Monitor { observed, status_bell, _subs: [status, state, plan, traffic, learning] })
     }
     pub fn sim_time(&self) -> Option<f64> {
         lock(&self.observed).state.as_ref().map(|s| s.stamp_s)
     }
     pub fn status(&self) -> Option<NavStatus> {
         lock(&self.observed).status.clone()
+    }
+    /// The latest status when it is stamped after `after_s` (any status
+    /// when `None`), waiting for one at most `timeout`.
+    fn status_after(&self, after_s: Option<f64>, timeout: Duration) -> Option<NavStatus> {
+        let newer =
+            |o: &Observed| o.status.clone().filter(|s| after_s.is_none_or(|r| s.stamp_s > r));
+        let o = lock(&self.observed);
+        if let Some(s) = newer(&o) {
+            return Some(s);
+        }
+        let (o, _) = self.status_bell.wait_timeout(o, timeout).unwrap_or_else(|p| p.into_inner());
+        newer(&o)
     }
     /// A script starts at its first status, stamped `t0_s`: count traffic
     /// stamped after it (what start-up took, on a busy machine or a quiet
@@ -161,12 +178,11 @@ impl Pace {
                 if stop.load(Ordering::SeqCst) || Instant::now() > limit {
                     return None;
                 }
-                if let Some(s) = monitor.status() {
-                    if released.is_none_or(|r| s.stamp_s > r) {
-                        return Some(s);
-                    }
+                // Woken by the status itself: the vehicle's clock stands
+                // still until we release it, so every µs here is the run's.
+                if let Some(s) = monitor.status_after(*released, Duration::from_millis(20)) {
+                    return Some(s);
                 }
-                std::thread::sleep(Duration::from_micros(200));
             },
         }
     }
