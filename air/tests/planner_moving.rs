@@ -48,19 +48,27 @@ fn a_path_returns_once_a_crossing_sphere_has_passed_the_robot() {
     }
 }
 
-/// A tracked obstacle moving all the time once the tree is full (no growth
-/// uses the injected samples): what is queued for the freed regions stays
-/// bounded, and the tree keeps a valid path.
-#[test]
-fn injected_samples_stay_bounded_past_max_nodes() {
+/// The lab's tree from the robot's corridor to the far corner, grown to
+/// `nodes` with the default configuration: (planner, robot, the cap on
+/// injected samples).
+fn full_lab_tree(seed: u64, nodes: usize) -> (Rrtx, Vec3, usize) {
     let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
     let lab = Scenario::load(&lab).expect("lab scenario");
     let (arena, radius) = (lab.arena(), lab.vehicle_radius());
     let (robot, goal) = (Vec3::new(2.0, 0.6, 0.95), Vec3::new(3.9, 4.5, 0.95));
     let cfg = PlannerConfig::default();
     let cap = rrtqx_air::planner::MAX_PENDING_EVENTS * cfg.inject_samples;
-    let mut rrtx = Rrtx::new(cfg, arena, &lab.obstacles, radius, robot, goal, 3).unwrap();
-    rrtx.step(UntilNodes { nodes: 5_000, max_iterations: 1_000_000 });
+    let mut rrtx = Rrtx::new(cfg, arena, &lab.obstacles, radius, robot, goal, seed).unwrap();
+    rrtx.step(UntilNodes { nodes, max_iterations: 1_000_000 });
+    (rrtx, robot, cap)
+}
+
+/// A tracked obstacle moving all the time once the tree is full (no growth
+/// uses the injected samples): what is queued for the freed regions stays
+/// bounded, and the tree keeps a valid path.
+#[test]
+fn injected_samples_stay_bounded_past_max_nodes() {
+    let (mut rrtx, _, cap) = full_lab_tree(3, 5_000);
     let ball = |x: f64| Obstacle {
         id: "walker".into(),
         shape: Shape::Sphere { radius: 0.1 },
@@ -87,15 +95,8 @@ fn injected_samples_stay_bounded_past_max_nodes() {
 /// the sphere covers are out of the kd-tree.
 #[test]
 fn ten_minutes_of_a_moving_obstacle_leave_memory_flat() {
-    let lab = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-21-boxes.toml");
-    let lab = Scenario::load(&lab).expect("lab scenario");
-    let (arena, radius) = (lab.arena(), lab.vehicle_radius());
-    let (robot, goal) = (Vec3::new(2.0, 0.6, 0.95), Vec3::new(3.9, 4.5, 0.95));
-    let cfg = PlannerConfig::default();
-    let cap = rrtqx_air::planner::MAX_PENDING_EVENTS * cfg.inject_samples;
     let max_nodes = 4_000;
-    let mut rrtx = Rrtx::new(cfg, arena, &lab.obstacles, radius, robot, goal, 5).unwrap();
-    rrtx.step(UntilNodes { nodes: max_nodes, max_iterations: 1_000_000 });
+    let (mut rrtx, robot, cap) = full_lab_tree(5, max_nodes);
     // Bouncing between the arena's south and north faces, at the boxes'
     // height, through all three corridors.
     let (speed, step, events_per_minute) = (1.0, 0.05, 1_200);
