@@ -11,7 +11,6 @@
 //! from its neighbours' lists): the node count, and with it memory, stays
 //! bounded by `max_nodes` however long an obstacle keeps moving.
 
-use super::graph::NONE;
 use super::obstacles::Entry;
 use super::rrtx::{arr, Rrtx};
 
@@ -31,7 +30,7 @@ impl Rrtx {
     /// escape rule may still use). Their edges are blocked already.
     pub(crate) fn bury_covered(&mut self, e: &Entry, inflation: f64, region: &[u32]) {
         for &v in region {
-            if v == self.goal || v == self.robot || v == NONE {
+            if v == self.goal || v == self.robot {
                 continue;
             }
             let n = self.graph.get(v);
