@@ -18,6 +18,7 @@ pub type Vec3 = Vector3<f64>;
 
 /// The flight volume (geofence): an axis-aligned box in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Arena {
     pub min: [f64; 3],
     pub max: [f64; 3],

@@ -149,6 +149,7 @@ fn syntax_errors_name_the_line() {
 fn unknown_keys_are_errors_that_name_them() {
     for (table_line, key) in [
         ("name = \"t\"", "colour"),
+        ("[arena]", "colour"),
         ("[vehicle]", "colour"),
         ("[[obstacle]]", "colour"),
         ("[[step]]", "colour"),
@@ -160,6 +161,8 @@ fn unknown_keys_are_errors_that_name_them() {
     let e = parse(&format!("{BASE}[expect]\noutcome = \"landed\"\nwithin_s = 5\nspeed = 1\n"))
         .unwrap_err();
     assert!(e.contains("speed"), "{e}");
+    let e = parse(&format!("{BASE}[sim]\nstate_rate_hz = 125\ncolour = 1\n")).unwrap_err();
+    assert!(e.contains("colour"), "{e}");
 }
 
 #[test]
