@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever any message's encoding changes.
-pub const FORMAT_VERSION: u8 = 4;
+pub const FORMAT_VERSION: u8 = 5;
 
 /// Why a payload did not decode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -393,21 +393,61 @@ impl Message for TrackedObstacles {
 }
 
 /// Ground paces a deterministic run (`pace`): air, started with `--paced`,
-/// holds its answer to the vehicle state of every status it publishes until
+/// holds its answer to the vehicle state of a status it publishes until
 /// ground releases that status — so what ground does about a status lands
 /// between the same two vehicle states whatever the machine's speed. A
 /// release older than the held status asks air to publish it again.
+///
+/// Which statuses are held is the release's to say ([`Release::holds`]),
+/// and air and ground both ask it, so ground acts on exactly the statuses
+/// air held: the first one stamped at or after `hold_from_s`, or the first
+/// whose [`PaceKey`] differs from the released one's. `None` holds every
+/// status (and a paced air holds every status until its first release).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Release {
     /// The `stamp_s` of the status ground is done with.
     pub stamp_s: f64,
+    /// Hold the next status stamped at or after this (vehicle clock).
+    pub hold_from_s: Option<f64>,
+}
+
+/// The discrete part of a status a paced script acts on: everything it
+/// reads besides the clock and the position.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PaceKey {
+    pub mode: Mode,
+    pub has_goal: bool,
+    pub blocked: bool,
+    pub vehicle_lost: bool,
+    pub armed: bool,
+}
+
+impl NavStatus {
+    pub fn pace_key(&self) -> PaceKey {
+        PaceKey {
+            mode: self.mode,
+            has_goal: self.goal.is_some(),
+            blocked: self.health.blocked,
+            vehicle_lost: self.health.vehicle_lost,
+            armed: self.health.armed,
+        }
+    }
+}
+
+impl Release {
+    /// After this release of a status with key `released`, is `next` held?
+    pub fn holds(&self, released: &PaceKey, next: &NavStatus) -> bool {
+        self.hold_from_s.is_none_or(|t| next.stamp_s >= t) || next.pace_key() != *released
+    }
 }
 
 impl Message for Release {
     const TAG: u8 = 16;
     const NAME: &'static str = "Release";
     fn validate(&self) -> Result<(), DecodeError> {
-        Check(Self::NAME).finite("stamp_s", &[self.stamp_s])
+        let c = Check(Self::NAME);
+        c.finite("stamp_s", &[self.stamp_s])?;
+        c.finite("hold_from_s", self.hold_from_s.as_slice())
     }
 }
 
@@ -733,13 +773,52 @@ mod tests {
     #[test]
     fn the_stamp_of_a_payload_is_read_by_its_type_tag() {
         assert_eq!(stamp_of(&encode(&state())), Some(1.5));
-        assert_eq!(stamp_of(&encode(&Release { stamp_s: 2.25 })), Some(2.25));
+        assert_eq!(stamp_of(&encode(&Release { stamp_s: 2.25, hold_from_s: None })), Some(2.25));
         let unstamped = encode(&NavRequest::Goto { position: [1.0, 2.0, 1.0] });
         assert_eq!(stamp_of(&unstamped), None);
         let mut bytes = encode(&state());
         bytes.truncate(bytes.len() - 1);
         assert_eq!(stamp_of(&bytes), None, "a payload that does not decode has no stamp");
         assert_eq!(stamp_of(&[]), None);
+    }
+
+    fn status(stamp_s: f64, mode: Mode) -> NavStatus {
+        NavStatus {
+            stamp_s,
+            mode,
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+            goal: None,
+            waypoint_index: 0,
+            path_cost: None,
+            health: Health::default(),
+        }
+    }
+
+    #[test]
+    fn a_release_holds_the_status_at_its_time_or_at_a_change() {
+        let released = status(1.0, Mode::NavigateToPose);
+        let key = released.pace_key();
+        let every = Release { stamp_s: 1.0, hold_from_s: None };
+        assert!(every.holds(&key, &status(1.1, Mode::NavigateToPose)));
+        let at_5 = Release { stamp_s: 1.0, hold_from_s: Some(5.0) };
+        assert!(!at_5.holds(&key, &status(1.1, Mode::NavigateToPose)));
+        assert!(!at_5.holds(&key, &status(4.9, Mode::NavigateToPose)));
+        assert!(at_5.holds(&key, &status(5.0, Mode::NavigateToPose)));
+        assert!(at_5.holds(&key, &status(1.1, Mode::Loiter)), "a mode change is held at once");
+        let mut moved = status(1.1, Mode::NavigateToPose);
+        moved.position = [3.0, 0.0, 1.0];
+        moved.health.message = "replanned".into();
+        assert!(!at_5.holds(&key, &moved), "position and text are not the script's to wait on");
+        let mut flagged = moved.clone();
+        flagged.health.blocked = true;
+        assert!(at_5.holds(&key, &flagged));
+        let mut disarmed = status(1.1, Mode::NavigateToPose);
+        disarmed.health.armed = !released.health.armed;
+        assert!(at_5.holds(&key, &disarmed));
+        let mut with_goal = status(1.1, Mode::NavigateToPose);
+        with_goal.goal = Some([1.0, 2.0, 3.0]);
+        assert!(at_5.holds(&key, &with_goal));
     }
 
     #[test]

@@ -199,7 +199,7 @@ impl Running {
             }
             if setup.lockstep && asked.is_none_or(|t| t.elapsed() > Duration::from_millis(250)) {
                 asked = Some(Instant::now());
-                let _ = ask_again.put(&Release { stamp_s: -1.0 });
+                let _ = ask_again.put(&Release { stamp_s: -1.0, hold_from_s: None });
             }
             if ready.elapsed() > Duration::from_secs(30) {
                 anyhow::bail!(
@@ -318,24 +318,57 @@ fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
     })
 }
 
+/// The scenario's `[expect]` table, as `result.json` carries it.
+fn expected_json(scenario: &Scenario) -> Value {
+    scenario.file.expect.as_ref().map_or(Value::Null, |e| {
+        let outcome: Value = match &e.outcome {
+            rrtqx_common::scenario::OneOrMany::One(o) => json!(o),
+            rrtqx_common::scenario::OneOrMany::Many(v) => json!(v),
+        };
+        json!({ "outcome": outcome, "within_s": e.within_s, "max_collisions": e.max_collisions })
+    })
+}
+
+/// The `result.json` object of a run that did not fly (`outcome` error or
+/// aborted): every contract key, the figures null, and why in `error`.
+pub fn unflown_result_json(scenario: &Scenario, seed: u64, outcome: &str, error: &str) -> Value {
+    json!({
+        "scenario": scenario.name(),
+        "seed": seed,
+        "outcome": outcome,
+        "expected": expected_json(scenario),
+        "pass": false,
+        "sim_time_s": null,
+        "wall_s": null,
+        "collisions": null,
+        "boundary_violations": null,
+        "min_clearance_m": null,
+        "path_length_m": null,
+        "tracking_rms_m": null,
+        "tracking_cost": null,
+        "final_error_m": null,
+        "replans": null,
+        "max_repair_ms": null,
+        "max_repair_compute_us": null,
+        "controller_update_us_p50": null,
+        "controller_update_us_p99": null,
+        "link_bytes_per_s": null,
+        "rejections": [],
+        "error": error,
+    })
+}
+
 /// The `result.json` object of a flight (the contract of ARCHITECTURE.md).
 pub fn result_json(scenario: &Scenario, seed: u64, flight: &Flight) -> Value {
     let r = &flight.result;
     let s = &flight.summary;
     let flew = r.flight_time_s.is_some();
     let learning = flight.learning.as_ref();
-    let expected = scenario.file.expect.as_ref().map_or(Value::Null, |e| {
-        let outcome: Value = match &e.outcome {
-            rrtqx_common::scenario::OneOrMany::One(o) => json!(o),
-            rrtqx_common::scenario::OneOrMany::Many(v) => json!(v),
-        };
-        json!({ "outcome": outcome, "within_s": e.within_s, "max_collisions": e.max_collisions })
-    });
     json!({
         "scenario": scenario.name(),
         "seed": seed,
         "outcome": r.outcome,
-        "expected": expected,
+        "expected": expected_json(scenario),
         "pass": flight.pass,
         "sim_time_s": r.sim_time_s,
         "wall_s": flight.wall_s,
@@ -380,7 +413,31 @@ pub fn run_dir(out: &Path, scenario: &Scenario, seed: u64) -> PathBuf {
 
 #[cfg(test)]
 mod tests {
-    use super::quantile;
+    use super::*;
+
+    #[test]
+    fn a_run_that_did_not_fly_writes_every_key_of_a_flown_one() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-tour.toml");
+        let scenario = Scenario::load(&path).expect("the shipped lab tour");
+        let flown = Flight {
+            result: crate::script::failed("no flight".into()),
+            summary: json!({}),
+            link_figures: json!({}),
+            learning: None,
+            wall_s: 1.0,
+            pass: false,
+            why: String::new(),
+        };
+        let flown = result_json(&scenario, 3, &flown);
+        let unflown = unflown_result_json(&scenario, 3, "error", "sim exited early");
+        for key in flown.as_object().expect("an object").keys() {
+            assert!(unflown.get(key).is_some(), "an unflown result lacks {key}: {unflown}");
+        }
+        assert_eq!(unflown["expected"], flown["expected"]);
+        assert_eq!(unflown["rejections"], json!([]));
+        assert_eq!(unflown["error"], "sim exited early");
+    }
 
     #[test]
     fn quantiles_by_nearest_rank() {

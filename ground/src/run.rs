@@ -17,7 +17,7 @@ use crate::report;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use rrtqx_common::scenario::Scenario;
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -309,13 +309,8 @@ fn fly_in(
 }
 
 fn error_result(job: &Job, error: &str, stop: &AtomicBool) -> Value {
-    json!({
-        "scenario": job.scenario.name(),
-        "seed": job.seed,
-        "outcome": if stop.load(Ordering::SeqCst) { "aborted" } else { "error" },
-        "pass": false,
-        "error": error,
-    })
+    let outcome = if stop.load(Ordering::SeqCst) { "aborted" } else { "error" };
+    flight::unflown_result_json(&job.scenario, job.seed, outcome, error)
 }
 
 fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {

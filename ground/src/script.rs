@@ -7,9 +7,13 @@
 //! at once, wait after its sim-time seconds.
 //!
 //! Paced (lockstep runs, air started with `--paced`): the script looks at
-//! every status air publishes, which air holds — the vehicle's clock stands
-//! still — until the script has acted on it and released it on `pace`. So
-//! each step lands between the same two vehicle states on any machine.
+//! the statuses air holds — the vehicle's clock stands still — until the
+//! script has acted on one and released it on `pace`. So each step lands
+//! between the same two vehicle states on any machine. Each release says
+//! which status to hold next: the first whose discrete part (mode, goal,
+//! flags) changes, or the first at the script's next deadline on the
+//! vehicle's clock — every status only while a step needs each one (a goal
+//! reached but not yet within tolerance, the step after a finished one).
 //! Unpaced, it polls the latest status every 20 ms of wall time.
 
 use crate::commands::ask;
@@ -17,10 +21,10 @@ use crate::traffic::Traffic;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
 use rrtqx_common::msg::{
-    LearningStatus, MapEdit, Mode, NavReply, NavRequest, NavStatus, Plan, RejectReason, Release,
-    VehicleState,
+    LearningStatus, MapEdit, Mode, NavReply, NavRequest, NavStatus, PaceKey, Plan, RejectReason,
+    Release, VehicleState,
 };
-use rrtqx_common::scenario::{Command, Scenario, Step};
+use rrtqx_common::scenario::{Command, Outcome, Scenario, Step};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -105,17 +109,20 @@ impl Monitor {
     pub fn status(&self) -> Option<NavStatus> {
         lock(&self.observed).status.clone()
     }
-    /// The latest status when it is stamped after `after_s` (any status
-    /// when `None`), waiting for one at most `timeout`.
-    fn status_after(&self, after_s: Option<f64>, timeout: Duration) -> Option<NavStatus> {
-        let newer =
-            |o: &Observed| o.status.clone().filter(|s| after_s.is_none_or(|r| s.stamp_s > r));
+    /// The latest status when `wanted` takes it, waiting for one at most
+    /// `timeout`.
+    fn status_where(
+        &self,
+        wanted: impl Fn(&NavStatus) -> bool,
+        timeout: Duration,
+    ) -> Option<NavStatus> {
+        let take = |o: &Observed| o.status.clone().filter(&wanted);
         let o = lock(&self.observed);
-        if let Some(s) = newer(&o) {
+        if let Some(s) = take(&o) {
             return Some(s);
         }
         let (o, _) = self.status_bell.wait_timeout(o, timeout).unwrap_or_else(|p| p.into_inner());
-        newer(&o)
+        take(&o)
     }
     /// A script starts at its first status, stamped `t0_s`: count traffic
     /// stamped after it (what start-up took, on a busy machine or a quiet
@@ -160,8 +167,8 @@ enum Progress {
 enum Pace {
     /// The latest status, every 20 ms of wall time.
     Poll,
-    /// Every status, held by air until released.
-    Held { release: Publisher<Release>, released: Option<f64> },
+    /// The statuses air holds until released.
+    Held { release: Publisher<Release>, released: Option<(Release, PaceKey)> },
 }
 
 impl Pace {
@@ -178,23 +185,83 @@ impl Pace {
                 if stop.load(Ordering::SeqCst) || Instant::now() > limit {
                     return None;
                 }
-                // Woken by the status itself: the vehicle's clock stands
-                // still until we release it, so every µs here is the run's.
-                if let Some(s) = monitor.status_after(*released, Duration::from_millis(20)) {
+                // The status air holds, by the rule both ask: statuses it
+                // does not hold go by unread. Woken by the status itself:
+                // the vehicle's clock stands still until we release it, so
+                // every µs here is the run's.
+                let held = |s: &NavStatus| {
+                    released
+                        .as_ref()
+                        .is_none_or(|(r, key)| s.stamp_s > r.stamp_s && r.holds(key, s))
+                };
+                if let Some(s) = monitor.status_where(held, Duration::from_millis(20)) {
                     return Some(s);
                 }
             },
         }
     }
 
-    /// Done with `status`: let the vehicle's clock go on.
-    fn done(&mut self, status: Option<&NavStatus>) {
+    /// Done with `status`: let the vehicle's clock go on, to the next
+    /// status stamped at or after `hold_from_s` or whose discrete part
+    /// changes (`None`: the next status).
+    fn done(&mut self, status: Option<&NavStatus>, hold_from_s: Option<f64>) {
         if let (Pace::Held { release, released }, Some(s)) = (self, status) {
-            *released = Some(s.stamp_s);
-            if let Err(e) = release.put(&Release { stamp_s: s.stamp_s }) {
+            let r = Release { stamp_s: s.stamp_s, hold_from_s };
+            if let Err(e) = release.put(&r) {
                 tracing::warn!(error = %e, "could not release the held status");
             }
+            *released = Some((r, s.pace_key()));
         }
+    }
+}
+
+/// What the script looks at next, for a paced release.
+struct Look<'a> {
+    timed: &'a [NumberedStep<'a>],
+    timed_done: &'a [bool],
+    t0: f64,
+    judge: Judge,
+}
+
+impl Look<'_> {
+    /// The vehicle-clock time from which the script needs the next status,
+    /// or `None` for the very next one, when at `step` (in `progress`) after
+    /// acting on `status`. Only time-outs, `at_s` steps, waits and a goto's
+    /// distance to its goal depend on more than a status's [`PaceKey`],
+    /// whose changes are held anyway.
+    fn hold_from_s(
+        &self,
+        step: Option<&NumberedStep>,
+        progress: &Progress,
+        status: Option<&NavStatus>,
+    ) -> Option<f64> {
+        let Progress::Waiting { since_sim } = progress else { return None };
+        let (_, step) = step?;
+        let waiting_out = match step.command {
+            // In loiter with no goal, only the distance is left to check.
+            Command::Goto { .. } => {
+                let key = status?.pace_key();
+                if key.mode == Mode::Loiter && !key.has_goal {
+                    return None;
+                }
+                f64::INFINITY
+            }
+            Command::Wait { seconds } => since_sim + seconds,
+            // Done when the mode (and, landing, the arming) changes.
+            Command::Takeoff { .. } | Command::Land => f64::INFINITY,
+            // Done at the next status.
+            _ => return None,
+        };
+        let timed = self
+            .timed
+            .iter()
+            .zip(self.timed_done)
+            .filter(|(_, done)| !**done)
+            .map(|((_, s), _)| self.t0 + s.at_s.unwrap_or(0.0));
+        let timeout = self.t0 + self.judge.within_s + 5.0;
+        // A hair early: a status just before a deadline (rounding in the
+        // script's `now - t0`) is looked at once more, never skipped.
+        Some(timed.fold(timeout.min(waiting_out), f64::min) - 1e-6)
     }
 }
 
@@ -237,10 +304,12 @@ pub fn run(
         scenario.obstacles.iter().map(|o| (o.id.clone(), o.clone())).collect();
     let (timed, ordered): (Vec<NumberedStep>, Vec<NumberedStep>) =
         scenario.steps.iter().enumerate().partition(|(_, s)| s.at_s.is_some());
-    let mut rejections = Vec::new();
-    let mut unexpected = Vec::new();
+    let mut verdicts = Verdicts::default();
+    // A step expected refused may be accepted when the scenario also
+    // expects "blocked" (refused, or accepted and then blocked: either
+    // says the goal cannot be reached).
+    let may_block = scenario.expect_outcomes.contains(&Outcome::Blocked);
     let mut timed_done = vec![false; timed.len()];
-    let mut events = Vec::new();
     let mut outcome: Option<String> = None;
     let mut flight_start: Option<f64> = None;
     let mut flight_end: Option<f64> = None;
@@ -263,7 +332,11 @@ pub fn run(
     let mut first = true;
     loop {
         if !first {
-            pace.done(status.as_ref());
+            let look = Look { timed: &timed, timed_done: &timed_done, t0, judge };
+            pace.done(
+                status.as_ref(),
+                look.hold_from_s(ordered.get(index), &progress, status.as_ref()),
+            );
             status = pace.next(monitor, stop, wall_limit).or(status.take());
         }
         first = false;
@@ -291,13 +364,15 @@ pub fn run(
         for (i, (_, step)) in timed.iter().enumerate() {
             if !timed_done[i] && elapsed >= step.at_s.unwrap_or(0.0) {
                 timed_done[i] = true;
-                events.push(format!(
+                verdicts.events.push(format!(
                     "{elapsed:7.2} s  {} (at {:.1} s)",
                     step.command.name(),
                     step.at_s.unwrap_or(0.0)
                 ));
-                if let Err(e) = fire(link, &edits, &mut known, &step.command) {
-                    events.push(format!("{elapsed:7.2} s  {} failed: {e}", step.command.name()));
+                let reply = fire(link, &edits, &mut known, &step.command);
+                // Judged as an ordered step is; the script goes on.
+                if let Fired::Failed(e) = verdicts.judge(elapsed, timed[i], reply, may_block) {
+                    verdicts.unexpected.push(format!("step {} failed: {e}", timed[i].0));
                 }
             }
         }
@@ -308,41 +383,21 @@ pub fn run(
         let command = &step.command;
         match progress {
             Progress::Start => {
-                events.push(format!("{elapsed:7.2} s  {}", describe(command)));
-                match fire(link, &edits, &mut known, command) {
-                    Ok(Some(NavReply::Rejected { reason, detail })) => {
-                        events.push(format!(
-                            "{elapsed:7.2} s  rejected: {}: {detail}",
-                            reason.as_str()
-                        ));
-                        rejections.push((step_index, reason));
-                        if step.expect_rejected != Some(reason) {
-                            unexpected.push(format!(
-                                "step {step_index} ({}) was refused: {}",
-                                command.name(),
-                                reason.snake()
-                            ));
-                        }
+                verdicts.events.push(format!("{elapsed:7.2} s  {}", describe(command)));
+                let reply = fire(link, &edits, &mut known, command);
+                match verdicts.judge(elapsed, (step_index, step), reply, may_block) {
+                    Fired::Refused => {
                         outcome = Some("rejected".into());
                         index += 1;
                         continue;
                     }
-                    Ok(_) if step.expect_rejected.is_some() => {
-                        unexpected.push(format!(
-                            "step {step_index} ({}) was accepted, expected refused as {}",
-                            command.name(),
-                            step.expect_rejected.map_or("", |r| r.snake())
-                        ));
-                        progress = Progress::Waiting { since_sim: now };
-                    }
-                    Ok(_) => {
+                    Fired::Accepted => {
                         if matches!(command, Command::Takeoff { .. }) {
                             flight_start.get_or_insert(now);
                         }
                         progress = Progress::Waiting { since_sim: now };
                     }
-                    Err(e) => {
-                        events.push(format!("{elapsed:7.2} s  failed: {e}"));
+                    Fired::Failed(_) => {
                         outcome = Some("error".into());
                         break;
                     }
@@ -380,7 +435,7 @@ pub fn run(
                         }
                         _ => {}
                     }
-                    events.push(format!("{elapsed:7.2} s  {} done", command.name()));
+                    verdicts.events.push(format!("{elapsed:7.2} s  {} done", command.name()));
                     index += 1;
                     progress = Progress::Start;
                 }
@@ -390,18 +445,78 @@ pub fn run(
     let end = clock(status.as_ref()).unwrap_or(t0);
     let o = lock(&monitor.observed);
     RunResult {
-        outcome: outcome.unwrap_or_else(|| "done".into()),
+        // A script of steps that all completed, none a goto or a land.
+        outcome: outcome.unwrap_or_else(|| "reached".into()),
         sim_time_s: end - t0,
         flight_time_s: flight_start.map(|s| flight_end.unwrap_or(end) - s),
         path_length_m: o.path_length_m,
         goal_error_m,
-        rejections,
-        unexpected,
-        events,
+        rejections: verdicts.rejections,
+        unexpected: verdicts.unexpected,
+        events: verdicts.events,
     }
 }
 
-fn failed(why: String) -> RunResult {
+/// What a fired step's reply means for the script.
+enum Fired {
+    Refused,
+    Accepted,
+    Failed(String),
+}
+
+/// The run's record of its steps: the events, the refusals, and what went
+/// against the script.
+#[derive(Default)]
+struct Verdicts {
+    events: Vec<String>,
+    rejections: Vec<(usize, RejectReason)>,
+    unexpected: Vec<String>,
+}
+
+impl Verdicts {
+    /// Record the `reply` to `step`, fired at `elapsed`: a refusal counts,
+    /// and is against the script unless the step expected that reason; an
+    /// acceptance is against it when the step expected a refusal, unless
+    /// `may_block` (the scenario expects a block as well).
+    fn judge(
+        &mut self,
+        elapsed: f64,
+        (step_index, step): NumberedStep,
+        reply: Result<Option<NavReply>, String>,
+        may_block: bool,
+    ) -> Fired {
+        let name = step.command.name();
+        match reply {
+            Ok(Some(NavReply::Rejected { reason, detail })) => {
+                self.events
+                    .push(format!("{elapsed:7.2} s  rejected: {}: {detail}", reason.as_str()));
+                self.rejections.push((step_index, reason));
+                if step.expect_rejected != Some(reason) {
+                    self.unexpected.push(format!(
+                        "step {step_index} ({name}) was refused: {}",
+                        reason.snake()
+                    ));
+                }
+                Fired::Refused
+            }
+            Ok(_) => {
+                if let (Some(expected), false) = (step.expect_rejected, may_block) {
+                    self.unexpected.push(format!(
+                        "step {step_index} ({name}) was accepted, expected refused as {}",
+                        expected.snake()
+                    ));
+                }
+                Fired::Accepted
+            }
+            Err(e) => {
+                self.events.push(format!("{elapsed:7.2} s  {name} failed: {e}"));
+                Fired::Failed(e)
+            }
+        }
+    }
+}
+
+pub fn failed(why: String) -> RunResult {
     RunResult {
         outcome: "error".into(),
         sim_time_s: 0.0,
@@ -458,5 +573,85 @@ fn fire(
             o.center = (*center).into();
             edits.put(&MapEdit::Upsert(o.clone())).map(|_| None).map_err(|e| e.to_string())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rrtqx_common::msg::Health;
+
+    fn status(mode: Mode, goal: Option<[f64; 3]>) -> NavStatus {
+        NavStatus {
+            stamp_s: 12.0,
+            mode,
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+            goal,
+            waypoint_index: 0,
+            path_cost: None,
+            health: Health::default(),
+        }
+    }
+
+    fn step(at_s: Option<f64>, command: Command) -> Step {
+        Step { at_s, command, expect_rejected: None }
+    }
+
+    #[test]
+    fn a_reply_is_judged_against_the_step_it_answers() {
+        let refused =
+            || Ok(Some(NavReply::Rejected { reason: RejectReason::NoPath, detail: "cage".into() }));
+        let accepted = || Ok(Some(NavReply::Accepted));
+        let plain = step(Some(4.0), Command::Goto { position: Vec3::new(1.0, 1.0, 1.0) });
+        let expects = Step { expect_rejected: Some(RejectReason::NoPath), ..plain.clone() };
+        let mut v = Verdicts::default();
+        assert!(matches!(v.judge(4.0, (2, &plain), refused(), false), Fired::Refused));
+        assert_eq!((v.rejections.len(), v.unexpected.len()), (1, 1), "a refusal nobody expected");
+        let mut v = Verdicts::default();
+        v.judge(4.0, (2, &expects), refused(), false);
+        assert_eq!((v.rejections.len(), v.unexpected.len()), (1, 0), "the refusal it expected");
+        v.judge(4.0, (2, &expects), accepted(), false);
+        assert_eq!(v.unexpected.len(), 1, "accepted, though a refusal was expected");
+        v.judge(4.0, (2, &expects), accepted(), true);
+        assert_eq!(v.unexpected.len(), 1, "accepted and the scenario expects a block as well");
+        assert!(matches!(v.judge(4.0, (2, &plain), Err("gone".into()), false), Fired::Failed(_)));
+        assert!(v.events.last().is_some_and(|e| e.contains("failed: gone")));
+    }
+
+    const JUDGE: Judge = Judge { within_s: 60.0, goal_tolerance_m: 0.1 };
+
+    #[test]
+    fn a_paced_script_asks_for_the_statuses_its_steps_need() {
+        let drop = step(Some(30.0), Command::Wait { seconds: 0.0 });
+        let timed = [(4, &drop)];
+        let look = Look { timed: &timed, timed_done: &[false], t0: 2.0, judge: JUDGE };
+        let waiting = Progress::Waiting { since_sim: 10.0 };
+        let goto = step(None, Command::Goto { position: Vec3::new(1.0, 2.0, 1.0) });
+        let flying = status(Mode::NavigateToPose, Some([1.0, 2.0, 1.0]));
+        let arrived = status(Mode::Loiter, None);
+        let at =
+            |s: &Step, p: &Progress, st: &NavStatus| look.hold_from_s(Some(&(1, s)), p, Some(st));
+
+        // The next status after a step is done (the next step starts on it).
+        assert_eq!(at(&goto, &Progress::Start, &flying), None);
+        // Flying to a goal: a mode change, or the timed step at 2 + 30 s.
+        assert_eq!(at(&goto, &waiting, &flying), Some(32.0 - 1e-6));
+        // At the goal in loiter: every status, until within tolerance.
+        assert_eq!(at(&goto, &waiting, &arrived), None);
+        // A wait ends at its time, if that comes before the timed step.
+        let wait = step(None, Command::Wait { seconds: 5.0 });
+        assert_eq!(at(&wait, &waiting, &flying), Some(15.0 - 1e-6));
+        // A map edit is done at the next status.
+        let edit = step(None, Command::MapRemove { id: "box".into() });
+        assert_eq!(at(&edit, &waiting, &flying), None);
+        // Takeoff and land wait for the mode; else the time-out at 2 + 65 s.
+        let all_done = Look { timed_done: &[true], ..look };
+        let land = step(None, Command::Land);
+        let landing = status(Mode::Land, None);
+        assert_eq!(
+            all_done.hold_from_s(Some(&(1, &land)), &waiting, Some(&landing)),
+            Some(67.0 - 1e-6)
+        );
     }
 }

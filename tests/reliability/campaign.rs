@@ -194,7 +194,7 @@ fn valid(key: &str) -> Vec<u8> {
             Vec3::new(1.0, 1.0, 1.0),
         ))),
         "map/tracked" => msg::encode(&TrackedObstacles { stamp_s: 1.0, obstacles: vec![] }),
-        "pace" => msg::encode(&Release { stamp_s: 1.0 }),
+        "pace" => msg::encode(&Release { stamp_s: 1.0, hold_from_s: Some(2.0) }),
         "nav" => msg::encode(&NavRequest::Goto { position: [1.0, 1.0, 1.0] }),
         "map/state" => msg::encode(&MapQuery),
         _ => msg::encode(&msg::TreeQuery),
@@ -282,7 +282,7 @@ fn campaign(n: usize) {
             payloads.push(("map/tracked", p));
         }
     }
-    for p in poisoned(|s| Release { stamp_s: s.next() }) {
+    for p in poisoned(|s| Release { stamp_s: s.next(), hold_from_s: Some(s.next()) }) {
         payloads.push(("pace", p));
     }
     for p in poisoned(|s| NavRequest::Goto { position: s.three() })

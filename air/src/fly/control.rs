@@ -22,7 +22,7 @@ use rrtqx_common::geometry::Vec3;
 use rrtqx_common::link::Publisher;
 use rrtqx_common::msg::{
     AttitudeThrust, Health, LearningStatus, LearningWeights, MapEdit, MapSnapshot, NavStatus,
-    TrackedObstacles, VehicleState,
+    PaceKey, Release, TrackedObstacles, VehicleState,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -38,8 +38,8 @@ pub enum Input {
     Vehicle(VehicleEvent),
     /// Lockstep: a message for the planner, which runs on this thread.
     Planner(PlannerMsg),
-    /// Ground is done with the status stamped this (`--paced`).
-    Release(f64),
+    /// Ground is done with a held status (`--paced`).
+    Release(Release),
     /// A new vehicle stream (a restarted simulator's `alive/sim` token).
     NewStream,
 }
@@ -96,8 +96,11 @@ pub struct Control<S: PlannerSink> {
     pub periods: Periods,
     pub vehicle_link: Arc<AtomicBool>,
     pub ground_alive: Arc<AtomicBool>,
-    /// Hold every status until ground releases it.
+    /// Hold statuses until ground releases them.
     pub paced: bool,
+    /// Ground's last release and the key of the status it released: which
+    /// status is held next (`None`: every one).
+    last_release: Option<(Release, PaceKey)>,
     /// Bumped by every map change; `map/state` goes out when it moved.
     map_version: u64,
     published_map_version: u64,
@@ -128,6 +131,10 @@ pub struct WallSplit {
     pub to_answer_s: f64,
     pub after_answer_s: f64,
     pub held_s: f64,
+    /// Statuses held (`--paced`).
+    pub holds: u64,
+    /// The longest hold (s).
+    pub longest_hold_s: f64,
 }
 
 /// When each periodic action last ran (vehicle clock).
@@ -179,6 +186,7 @@ impl<S: PlannerSink> Control<S> {
             vehicle_link: Arc::new(AtomicBool::new(false)),
             ground_alive,
             paced,
+            last_release: None,
             map_version: 1,
             published_map_version: 0,
             last_setpoint: None,
@@ -352,9 +360,11 @@ impl<S: PlannerSink> Control<S> {
             let wall_s = self.epoch.elapsed().as_secs_f64();
             due(&mut self.last.status_wall_s, wall_s, self.periods.status_s)
         };
-        let hold = self.paced && status_due;
+        // Paced, a status's state is answered after the status went out:
+        // held, if ground's last release asks for this status.
+        let may_hold = self.paced && status_due;
         let mut answered = None;
-        if !hold {
+        if !may_hold {
             self.answer(&tick, &s);
             answered = Some(Instant::now());
         }
@@ -410,13 +420,19 @@ impl<S: PlannerSink> Control<S> {
                 let _ = self.publishers.weights.put(&w);
             }
         }
-        if status_due {
-            self.publish_status(now_s);
-        }
+        let status = status_due.then(|| self.publish_status(now_s));
         let end = Instant::now();
-        if hold {
-            self.hold(now_s, rx, stop);
-            self.wall.held_s += end.elapsed().as_secs_f64();
+        if may_hold {
+            let held = status.filter(|st| {
+                self.last_release.as_ref().is_none_or(|(release, key)| release.holds(key, st))
+            });
+            if let Some(held) = held {
+                self.hold(&held, rx, stop);
+                let held_s = end.elapsed().as_secs_f64();
+                self.wall.held_s += held_s;
+                self.wall.holds += 1;
+                self.wall.longest_hold_s = self.wall.longest_hold_s.max(held_s);
+            }
             self.answer(&tick, &s);
         }
         let answered = answered.unwrap_or(end);
@@ -466,7 +482,7 @@ impl<S: PlannerSink> Control<S> {
         self.failsafe_goal = None;
     }
 
-    fn publish_status(&mut self, now_s: f64) {
+    fn publish_status(&mut self, now_s: f64) -> NavStatus {
         let health = Health {
             vehicle_link: self.vehicle_link.load(Ordering::SeqCst),
             ground_link: self.ground_alive.load(Ordering::SeqCst),
@@ -479,12 +495,14 @@ impl<S: PlannerSink> Control<S> {
             let snapshot = lock(&self.map).snapshot(now_s);
             let _ = self.publishers.map_state.put(&snapshot);
         }
+        status
     }
 
-    /// `--paced`: take ground's requests until it releases the status of
-    /// `now_s`. A release of an older status asks for this one again (ground
+    /// `--paced`: take ground's requests until it releases the `held`
+    /// status. A release of an older status asks for this one again (ground
     /// started after it went out).
-    fn hold(&mut self, now_s: f64, rx: &Receiver<Input>, stop: &AtomicBool) {
+    fn hold(&mut self, held: &NavStatus, rx: &Receiver<Input>, stop: &AtomicBool) {
+        let now_s = held.stamp_s;
         let began = Instant::now();
         while !stop.load(Ordering::SeqCst) {
             if began.elapsed() > HOLD_GIVE_UP {
@@ -493,8 +511,13 @@ impl<S: PlannerSink> Control<S> {
                 return;
             }
             match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok(Input::Release(t)) if t >= now_s => return,
-                Ok(Input::Release(_)) => self.publish_status(now_s),
+                Ok(Input::Release(r)) if r.stamp_s >= now_s => {
+                    self.last_release = Some((r, held.pace_key()));
+                    return;
+                }
+                Ok(Input::Release(_)) => {
+                    self.publish_status(now_s);
+                }
                 Ok(Input::State(s)) => {
                     if s.stamp_s > now_s {
                         self.deferred.push_back(s);

@@ -268,7 +268,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let _pace_sub = {
         let tx = input_tx.clone();
         link.subscribe::<Release, _>(&keys.pace(), move |r| {
-            let _ = tx.send(Input::Release(r.stamp_s));
+            let _ = tx.send(Input::Release(r));
         })?
     };
     let _map_service = {
@@ -446,6 +446,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
         to_answer_s = wall.to_answer_s,
         after_answer_s = wall.after_answer_s,
         held_s = wall.held_s,
+        holds = wall.holds,
+        longest_hold_s = wall.longest_hold_s,
         decode_errors = link.decode_stats().total(),
         implausible_states = ?control.gate.rejected(),
         reanchored = control.gate.reanchored(),
