@@ -103,6 +103,8 @@ pub struct Running {
     pub air: Proc,
     pub link: Link,
     pub monitor: Monitor,
+    /// The loopback TCP ports sim and air listen on.
+    pub ports: [u16; 2],
     _alive: rrtqx_common::link::Alive,
     summary_path: PathBuf,
 }
@@ -211,7 +213,8 @@ impl Running {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        Ok(Running { sim, air, link, monitor, _alive: alive, summary_path })
+        let ports = [sim_port, air_port];
+        Ok(Running { sim, air, link, monitor, ports, _alive: alive, summary_path })
     }
 
     /// Run the scenario's script once, from where the vehicle is.

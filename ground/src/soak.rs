@@ -9,7 +9,7 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{quantile, FlightSetup, Running, VehicleLink};
-use crate::procs::{air_bin_checked, exit_code_for, sibling};
+use crate::procs::{air_bin_checked, exit_code_for, port_free, sibling};
 use crate::script::RunResult;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -150,6 +150,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     let wall = Instant::now();
     let running = Running::start(&setup, &stop)?;
     let pids = [running.air.pid(), running.sim.pid()];
+    let ports = running.ports;
     let bar =
         if args.json { ProgressBar::hidden() } else { ProgressBar::new(u64::from(args.flights)) };
     bar.set_style(
@@ -215,6 +216,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
     let at_end = pids.map(rss_kb);
     let finished = running.finish(&setup)?;
     let leaked: Vec<u32> = pids.iter().flatten().copied().filter(|&p| alive(p)).collect();
+    let leaked_ports: Vec<u16> = ports.into_iter().filter(|&p| !port_free(p)).collect();
     let hits = ["collisions", "boundary_violations"]
         .map(|k| finished.summary[k].as_u64().unwrap_or(u64::MAX));
     let growth: Vec<Option<f64>> =
@@ -224,6 +226,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         && failed.is_empty()
         && hits == [0, 0]
         && leaked.is_empty()
+        && leaked_ports.is_empty()
         && memory_flat;
     let report = json!({
         "scenario": scenario.name(),
@@ -241,6 +244,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         "rss_trace_kb": trace,
         "max_rss_growth_pct": args.max_rss_growth_pct,
         "leaked_pids": leaked,
+        "leaked_ports": leaked_ports,
         "sim_time_s": sim_time_s,
         "wall_s": wall.elapsed().as_secs_f64(),
         "logs": work_dir.display().to_string(),
@@ -261,11 +265,12 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
             hits[1]
         );
         println!(
-            "memory from flight {mark} to {flown}: air {} , sim {} (at most {} %); leaked processes: {}",
+            "memory from flight {mark} to {flown}: air {} , sim {} (at most {} %); leaked processes: {}, ports still listened on: {}",
             pct(growth[0]),
             pct(growth[1]),
             args.max_rss_growth_pct,
-            leaked.len()
+            leaked.len(),
+            leaked_ports.len()
         );
         println!("{}  (logs in {})", if pass { "PASS" } else { "FAIL" }, work_dir.display());
     }

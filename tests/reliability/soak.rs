@@ -43,6 +43,7 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
     assert_eq!(v["collisions"], 0, "{v}");
     assert_eq!(v["boundary_violations"], 0, "{v}");
     assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
+    assert_eq!(v["leaked_ports"], serde_json::json!([]), "{v}");
     // Memory from the first flight to the fifth, within the soak's 5 %
     // (its pass): read after different flights, not the fifth twice.
     for p in ["air", "sim"] {
@@ -97,5 +98,6 @@ fn after_a_failed_flight_the_soak_resets_the_vehicle_so_the_next_starts_clean() 
     }
     assert_eq!(v["collisions"], 0, "{v}");
     assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
+    assert_eq!(v["leaked_ports"], serde_json::json!([]), "{v}");
     let _ = std::fs::remove_dir_all(&out);
 }
