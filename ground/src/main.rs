@@ -104,15 +104,13 @@ enum Command {
         #[command(subcommand)]
         action: commands::MapAction,
     },
-    /// Fly a scenario end to end: starts rrtqx-sim and rrtqx-air on free
-    /// loopback ports, runs its script, prints a summary, stops every child.
     /// Fly scenarios × seeds in lockstep, N at a time: a result.json per run
     /// in DIR/<name>-s<seed>/, a progress bar, a summary table; exit 1 when
     /// an expectation fails, 2 on a bad scenario before anything flies.
     Run(run::RunArgs),
     /// Fly one scenario's script again and again against the same sim and
     /// air in lockstep (each flight from where the last one landed): failures,
-    /// memory growth, leaked processes; exit 1 when any.
+    /// memory growth, leaked processes and ports; exit 1 when any.
     Soak(soak::SoakArgs),
     /// Certificates and Zenoh configurations for the secure profile.
     Keys {
@@ -121,6 +119,8 @@ enum Command {
     },
     /// Merge result folders into one Markdown table (or JSON) on stdout.
     Report(report::ReportArgs),
+    /// Fly a scenario end to end: starts rrtqx-sim and rrtqx-air on free
+    /// loopback ports, runs its script, prints a summary, stops every child.
     Demo {
         /// Scenario file.
         #[arg(default_value = "scenarios/lab-21-boxes.toml")]
