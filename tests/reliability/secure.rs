@@ -5,8 +5,12 @@
 
 use crate::support::*;
 use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
+use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, Qos};
-use rrtqx_common::msg::{MapEdit, MapQuery, MapSnapshot, NavStatus, VehicleCommand, VehicleState};
+use rrtqx_common::msg::{
+    AttitudeThrust, MapEdit, MapQuery, MapSnapshot, NavStatus, TrackedObstacles, VehicleCommand,
+    VehicleState,
+};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -169,6 +173,14 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
         watch.status()
     );
 
+    // A stranger reads no telemetry: it cannot even connect.
+    let outsider = profile.link(stranger, &[stack.air_port, stack.sim_port]);
+    let outsider_watch = StatusWatch::new(&outsider);
+    std::thread::sleep(Duration::from_millis(1000));
+    assert_eq!(outsider.connected_peers(), 0, "a stranger connected");
+    assert!(outsider_watch.status().is_none(), "a stranger read the status");
+    drop((outsider_watch, outsider));
+
     // Forgeries straight on the keys: the sim's identity edits the map and
     // asks it; the ground's identity (or a stranger) publishes a state and
     // kills the motors.
@@ -208,17 +220,50 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
     let command = as_ground
         .publisher::<VehicleCommand>(&as_ground.keys().vehicle_command(), Qos::VehicleCommand)
         .unwrap();
+    let setpoint = as_ground
+        .publisher::<AttitudeThrust>(&as_ground.keys().vehicle_setpoint(), Qos::Control)
+        .unwrap();
+    let tracked = as_ground
+        .publisher::<TrackedObstacles>(&as_ground.keys().map_tracked(), Qos::Control)
+        .unwrap();
     command.put(&VehicleCommand::Kill).unwrap();
     let until = Instant::now() + Duration::from_millis(1500);
     let mut seen = Vec::new();
     let mut n = 0;
     while Instant::now() < until {
         state.put(&forged_state(n)).unwrap();
+        // Motors off, and a sphere on the vehicle: the sim would drop it,
+        // air would hold it in its map.
+        let now = watch.status().unwrap();
+        let stamp_s = now.stamp_s;
+        let q = [1.0, 0.0, 0.0, 0.0];
+        setpoint
+            .put(&AttitudeThrust { seq: 1_000_000 + n, stamp_s, q_world_from_body: q, thrust: 0.0 })
+            .unwrap();
+        let on_vehicle = Obstacle::new(
+            "forged-tracked",
+            Shape::Sphere { radius: 0.3 },
+            Vec3::from(now.position),
+        );
+        tracked.put(&TrackedObstacles { stamp_s, obstacles: vec![on_vehicle] }).unwrap();
         n += 1;
         seen.extend(watch.status());
         std::thread::sleep(Duration::from_millis(10));
     }
     assert!(!seen.iter().any(near_forged), "air believed a forged state");
+    let lowest = seen.iter().map(|s| s.position[2]).fold(f64::INFINITY, f64::min);
+    assert!(
+        lowest > 0.8,
+        "forged set-points with the motors off moved the vehicle: down to {lowest:.2} m"
+    );
+    let map = ground
+        .query::<MapQuery, MapSnapshot>(
+            &ground.keys().map_state(),
+            &MapQuery,
+            Duration::from_secs(3),
+        )
+        .expect("the ground reads the map");
+    assert!(map.tracked.is_empty(), "air took a forged tracked obstacle: {:?}", map.tracked);
     let now = watch.status().unwrap();
     assert!(
         now.mode.as_str() == "loiter" && now.health.armed && now.position[2] > 0.8,
@@ -232,6 +277,21 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
         )
         .expect("the ground reads the map");
     assert!(!map.obstacles.iter().any(|o| o.id == "forged"), "the sim's map edit was applied");
+
+    // A spoofed liveliness token would hide a lost ground: with no ground
+    // command running, the sim's identity declares `alive/ground`.
+    assert!(
+        watch.wait(Duration::from_secs(5), |s| !s.health.ground_link),
+        "air still sees a ground with no ground command running: {:?}",
+        watch.status()
+    );
+    let spoofed = as_sim.declare_alive(Role::Ground).expect("a token is declared locally");
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(
+        !watch.status().unwrap().health.ground_link,
+        "air believed the sim's alive/ground token"
+    );
+    drop(spoofed);
 
     // The flight goes on: the ground lands it.
     let o = ground_as(profile, &profile.config("ground"), stack.air_port, &["land"]);
