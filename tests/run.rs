@@ -71,6 +71,9 @@ fn run_flies_scenarios_in_lockstep_and_writes_their_results() {
         assert_eq!(r["collisions"], 0, "{r}");
         assert!(r["tracking_cost"].as_f64().unwrap() > 0.0, "{r}");
         assert!(r["controller_update_us_p50"].as_f64().unwrap() > 0.0, "{r}");
+        // The telemetry diet: at most 50 kB/s per vehicle, the viewer fed.
+        let rate = r["link_bytes_per_s"].as_f64().unwrap();
+        assert!(rate > 1000.0 && rate <= 50_000.0, "link_bytes_per_s {rate}: {r}");
     }
     assert_eq!(
         results[1]["rejections"],
@@ -114,6 +117,22 @@ fn run_flies_scenarios_in_lockstep_and_writes_their_results() {
     assert_eq!(results[0]["scenario"], "strict");
     assert_eq!(results[0]["pass"], false, "a refusal the scenario did not expect fails it: {v}");
     assert_eq!(code, Some(1), "{all}");
+
+    // report merges shard folders: one Markdown table over both, or one
+    // JSON array.
+    let shard = shard_out.display().to_string();
+    let (code, merged, all) = ground(&["report".into(), o.clone(), shard.clone(), "--json".into()]);
+    assert_eq!(code, Some(0), "{all}");
+    assert_eq!(merged.as_array().map(|a| a.len()), Some(3), "{merged}");
+    let table = support::ground_cmd(&["report".into(), o.clone(), shard], Duration::from_secs(60));
+    let table = support::text(&table.stdout);
+    assert!(table.lines().next().is_some_and(|l| l.starts_with("| scenario")), "{table}");
+    for name in ["lab-21-boxes", "goal-in-obstacle", "strict"] {
+        assert!(
+            table.lines().any(|l| l.starts_with(&format!("| {name} "))),
+            "{name} missing: {table}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 
