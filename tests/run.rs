@@ -294,3 +294,65 @@ fn run_chains_the_learned_weights_of_its_air_config() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Processes whose stdout or stderr is a file in `dir`: the sim and air of
+/// a run log there.
+fn processes_logging_into(dir: &std::path::Path) -> Vec<u32> {
+    let Ok(entries) = std::fs::read_dir("/proc") else { return Vec::new() };
+    entries
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            [1, 2].iter().any(|fd| {
+                std::fs::read_link(format!("/proc/{pid}/fd/{fd}")).is_ok_and(|p| p.starts_with(dir))
+            })
+        })
+        .collect()
+}
+
+#[test]
+fn ctrl_c_stops_every_child_and_keeps_the_results_written_so_far() {
+    let out = std::env::temp_dir().join(format!("rrtqx-run-int-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let lab = repo_path("scenarios/lab-21-boxes.toml");
+    let forest = repo_path("scenarios/forest-200.toml");
+    let spawned = std::process::Command::new(bin("rrtqx-ground"))
+        .arg("run")
+        .args([&lab, &forest])
+        .args(["--jobs", "1", "--out"])
+        .arg(&out)
+        .env("RRTQX_NO_BUILD", "1")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn rrtqx-ground run");
+    // Killed if the test fails before it stops.
+    let mut guard = support::ChildGuard { child: Some(spawned), name: "rrtqx-ground".into() };
+    let ground = guard.child.as_mut().expect("the child");
+    let first = out.join("lab-21-boxes-s1").join("result.json");
+    let forest_dir = out.join("forest-200-s1");
+    let flying = support::wait_until(Duration::from_secs(180), || {
+        first.exists() && processes_logging_into(&forest_dir).len() >= 2
+    });
+    assert!(flying, "the lab run did not end, or the forest's sim and air did not start");
+    // SAFETY: plain kill(2) on our own child's pid.
+    unsafe { libc::kill(ground.id() as i32, libc::SIGINT) };
+    let status = support::wait_bounded(ground, Duration::from_secs(30));
+    let left = processes_logging_into(&forest_dir);
+    for pid in &left {
+        // SAFETY: kill(2) on a leaked child of this test's run.
+        unsafe { libc::kill(*pid as i32, libc::SIGKILL) };
+    }
+    drop(guard);
+    assert_eq!(status.and_then(|s| s.code()), Some(130), "exit status after Ctrl-C");
+    assert!(left.is_empty(), "children left running after Ctrl-C: {left:?}");
+    let lab: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&first).expect("the lab's result")).unwrap();
+    assert_eq!(lab["pass"], true, "the finished run's result is kept: {lab}");
+    if let Ok(text) = std::fs::read_to_string(forest_dir.join("result.json")) {
+        let forest: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(forest["outcome"], "aborted", "{forest}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
