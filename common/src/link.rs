@@ -220,20 +220,39 @@ fn set(config: &mut zenoh::Config, key: &str, value: &str) -> Result<(), LinkErr
         .map_err(|e| LinkError::Config { key: key.to_string(), reason: e.to_string() })
 }
 
-/// Decode errors seen on this session, by key and kind.
+/// What a decode error is counted under: the key, the kind, and the
+/// `Message.field` it names (if any).
+type DecodeReason = (String, &'static str, Option<(&'static str, &'static str)>);
+
+/// Decode errors seen on this session, by key, kind and field.
 #[derive(Default)]
 pub struct DecodeStats {
-    counts: Mutex<HashMap<(String, &'static str), u64>>,
+    counts: Mutex<HashMap<DecodeReason, u64>>,
 }
 
 impl DecodeStats {
     fn record(&self, key: &str, err: &DecodeError) {
         let mut counts = self.counts.lock().unwrap_or_else(|p| p.into_inner());
-        let n = counts.entry((key.to_string(), err.kind())).or_insert(0);
+        let n = counts.entry((key.to_string(), err.kind(), err.field())).or_insert(0);
         *n += 1;
         if *n == 1 {
-            tracing::warn!(%key, error = %err, "dropping a payload that does not decode (logged once per key and kind)");
+            tracing::warn!(%key, error = %err, "dropping a payload that does not decode (logged once per key, kind and field)");
         }
+    }
+    /// The counts by reason, `"<key> <kind>"` or `"<key> <kind>
+    /// <Message>.<field>"`, in order.
+    pub fn by_reason(&self) -> std::collections::BTreeMap<String, u64> {
+        let counts = self.counts.lock().unwrap_or_else(|p| p.into_inner());
+        counts
+            .iter()
+            .map(|((key, kind, field), n)| {
+                let reason = match field {
+                    Some((message, field)) => format!("{key} {kind} {message}.{field}"),
+                    None => format!("{key} {kind}"),
+                };
+                (reason, *n)
+            })
+            .collect()
     }
     /// Total decode errors on every key.
     pub fn total(&self) -> u64 {
@@ -242,7 +261,7 @@ impl DecodeStats {
     /// Decode errors on one key.
     pub fn on_key(&self, key: &str) -> u64 {
         let counts = self.counts.lock().unwrap_or_else(|p| p.into_inner());
-        counts.iter().filter(|((k, _), _)| k == key).map(|(_, n)| n).sum()
+        counts.iter().filter(|((k, _, _), _)| k == key).map(|(_, n)| n).sum()
     }
 }
 

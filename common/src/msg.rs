@@ -48,6 +48,15 @@ impl DecodeError {
             DecodeError::Invalid { .. } => "invalid",
         }
     }
+
+    /// The `Message.field` the error names, when it names one.
+    pub fn field(&self) -> Option<(&'static str, &'static str)> {
+        match self {
+            DecodeError::NonFinite { message, field }
+            | DecodeError::Invalid { message, field, .. } => Some((message, field)),
+            _ => None,
+        }
+    }
 }
 
 /// A message of the catalogue: a unique tag and validation of its fields.

@@ -122,6 +122,9 @@ pub fn run(args: &ViewArgs) -> i32 {
     let refused = link.decode_stats().total();
     if refused > 0 {
         eprintln!("rrtqx-ground view: dropped {refused} payloads that did not decode");
+        for (reason, n) in link.decode_stats().by_reason() {
+            eprintln!("  {n:>7}  {reason}");
+        }
     }
     let _ = link.close();
     0

@@ -344,6 +344,7 @@ fn run(args: Args) -> Result<()> {
         lockstep_resends,
         lockstep_timeouts,
         decode_errors = link.decode_stats().total(),
+        decode_errors_by_reason = ?link.decode_stats().by_reason(),
         "rrtqx-sim stopping"
     );
     for c in sim.contacts() {

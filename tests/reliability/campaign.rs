@@ -414,6 +414,10 @@ fn campaign(n: usize) {
     let ground_refused = refused_line.map_or(0, |l| numbers_after(l, "dropped ")[0]);
     eprintln!("ground (view): {ground_refused} payloads refused");
     assert!(ground_refused > 0, "{view_log}");
+    assert!(
+        view_log.contains("status non-finite NavStatus."),
+        "ground's counts by field: {view_log}"
+    );
     let (code, _) = air.terminate(Duration::from_secs(10));
     assert!(code.success(), "air exit {code}");
     let (code, _) = sim.terminate(Duration::from_secs(10));
@@ -428,6 +432,19 @@ fn campaign(n: usize) {
     let decode_errors = numbers_after(stopping, "decode_errors=")[0];
     assert!(decode_errors >= poisoned_n as u64 / 2, "{poisoned_n} poisoned: {stopping}");
     assert!(air_log.contains("is not finite"), "no field named in air's log");
+    // Counted by the field each refusal names, on every key air listens to.
+    for (key, field) in [
+        ("vehicle/state", "VehicleState.battery"),
+        ("vehicle/state", "VehicleState.p_world"),
+        ("map/tracked", "TrackedObstacles.stamp_s"),
+        ("pace", "Release.hold_from_s"),
+        ("nav", "NavRequest.position"),
+    ] {
+        assert!(
+            stopping.contains(&format!("{key} non-finite {field}")),
+            "air's counts by reason lack {key} {field}: {stopping}"
+        );
+    }
     // Every implausible state was dropped by the gate, by field.
     let dropped: u64 = numbers_after(stopping, "implausible_states=").iter().sum();
     assert!(implausible > 0 && dropped > 0, "{implausible} sent: {stopping}");

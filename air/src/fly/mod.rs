@@ -449,6 +449,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         holds = wall.holds,
         longest_hold_s = wall.longest_hold_s,
         decode_errors = link.decode_stats().total(),
+        decode_errors_by_reason = ?link.decode_stats().by_reason(),
         implausible_states = ?control.gate.rejected(),
         reanchored = control.gate.reanchored(),
         geofence_clamps = lock(&control.core).geofence_clamps(),
