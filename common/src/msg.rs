@@ -486,7 +486,9 @@ impl Message for MapSnapshot {
     const NAME: &'static str = "MapSnapshot";
     fn validate(&self) -> Result<(), DecodeError> {
         let c = Check(Self::NAME);
-        c.finite("stamp_s", &[self.stamp_s, self.vehicle_radius_m, self.inflation_m])?;
+        c.finite("stamp_s", &[self.stamp_s])?;
+        c.finite("vehicle_radius_m", &[self.vehicle_radius_m])?;
+        c.finite("inflation_m", &[self.inflation_m])?;
         c.arena("arena", &self.arena)?;
         self.obstacles.iter().try_for_each(|o| c.obstacle("obstacles", o))?;
         self.tracked.iter().try_for_each(|o| c.obstacle("tracked", o))

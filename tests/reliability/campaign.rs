@@ -11,7 +11,7 @@
 
 use crate::support::*;
 use rand::{RngExt, SeedableRng};
-use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
+use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
 use rrtqx_common::msg::{
     self, AttitudeThrust, DecodeError, Health, LearningStatus, LearningWeights, MapEdit, MapQuery,
     MapSnapshot, Message, Mode, NavRequest, NavStatus, Plan, Release, TrackedObstacles, TreeUpdate,
@@ -163,12 +163,21 @@ fn telemetry() -> Vec<(&'static str, Vec<u8>)> {
         w_c: vec![s.next(), s.next()],
         w_a: vec![s.next(), s.next()],
     });
+    let map = poisoned(|s| MapSnapshot {
+        stamp_s: s.next(),
+        arena: Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] },
+        vehicle_radius_m: s.next(),
+        inflation_m: s.next(),
+        obstacles: vec![obstacle(s, 0)],
+        tracked: vec![obstacle(s, 1)],
+    });
     let keyed = |key: &'static str, ps: Vec<Vec<u8>>| ps.into_iter().map(move |p| (key, p));
     keyed("status", status)
         .chain(keyed("plan", plan))
         .chain(keyed("tree", tree))
         .chain(keyed("learning", learning))
         .chain(keyed("learning/weights", weights))
+        .chain(keyed("map/state", map))
         .collect()
 }
 
@@ -341,14 +350,18 @@ fn campaign(n: usize) {
 
     let session = link.session();
     let prefix = format!("rrtqx/{}", link.keys().vehicle_id());
+    // Air also puts `map/state` snapshots, which ground records.
     let publishers: Vec<_> = PUT_KEYS
         .iter()
         .chain(&GROUND_KEYS)
+        .chain(&["map/state"])
         .map(|k| (*k, session.declare_publisher(format!("{prefix}/{k}")).wait().unwrap()))
         .collect();
     for (i, (key, payload)) in payloads.iter().enumerate() {
         let query = match *key {
-            "nav" | "map/state" => true,
+            "nav" => true,
+            // A query for air; poisoned: a snapshot for ground.
+            "map/state" => i >= poisoned_n,
             // Air serves it and ground subscribes to it; poisoned: for ground.
             "tree" => i >= poisoned_n && i % 2 == 0,
             _ => false,
@@ -404,7 +417,7 @@ fn campaign(n: usize) {
     assert!(code.success(), "view exit {code}");
     // Ground refused what it listens to, naming the message and the field.
     let view_log = plain(&view_log());
-    for message in ["NavStatus", "Plan", "TreeUpdate", "LearningStatus"] {
+    for message in ["NavStatus", "Plan", "TreeUpdate", "LearningStatus", "MapSnapshot"] {
         assert!(
             view_log.contains(&format!("error={message}.")) && view_log.contains("is not finite"),
             "ground did not refuse a non-finite {message}: {view_log}"
