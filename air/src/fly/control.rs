@@ -503,6 +503,9 @@ impl<S: PlannerSink> Control<S> {
     /// started after it went out).
     fn hold(&mut self, held: &NavStatus, rx: &Receiver<Input>, stop: &AtomicBool) {
         let now_s = held.stamp_s;
+        // The key of the status ground last heard: said again, it is
+        // computed afresh.
+        let mut held_key = held.pace_key();
         let began = Instant::now();
         while !stop.load(Ordering::SeqCst) {
             if began.elapsed() > HOLD_GIVE_UP {
@@ -512,12 +515,10 @@ impl<S: PlannerSink> Control<S> {
             }
             match rx.recv_timeout(Duration::from_millis(100)) {
                 Ok(Input::Release(r)) if r.stamp_s >= now_s => {
-                    self.last_release = Some((r, held.pace_key()));
+                    self.last_release = Some((r, held_key));
                     return;
                 }
-                Ok(Input::Release(_)) => {
-                    self.publish_status(now_s);
-                }
+                Ok(Input::Release(_)) => held_key = self.publish_status(now_s).pace_key(),
                 Ok(Input::State(s)) => {
                     if s.stamp_s > now_s {
                         self.deferred.push_back(s);
