@@ -269,13 +269,6 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
         now.mode.as_str() == "loiter" && now.health.armed && now.position[2] > 0.8,
         "the forged kill or state had an effect: {now:?}"
     );
-    let map = ground
-        .query::<MapQuery, MapSnapshot>(
-            &ground.keys().map_state(),
-            &MapQuery,
-            Duration::from_secs(3),
-        )
-        .expect("the ground reads the map");
     assert!(!map.obstacles.iter().any(|o| o.id == "forged"), "the sim's map edit was applied");
 
     // A spoofed liveliness token would hide a lost ground: with no ground
