@@ -9,7 +9,10 @@
 //!   → air reports "vehicle lost" and stops commanding; both restarted →
 //!   air takes the new vehicle idle on the ground, and the new ground flies it;
 //! - air killed and restarted mid-flight → it holds the vehicle in the air;
-//! - a lossy link; the operator's kill; the low-battery failsafe.
+//! - a lossy link; the operator's kill; the low-battery failsafe; a
+//!   pre-arm refusal;
+//! - ground restarted mid-flight → air sees it and flies on; a restarted
+//!   sim's token restarts air's plausibility gate.
 //!
 //! The flights run one at a time (real-time sims on a 2-core machine).
 
@@ -23,8 +26,8 @@ use std::process::Output;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use support::{
-    demo_json, free_port, ground_cmd, link_flags, repo_path, said, spawn_watch, test_link, text,
-    ChildGuard, StatusWatch,
+    demo_json, free_port, ground_cmd, link_flags, numbers_after, plain, repo_path, said,
+    spawn_watch, test_link, text, ChildGuard, StatusWatch,
 };
 
 const GOAL: [f64; 3] = [3.9, 4.5, 0.95];
@@ -47,6 +50,8 @@ struct Stack {
     air_args: Vec<String>,
     ports: [u16; 2],
     summary: PathBuf,
+    /// Air's log (its stderr), one file per air process started.
+    air_logs: Vec<PathBuf>,
     watch: StatusWatch,
     link: Link,
     plans: Arc<Mutex<Vec<(Instant, Plan)>>>,
@@ -80,7 +85,8 @@ impl Stack {
         let mut air_args = vec!["--scenario".into(), scenario];
         air_args.extend(link_flags(Some(air_port), &[sim_port]));
         air_args.extend(extra.iter().chain(air_extra).map(|s| s.to_string()));
-        let air = ChildGuard::spawn("rrtqx-air", &air_args);
+        let air_log = summary.with_extension("air.log");
+        let air = ChildGuard::spawn_logged("rrtqx-air", &air_args, &air_log);
         let air_args_kept = air_args.clone();
         let link = test_link(None, &[air_port, sim_port]);
         let keys = link.keys().clone();
@@ -103,6 +109,7 @@ impl Stack {
             air_args: air_args_kept,
             ports: [air_port, sim_port],
             summary,
+            air_logs: vec![air_log],
             watch: StatusWatch::new(&link),
             link,
             plans,
@@ -151,7 +158,17 @@ impl Stack {
     fn crash_and_restart_air(&mut self, down_for: Duration) {
         drop(self.air.take());
         std::thread::sleep(down_for);
-        self.air = Some(ChildGuard::spawn("rrtqx-air", &self.air_args));
+        let log = self.summary.with_extension(format!("air-{}.log", self.air_logs.len() + 1));
+        self.air = Some(ChildGuard::spawn_logged("rrtqx-air", &self.air_args, &log));
+        self.air_logs.push(log);
+    }
+
+    /// Stop air (SIGTERM) and read its log, colours removed.
+    fn stop_air(&mut self) -> String {
+        let air = self.air.take().expect("air running");
+        let (status, _) = air.terminate(Duration::from_secs(10));
+        assert!(status.success(), "air exit {status}");
+        plain(&std::fs::read_to_string(self.air_logs.last().unwrap()).expect("air's log"))
     }
 
     /// Land on request and wait until disarmed on the ground.
@@ -173,6 +190,21 @@ impl Stack {
             "takeoff did not end in loiter: {:?}",
             self.status()
         );
+    }
+}
+
+impl Drop for Stack {
+    /// Air's log goes with the stack; a failed test shows its end first.
+    fn drop(&mut self) {
+        for log in &self.air_logs {
+            if std::thread::panicking() {
+                let text = std::fs::read_to_string(log).unwrap_or_default();
+                let tail: Vec<&str> = text.lines().rev().take(40).collect();
+                eprintln!("--- the end of {}:", log.display());
+                tail.iter().rev().for_each(|l| eprintln!("{l}"));
+            }
+            let _ = std::fs::remove_file(log);
+        }
     }
 }
 
@@ -382,6 +414,38 @@ fn rejections_give_their_reason_and_change_nothing() {
     assert!((Vec3::from(after.position) - Vec3::from(before.position)).norm() < 0.1);
 }
 
+/// A crate set down 2.6 cm beside the vehicle (no contact with its 0.2 m
+/// body, but inside the planner's inflation): the takeoff is refused by
+/// its pre-arm check, named, and the vehicle is never armed or commanded.
+/// With the crate gone the same takeoff flies.
+#[test]
+fn a_takeoff_beside_a_crate_is_refused_by_its_pre_arm_check() {
+    let _one = serial();
+    let mut stack = Stack::start("scenarios/lab-21-boxes.toml");
+    let crate_at = ["--center", "0.27", "0", "0.1", "--half-extents", "0.05", "0.05", "0.05"];
+    let mut add = vec!["map", "add", "crate", "--kind", "box"];
+    add.extend(crate_at);
+    let o = stack.ground(&add);
+    assert!(o.status.success(), "map add: {}", said(&o));
+    let o = stack.ground(&["takeoff"]);
+    assert_eq!(o.status.code(), Some(1), "takeoff beside the crate: {}", said(&o));
+    assert!(
+        said(&o).contains("pre-arm check 'obstacle'") && said(&o).contains("crate"),
+        "{}",
+        said(&o)
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let s = stack.status().unwrap();
+    assert!(s.mode.as_str() == "idle" && !s.health.armed && s.position[2] < 0.05, "{s:?}");
+    assert_eq!(lock(&stack.setpoints).0, 0, "air commanded a refused takeoff");
+    let o = stack.ground(&["map", "rm", "crate"]);
+    assert!(o.status.success(), "map rm: {}", said(&o));
+    stack.takeoff();
+    stack.land();
+    let summary = stack.sim_summary();
+    assert_eq!(summary["collisions"], 0, "{summary}");
+}
+
 /// The operator's emergency stop: refused without --confirm, then the
 /// motors stop in the air and the vehicle falls; air commands nothing more.
 #[test]
@@ -432,13 +496,27 @@ fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
         stack.wait(Duration::from_secs(10), |s| !s.health.ground_link),
         "air did not notice the ground going"
     );
+    // A ground restarted mid-flight: air sees it again, still on its way.
+    let mut watch = spawn_watch(&stack.ports);
+    assert!(
+        stack.wait(Duration::from_secs(10), |s| s.health.ground_link
+            && s.mode.as_str() == "navigate-to-pose"),
+        "air did not see the restarted ground mid-flight: {:?}",
+        stack.status()
+    );
+    let o = stack.ground(&["status", "--json"]);
+    assert!(o.status.success(), "status from the new ground: {}", said(&o));
+    assert!(text(&o.stdout).contains("navigate-to-pose"), "{}", said(&o));
     assert!(
         stack.wait(Duration::from_secs(120), |s| {
             s.mode.as_str() == "loiter" && (Vec3::from(s.position) - Vec3::from(GOAL)).norm() <= 0.1
         }),
-        "without ground the mission did not finish in loiter: {:?}",
+        "after the ground's restart the mission did not finish in loiter: {:?}",
         stack.status()
     );
+    let _ = watch.kill();
+    let _ = watch.wait();
+    assert!(stack.wait(Duration::from_secs(10), |s| !s.health.ground_link), "ground still seen");
 
     // The sim dies: air reports vehicle lost and sends no more set-points.
     let mut stack = stack;
@@ -484,6 +562,14 @@ fn ground_loss_lets_the_mission_finish_and_sim_loss_stops_commanding() {
     let _ = watch.wait();
     let summary = stack.sim_summary();
     assert_eq!(summary["collisions"], 0, "{summary}");
+    // The restarted sim's `alive/sim` token restarted air's plausibility
+    // gate, so its first state (seq 0, stamp 0, at the start) was taken at
+    // once. Without that reset each of its states would be dropped as
+    // going back in time until a quarter second of them re-anchored it.
+    let log = stack.stop_air();
+    assert!(log.contains("a new vehicle stream"), "no new stream in air's log");
+    let stopping = log.lines().find(|l| l.contains("rrtqx-air stopping")).expect("air's last line");
+    assert_eq!(numbers_after(stopping, "reanchored="), [0], "{stopping}");
 }
 
 /// The low-battery failsafe flown: a battery losing 10 % of its thrust a

@@ -471,40 +471,6 @@ fn campaign(n: usize) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A log line without its colours.
-fn plain(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut chars = text.chars();
-    while let Some(c) = chars.next() {
-        if c == '\x1b' {
-            for c in chars.by_ref() {
-                if c.is_ascii_alphabetic() {
-                    break;
-                }
-            }
-        } else {
-            out.push(c);
-        }
-    }
-    out
-}
-
-/// The integers in `line` after `field` up to the next field (`[..]` lists too).
-fn numbers_after(line: &str, field: &str) -> Vec<u64> {
-    let at = line.find(field).unwrap_or_else(|| panic!("{field} in {line}")) + field.len();
-    let rest = &line[at..];
-    let end = if rest.starts_with('[') {
-        rest.find(']').unwrap_or(rest.len())
-    } else {
-        rest.find(' ').unwrap_or(rest.len())
-    };
-    rest[..end]
-        .split(|c: char| !c.is_ascii_digit())
-        .filter(|t| !t.is_empty())
-        .map(|t| t.parse().unwrap())
-        .collect()
-}
-
 #[test]
 fn garbage_on_every_key_changes_nothing_and_the_vehicle_then_flies() {
     let n = std::env::var("RRTQX_CAMPAIGN_N").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);

@@ -317,3 +317,67 @@ fn with_user_passwords_only_the_ground_commands_and_nothing_forged_has_an_effect
     let _ = std::fs::remove_dir_all(&theirs);
     let _ = std::fs::remove_dir_all(&ours);
 }
+
+/// What each binary says when asked to listen on `endpoint`, with `extra`
+/// flags (its session then fails: no such address here).
+fn listening_on(bin_name: &str, endpoint: &str, extra: &[String]) -> String {
+    let scenario = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let mut args: Vec<String> = match bin_name {
+        "rrtqx-ground" => vec!["status".into(), "--timeout-ms".into(), "300".into()],
+        _ => vec!["--scenario".into(), scenario],
+    };
+    args.extend(["--listen".into(), endpoint.into()]);
+    args.extend(extra.iter().cloned());
+    let mut child = std::process::Command::new(bin(bin_name))
+        .args(&args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("spawn {bin_name}: {e}"));
+    let status = wait_bounded(&mut child, Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("{bin_name} did not exit"));
+    let mut said = String::new();
+    use std::io::Read;
+    let _ = child.stderr.take().unwrap().read_to_string(&mut said);
+    assert!(!status.success(), "{bin_name} listened on {endpoint}: {said}");
+    plain(&said)
+}
+
+/// The open default off loopback warns, once, in every binary; the secure
+/// profile does not. 192.0.2.1 (TEST-NET-1, RFC 5737) is no address of
+/// this machine: the listener cannot bind, so the test opens no socket
+/// and sends nothing anywhere, and each process exits after its warning.
+#[test]
+fn an_open_session_off_loopback_warns_once_and_the_secure_profile_does_not() {
+    let keys = keys_init("warning");
+    const WARNING: &str = "is not on loopback without authentication";
+    for name in ["rrtqx-ground", "rrtqx-air", "rrtqx-sim"] {
+        let open = listening_on(name, &format!("tcp/192.0.2.1:{}", free_port()), &[]);
+        assert_eq!(open.matches(WARNING).count(), 1, "{name}: {open}");
+        assert!(open.contains("tcp/192.0.2.1"), "{name} did not name the endpoint: {open}");
+        let role = name.trim_start_matches("rrtqx-");
+        let usrpwd = keys.join(format!("usrpwd/{role}.json5")).display().to_string();
+        let secure = listening_on(
+            name,
+            &format!("tcp/192.0.2.1:{}", free_port()),
+            &["--zenoh-config".into(), usrpwd],
+        );
+        assert!(!secure.contains(WARNING), "{name} warned with user/password: {secure}");
+        assert!(secure.contains("192.0.2.1"), "{name} failed for another reason: {secure}");
+    }
+    // On loopback: no warning (the vehicle is not there, exit 4).
+    let o = ground_cmd(
+        &[
+            "status".into(),
+            "--timeout-ms".into(),
+            "300".into(),
+            "--connect".into(),
+            format!("tcp/127.0.0.1:{}", free_port()),
+        ],
+        Duration::from_secs(20),
+    );
+    assert_eq!(o.status.code(), Some(4), "{}", said(&o));
+    assert!(!said(&o).contains(WARNING), "{}", said(&o));
+    let _ = std::fs::remove_dir_all(&keys);
+}

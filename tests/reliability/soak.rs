@@ -1,14 +1,18 @@
 //! The soak (issue 12), short: `rrtqx-ground soak --flights 5` against one
 //! long-lived sim and air in lockstep — every flight lands where it took
 //! off, nothing touched, no child left behind. The 200-flight soak and its
-//! memory figures are in RELIABILITY.md. And a flight that fails is
-//! followed by a reset, so the next one starts from the ground.
+//! memory figures are in RELIABILITY.md, and an ignored test runs it
+//! (`cargo test --test reliability -- --ignored the_full_soak`, about nine
+//! minutes). And a flight that fails is followed by a reset, so the next
+//! one starts from the ground.
 
 use crate::support::*;
 use std::time::Duration;
 
 /// `rrtqx-ground soak SCENARIO --flights N --json --out OUT`, its JSON.
 fn soak(scenario: &std::path::Path, flights: u32, out: &std::path::Path) -> serde_json::Value {
+    // About 2.5 s a flight on this machine; a minute to spare for set-up.
+    let limit = Duration::from_secs(60 + 5 * u64::from(flights));
     let o = ground_cmd(
         &[
             "soak".into(),
@@ -19,7 +23,7 @@ fn soak(scenario: &std::path::Path, flights: u32, out: &std::path::Path) -> serd
             "--out".into(),
             out.display().to_string(),
         ],
-        Duration::from_secs(240),
+        limit,
     );
     let v: serde_json::Value = serde_json::from_str(text(&o.stdout).trim())
         .unwrap_or_else(|e| panic!("soak JSON: {e}: {}", said(&o)));
@@ -69,6 +73,30 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
         let path = f["path_length_m"].as_f64().unwrap_or(0.0);
         assert!((5.0..20.0).contains(&path), "flight {}: {path} m flown", i + 1);
         assert!(f["learning"]["tracked_s"].as_f64().unwrap_or(0.0) > 5.0, "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 12's soak as written: 200 flights, memory of air and sim within
+/// 5 % from flight 10 to flight 200 (the soak's own pass), 0 failures,
+/// nothing leaked.
+#[test]
+#[ignore = "the full soak (200 flights, about nine minutes): RELIABILITY.md"]
+fn the_full_soak() {
+    let out = out_dir("full");
+    let v = soak(&repo_path("scenarios/soak-shuttle.toml"), 200, &out);
+    eprintln!("the full soak: {}", v["rss_kb"]);
+    assert_eq!(v["pass"], true, "{v}");
+    assert_eq!(v["flights"], 200, "{v}");
+    assert_eq!(v["failures"], 0, "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
+    assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
+    assert_eq!(v["leaked_ports"], serde_json::json!([]), "{v}");
+    for p in ["air", "sim"] {
+        assert_eq!(v["rss_kb"][p]["after_flight"], 10, "{v}");
+        let first = v["rss_kb"][p]["first"].as_f64().unwrap_or(0.0);
+        let last = v["rss_kb"][p]["last"].as_f64().unwrap_or(f64::INFINITY);
+        assert!(first > 1000.0 && last <= 1.05 * first, "{p}'s memory grew: {v}");
     }
     let _ = std::fs::remove_dir_all(&out);
 }

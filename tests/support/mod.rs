@@ -265,3 +265,37 @@ pub fn demo_json(scenario: &str, extra: &[&str]) -> serde_json::Value {
     assert_eq!(o.status.code(), Some(if v["pass"] == true { 0 } else { 1 }), "{v}");
     v
 }
+
+/// A log line without its colours.
+pub fn plain(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\x1b' {
+            for c in chars.by_ref() {
+                if c.is_ascii_alphabetic() {
+                    break;
+                }
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The integers in `line` after `field` up to the next field (`[..]` lists too).
+pub fn numbers_after(line: &str, field: &str) -> Vec<u64> {
+    let at = line.find(field).unwrap_or_else(|| panic!("{field} in {line}")) + field.len();
+    let rest = &line[at..];
+    let end = if rest.starts_with('[') {
+        rest.find(']').unwrap_or(rest.len())
+    } else {
+        rest.find(' ').unwrap_or(rest.len())
+    };
+    rest[..end]
+        .split(|c: char| !c.is_ascii_digit())
+        .filter(|t| !t.is_empty())
+        .map(|t| t.parse().unwrap())
+        .collect()
+}
