@@ -18,12 +18,15 @@
 //!
 //! With user/password, Zenoh knows the user only on the side that accepted
 //! the connection (the listener checks the connecting peer's password; the
-//! peer that connected learns no name: zenoh#2578). Air connects to the
-//! sim, so on air the sim has no name. The list then names ground alone
-//! (it always connects in) and gives air's and sim's rights to any peer
-//! that authenticated: a stranger without a password cannot connect and a
-//! sim or air cannot command, but a holder of the air or sim password could
-//! publish states. Only TLS names both ends of every link.
+//! peer that connected learns no name: zenoh#2578). So the secure profile
+//! is a star: only air listens, and ground and the vehicle (the sim, or a
+//! mocap bridge in its role) connect to it. Air then names every peer by
+//! its password, and the list air enforces is the table above. The sim
+//! listens nowhere: its one link is the one it opened to air, whose peer
+//! it knows only as "a peer that accepted our password", and gets air's
+//! rights. Ground, which only connects, grants its peers air's and sim's
+//! rights (it hears telemetry from them). TLS names both ends of every
+//! link in either direction.
 
 use crate::keys::Role;
 use serde_json::{json, Value};
@@ -88,8 +91,30 @@ const ALL_MESSAGES: [&str; 9] = [
     "liveliness_query",
 ];
 
-/// The `access_control` section of a Zenoh configuration.
-pub fn access_control(by: Identity) -> Value {
+/// The subjects a process of role `on` can tell apart, and the subject id
+/// each role it hears from is known by there.
+fn subjects(by: Identity, on: Role) -> (Vec<Value>, Vec<(Role, &'static str)>) {
+    let named = |roles: &[Role], key: &str| -> (Vec<Value>, Vec<(Role, &'static str)>) {
+        let subjects = roles.iter().map(|r| json!({ "id": r.as_str(), key: [r.as_str()] }));
+        (subjects.collect(), roles.iter().map(|r| (*r, r.as_str())).collect())
+    };
+    match (by, on) {
+        (Identity::CertCommonName, _) => named(&ROLES, "cert_common_names"),
+        // Ground and the sim connect in: both named.
+        (Identity::Username, Role::Air) => named(&[Role::Ground, Role::Sim], "usernames"),
+        // Its one link, to air, names no one.
+        (Identity::Username, Role::Sim) => {
+            (vec![json!({ "id": "peer" })], vec![(Role::Air, "peer")])
+        }
+        (Identity::Username, Role::Ground) => {
+            (vec![json!({ "id": "peer" })], vec![(Role::Air, "peer"), (Role::Sim, "peer")])
+        }
+    }
+}
+
+/// The `access_control` section of the Zenoh configuration of a process of
+/// role `on`.
+pub fn access_control(by: Identity, on: Role) -> Value {
     let mut rules = vec![
         json!({
             "id": "read",
@@ -106,25 +131,11 @@ pub fn access_control(by: Identity) -> Value {
             "key_exprs": ["rrtqx/**"],
         }),
     ];
-    // Who is named how. With user/password only ground is named (it always
-    // connects in); air and sim stand for "a peer that authenticated".
-    let (subjects, names): (Vec<Value>, [&str; 3]) = match by {
-        Identity::CertCommonName => (
-            ROLES
-                .iter()
-                .map(|r| json!({ "id": r.as_str(), "cert_common_names": [r.as_str()] }))
-                .collect(),
-            ["ground", "air", "sim"],
-        ),
-        Identity::Username => (
-            vec![json!({ "id": "ground", "usernames": ["ground"] }), json!({ "id": "peer" })],
-            ["ground", "peer", "peer"],
-        ),
-    };
-    let mut everyone: Vec<&str> = names.to_vec();
+    let (subjects, names) = subjects(by, on);
+    let mut everyone: Vec<&str> = names.iter().map(|(_, id)| *id).collect();
     everyone.dedup();
     let mut policies = vec![json!({ "rules": ["read", "send"], "subjects": everyone })];
-    for (role, subject) in ROLES.into_iter().zip(names) {
+    for (role, subject) in names {
         let name = role.as_str();
         let mut ids = Vec::new();
         for (message, suffixes) in writes(role) {
@@ -163,9 +174,35 @@ mod tests {
     #[test]
     fn zenoh_accepts_the_list() {
         for by in [Identity::CertCommonName, Identity::Username] {
-            let mut c = zenoh::Config::default();
-            c.insert_json5("access_control", &access_control(by).to_string()).unwrap();
-            assert_eq!(c.get_json("access_control/default_permission").unwrap(), "\"deny\"");
+            for on in ROLES {
+                let mut c = zenoh::Config::default();
+                c.insert_json5("access_control", &access_control(by, on).to_string()).unwrap();
+                assert_eq!(c.get_json("access_control/default_permission").unwrap(), "\"deny\"");
+            }
+        }
+    }
+
+    /// A subject without a name matches every peer, ground too, and Zenoh
+    /// allows what any matching subject may: on air, where the controller
+    /// listens, every subject must carry a name, or the ground's password
+    /// would publish vehicle states.
+    #[test]
+    fn air_names_every_peer_it_takes_orders_or_states_from() {
+        for by in [Identity::CertCommonName, Identity::Username] {
+            let list = access_control(by, Role::Air);
+            for subject in list["subjects"].as_array().unwrap() {
+                let names = subject.as_object().unwrap().len() - 1;
+                assert_eq!(names, 1, "{by:?}: an unnamed subject on air: {subject}");
+            }
+            for policy in list["policies"].as_array().unwrap() {
+                let rules = policy["rules"].as_array().unwrap();
+                if rules.iter().any(|r| r == "sim-put") {
+                    assert_eq!(policy["subjects"], json!(["sim"]), "{by:?}: {policy}");
+                }
+                if rules.iter().any(|r| r == "ground-query") {
+                    assert_eq!(policy["subjects"], json!(["ground"]), "{by:?}: {policy}");
+                }
+            }
         }
     }
 

@@ -134,26 +134,27 @@ fn planned_files() -> Vec<String> {
 fn role_configs(dir: &Path, role: Role, password: &str) -> [String; 2] {
     let name = role.as_str();
     let (cert, key) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}-key.pem")));
-    let tls = tls_config(&dir.join("ca.pem"), &cert, &key);
+    let tls = tls_config(role, &dir.join("ca.pem"), &cert, &key);
     let usrpwd = usrpwd_config(role, password, &dir.join("usrpwd/passwords.txt"));
     [pretty(&tls), pretty(&usrpwd)]
 }
 
 /// What every role's configuration shares: peer mode, the list, and no
-/// endpoint of its own: air and sim take `--listen tls/ADDR:PORT` (Zenoh's
-/// default, tcp on every interface, would be refused), ground only
-/// connects. Multicast scouting is off: peers are named, not discovered.
-fn base(by: Identity) -> Value {
+/// endpoint of its own. The profile is a star (common::access): air takes
+/// `--listen tls/ADDR:PORT` (Zenoh's default, tcp on every interface,
+/// would be refused), ground and sim only connect to it. Multicast
+/// scouting is off: peers are named, not discovered.
+fn base(by: Identity, role: Role) -> Value {
     json!({
         "mode": "peer",
         "listen": { "endpoints": [] },
         "scouting": { "multicast": { "enabled": false } },
-        "access_control": access_control(by),
+        "access_control": access_control(by, role),
     })
 }
 
-fn tls_config(ca: &Path, cert: &Path, key: &Path) -> Value {
-    let mut c = base(Identity::CertCommonName);
+fn tls_config(role: Role, ca: &Path, cert: &Path, key: &Path) -> Value {
+    let mut c = base(Identity::CertCommonName, role);
     c["transport"] = json!({
         "link": {
             // TLS on every link: a tcp/ endpoint is refused.
@@ -173,7 +174,7 @@ fn tls_config(ca: &Path, cert: &Path, key: &Path) -> Value {
 }
 
 fn usrpwd_config(role: Role, password: &str, dictionary: &Path) -> Value {
-    let mut c = base(Identity::Username);
+    let mut c = base(Identity::Username, role);
     c["transport"] = json!({
         "auth": {
             "usrpwd": { "user": role.as_str(), "password": password, "dictionary_file": dictionary },

@@ -30,11 +30,6 @@ fn keys_init(name: &str) -> PathBuf {
 struct Profile {
     configs: PathBuf,
     scheme: &'static str,
-    /// TLS names both ends of a link. User/password names only a peer that
-    /// connects in, so there the ground's own identity is not kept from
-    /// the air's and sim's rights (common::access): its forgeries are tried
-    /// by a stranger instead.
-    names_both_ends: bool,
 }
 
 impl Profile {
@@ -58,12 +53,13 @@ impl Profile {
 struct SecureStack {
     _sim: ChildGuard,
     _air: ChildGuard,
-    sim_port: u16,
     air_port: u16,
 }
 
+/// The secure profile's star (common::access): air listens, the sim
+/// connects to it and listens nowhere.
 fn start(profile: &Profile, log_dir: &Path) -> SecureStack {
-    let (sim_port, air_port) = (free_port(), free_port());
+    let air_port = free_port();
     let scenario = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
     let sim = ChildGuard::spawn_logged(
         "rrtqx-sim",
@@ -72,8 +68,8 @@ fn start(profile: &Profile, log_dir: &Path) -> SecureStack {
             scenario.clone(),
             "--zenoh-config".into(),
             profile.config("sim"),
-            "--listen".into(),
-            profile.endpoint(sim_port),
+            "--connect".into(),
+            profile.endpoint(air_port),
         ],
         &log_dir.join("sim.log"),
     );
@@ -86,12 +82,10 @@ fn start(profile: &Profile, log_dir: &Path) -> SecureStack {
             profile.config("air"),
             "--listen".into(),
             profile.endpoint(air_port),
-            "--connect".into(),
-            profile.endpoint(sim_port),
         ],
         &log_dir.join("air.log"),
     );
-    SecureStack { _sim: sim, _air: air, sim_port, air_port }
+    SecureStack { _sim: sim, _air: air, air_port }
 }
 
 /// `rrtqx-ground ARGS` as the holder of `config`, talking to air.
@@ -136,7 +130,7 @@ fn near_forged(s: &NavStatus) -> bool {
 /// another `keys init` (another CA, other passwords).
 fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, log_dir: &Path) {
     let stack = start(profile, log_dir);
-    let ground = profile.link(&profile.config("ground"), &[stack.air_port, stack.sim_port]);
+    let ground = profile.link(&profile.config("ground"), &[stack.air_port]);
     let watch = StatusWatch::new(&ground);
     assert!(
         watch.wait(Duration::from_secs(20), |s| s.health.vehicle_link),
@@ -174,7 +168,7 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
     );
 
     // A stranger reads no telemetry: it cannot even connect.
-    let outsider = profile.link(stranger, &[stack.air_port, stack.sim_port]);
+    let outsider = profile.link(stranger, &[stack.air_port]);
     let outsider_watch = StatusWatch::new(&outsider);
     std::thread::sleep(Duration::from_millis(1000));
     assert_eq!(outsider.connected_peers(), 0, "a stranger connected");
@@ -182,20 +176,13 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
     drop((outsider_watch, outsider));
 
     // Forgeries straight on the keys: the sim's identity edits the map and
-    // asks it; the ground's identity (or a stranger) publishes a state and
-    // kills the motors.
+    // asks it; the ground's identity publishes states, set-points and a
+    // tracked obstacle, and kills the motors. Only air listens: what
+    // reaches the vehicle goes through air's list.
     let as_sim = profile.link(&profile.config("sim"), &[stack.air_port]);
     assert!(wait_until(Duration::from_secs(5), || as_sim.connected_peers() >= 1));
-    let as_ground = if profile.names_both_ends {
-        let l = profile.link(&profile.config("ground"), &[stack.air_port, stack.sim_port]);
-        assert!(wait_until(Duration::from_secs(5), || l.connected_peers() >= 2));
-        l
-    } else {
-        let l = profile.link(stranger, &[stack.air_port, stack.sim_port]);
-        std::thread::sleep(Duration::from_millis(500));
-        assert_eq!(l.connected_peers(), 0, "a stranger without our passwords connected");
-        l
-    };
+    let as_ground = profile.link(&profile.config("ground"), &[stack.air_port]);
+    assert!(wait_until(Duration::from_secs(5), || as_ground.connected_peers() >= 1));
     let edit = as_sim.publisher::<MapEdit>(&as_sim.keys().map_edit(), Qos::Command).unwrap();
     let sphere = Obstacle::new("forged", Shape::Sphere { radius: 0.3 }, Vec3::new(2.0, 2.0, 1.0));
     edit.put(&MapEdit::Upsert(sphere)).unwrap();
@@ -300,7 +287,7 @@ fn strangers_and_other_roles_change_nothing(profile: &Profile, stranger: &str, l
 fn with_tls_only_the_ground_commands_and_nothing_forged_has_an_effect() {
     let ours = keys_init("tls");
     let theirs = keys_init("tls-stranger");
-    let profile = Profile { configs: ours.clone(), scheme: "tls", names_both_ends: true };
+    let profile = Profile { configs: ours.clone(), scheme: "tls" };
     let stranger = theirs.join("ground.json5").display().to_string();
     strangers_and_other_roles_change_nothing(&profile, &stranger, &ours);
     let _ = std::fs::remove_dir_all(&theirs);
@@ -311,7 +298,7 @@ fn with_tls_only_the_ground_commands_and_nothing_forged_has_an_effect() {
 fn with_user_passwords_only_the_ground_commands_and_nothing_forged_has_an_effect() {
     let ours = keys_init("usrpwd");
     let theirs = keys_init("usrpwd-stranger");
-    let profile = Profile { configs: ours.join("usrpwd"), scheme: "tcp", names_both_ends: false };
+    let profile = Profile { configs: ours.join("usrpwd"), scheme: "tcp" };
     let stranger = theirs.join("usrpwd/ground.json5").display().to_string();
     strangers_and_other_roles_change_nothing(&profile, &stranger, &ours);
     let _ = std::fs::remove_dir_all(&theirs);
