@@ -3,7 +3,8 @@
 //! own decoder, holds every entity path of ARCHITECTURE.md's table (the
 //! contract other tools read), on the `sim_time` timeline; position.png and
 //! q_hat.png beside it are real figures. The scenario has boxes and a
-//! tracked (moving) sphere.
+//! tracked (moving) sphere. And `demo --view` without a viewer records
+//! all the same, and its summary says where.
 
 mod support;
 
@@ -137,4 +138,51 @@ fn run_records_every_flight_and_draws_its_figures() {
     assert!(w >= 800, "q_hat.png is {w} wide");
     assert!(inked > 0.01, "q_hat.png is nearly blank ({inked:.3} inked)");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `demo --view` on a machine without the viewer: it says how to get one,
+/// flies anyway, and its summary gives the tracking RMS, the repairs and
+/// the recording, a finished .rrd with the vehicle in it.
+#[test]
+fn demo_without_a_viewer_records_and_its_summary_says_where() {
+    let no_rerun = std::env::temp_dir().join(format!("rrtqx-no-viewer-{}", std::process::id()));
+    std::fs::create_dir_all(&no_rerun).unwrap();
+    let scenario = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let mut child = std::process::Command::new(support::bin("rrtqx-ground"))
+        .args(["demo", &scenario, "--lockstep", "--view"])
+        .env("RRTQX_NO_BUILD", "1")
+        .env("PATH", &no_rerun)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn rrtqx-ground demo");
+    assert!(
+        support::wait_bounded(&mut child, Duration::from_secs(300)).is_some(),
+        "the demo did not finish"
+    );
+    let o = child.wait_with_output().expect("output");
+    let (out, all) = (text(&o.stdout), said(&o));
+    assert_eq!(o.status.code(), Some(0), "{all}");
+    assert!(text(&o.stderr).contains("pip install rerun-sdk==0.36.3"), "{all}");
+    let line = |label: &str| -> String {
+        let found = out.lines().find(|l| l.starts_with(label));
+        found.unwrap_or_else(|| panic!("no '{label}' line: {out}")).to_string()
+    };
+    assert!(line("PASS").len() > 4, "{out}");
+    let tracking = line("tracking ");
+    assert!(tracking.contains("RMS 0.") && tracking.contains(" m of p - p_r"), "{tracking}");
+    assert!(line("repairs ").contains("in flight (p50 "), "{out}");
+    let recording = line("recording ");
+    let path = recording.split_whitespace().nth(1).expect("a path");
+    assert!(path.ends_with(".rrd"), "{recording}");
+    let vehicle_rows: usize = chunks(Path::new(path))
+        .iter()
+        .filter(|c| c.entity_path().to_string() == "/world/vehicle")
+        .map(|c| c.num_rows())
+        .sum();
+    assert!(vehicle_rows > 100, "only {vehicle_rows} vehicle poses in {path}");
+    let logs = line("logs ");
+    let _ = std::fs::remove_dir_all(logs.split_whitespace().nth(1).unwrap_or_default());
+    let _ = std::fs::remove_dir(&no_rerun);
 }

@@ -75,6 +75,11 @@ fn run_flies_scenarios_in_lockstep_and_writes_their_results() {
         let rate = r["link_bytes_per_s"].as_f64().unwrap();
         assert!(rate > 1000.0 && rate <= 50_000.0, "link_bytes_per_s {rate}: {r}");
     }
+    // `expected` is the `[expect]` table as the file writes it (an integer
+    // `within_s` stays an integer).
+    let lab_table: toml::Table = std::fs::read_to_string(&lab).unwrap().parse().unwrap();
+    assert_eq!(results[0]["expected"], serde_json::to_value(&lab_table["expect"]).unwrap());
+    assert_eq!(results[0]["expected"]["within_s"], 120, "{}", results[0]["expected"]);
     assert_eq!(
         results[1]["rejections"],
         serde_json::json!([{"step": 1, "reason": "goal_in_obstacle"}])

@@ -323,6 +323,9 @@ pub struct Scenario {
     pub steps: Vec<Step>,
     /// The outcomes `[expect]` accepts (empty without `[expect]`).
     pub expect_outcomes: Vec<Outcome>,
+    /// The `[expect]` table as written (keys, integers and lists as in the
+    /// file), for results that report it.
+    pub expect_table: Option<serde_json::Value>,
 }
 
 impl Scenario {
@@ -355,7 +358,12 @@ impl Scenario {
                 .unwrap_or_else(|| "(document)".into());
             err(field, e.message().to_string())
         })?;
-        Self::validate(file, source).map_err(|(field, reason)| err(field, reason))
+        let mut scenario =
+            Self::validate(file, source).map_err(|(field, reason)| err(field, reason))?;
+        // It parsed as a scenario, so it parses as a table.
+        let table: toml::Table = toml::from_str(text).unwrap_or_default();
+        scenario.expect_table = table.get("expect").and_then(|e| serde_json::to_value(e).ok());
+        Ok(scenario)
     }
 
     fn validate(file: ScenarioFile, source: &Path) -> Result<Scenario, (String, String)> {
@@ -455,7 +463,14 @@ impl Scenario {
         if !(s.state_rate_hz.is_finite() && s.state_rate_hz > 0.0) {
             return Err(("sim.state_rate_hz".into(), "must be positive".into()));
         }
-        Ok(Scenario { source: source.to_path_buf(), obstacles, steps, expect_outcomes, file })
+        Ok(Scenario {
+            source: source.to_path_buf(),
+            obstacles,
+            steps,
+            expect_outcomes,
+            expect_table: None,
+            file,
+        })
     }
 
     pub fn name(&self) -> &str {

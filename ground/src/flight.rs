@@ -321,15 +321,9 @@ fn link_figures(monitor: &Monitor, sim_time_s: f64) -> Value {
     })
 }
 
-/// The scenario's `[expect]` table, as `result.json` carries it.
+/// The scenario's `[expect]` table as written, as `result.json` carries it.
 fn expected_json(scenario: &Scenario) -> Value {
-    scenario.file.expect.as_ref().map_or(Value::Null, |e| {
-        let outcome: Value = match &e.outcome {
-            rrtqx_common::scenario::OneOrMany::One(o) => json!(o),
-            rrtqx_common::scenario::OneOrMany::Many(v) => json!(v),
-        };
-        json!({ "outcome": outcome, "within_s": e.within_s, "max_collisions": e.max_collisions })
-    })
+    scenario.expect_table.clone().unwrap_or(Value::Null)
 }
 
 /// The `result.json` object of a run that did not fly (`outcome` error or

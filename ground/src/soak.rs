@@ -102,6 +102,7 @@ fn reset_of(scenario: &Scenario) -> Scenario {
     let mut reset = Scenario {
         steps: vec![step(Command::Land), step(Command::Wait { seconds: RESET_SETTLE_S })],
         expect_outcomes: Vec::new(),
+        expect_table: None,
         ..scenario.clone()
     };
     reset.file.expect = None;

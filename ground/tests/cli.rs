@@ -105,3 +105,33 @@ fn run_refuses_bad_scenarios_and_arguments_before_anything_flies() {
     let o = run(&["report", "no/such/dir"], Duration::from_secs(10));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// `view` with no `rerun` on PATH and nothing to record to says how to get
+/// the viewer (the SDK's version) and how to record instead, and exits 2.
+#[test]
+fn view_without_a_viewer_says_how_to_get_one() {
+    let empty = std::env::temp_dir().join(format!("rrtqx-no-rerun-{}", std::process::id()));
+    std::fs::create_dir_all(&empty).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rrtqx-ground"))
+        .args(["view", "--connect", &dead_endpoint()])
+        .env("PATH", &empty)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn rrtqx-ground");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while child.try_wait().expect("try_wait").is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("view without a viewer did not exit");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().expect("output");
+    let said = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{said}");
+    assert!(said.contains("pip install rerun-sdk==0.36.3"), "{said}");
+    assert!(said.contains("--record FILE.rrd"), "{said}");
+    let _ = std::fs::remove_dir(&empty);
+}
