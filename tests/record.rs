@@ -186,3 +186,58 @@ fn demo_without_a_viewer_records_and_its_summary_says_where() {
     let _ = std::fs::remove_dir_all(logs.split_whitespace().nth(1).unwrap_or_default());
     let _ = std::fs::remove_dir(&no_rerun);
 }
+
+/// `demo --rerun-url URL` streams the flight live: a stand-in for the
+/// viewer's gRPC port (a bare TCP listener, no rerun on the machine) is
+/// connected to, sent the HTTP/2 preface of a gRPC client and then as much
+/// recording as HTTP/2 sends before the server's first answer (its 64 KiB
+/// window), and the demo ends without waiting for the viewer.
+#[test]
+fn demo_streams_to_a_live_viewer_url() {
+    use std::io::Read;
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("a loopback port");
+    let port = listener.local_addr().unwrap().port();
+    let viewer = std::thread::spawn(move || {
+        listener.set_nonblocking(true).unwrap();
+        let deadline = std::time::Instant::now() + Duration::from_secs(120);
+        let mut conn = loop {
+            match listener.accept() {
+                Ok((conn, _)) => break conn,
+                Err(_) if std::time::Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(20))
+                }
+                Err(_) => return Vec::new(),
+            }
+        };
+        conn.set_nonblocking(false).unwrap();
+        conn.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let mut got = Vec::new();
+        let mut buf = [0u8; 65536];
+        while let Ok(n) = conn.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            got.extend_from_slice(&buf[..n]);
+        }
+        got
+    });
+    let scenario = repo_path("scenarios/lab-21-boxes.toml").display().to_string();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let args: Vec<String> = ["demo", &scenario, "--lockstep", "--rerun-url", &url]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let o = ground_cmd(&args, Duration::from_secs(300));
+    assert_eq!(o.status.code(), Some(0), "{}", said(&o));
+    let got = viewer.join().expect("the viewer thread");
+    assert!(
+        got.starts_with(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"),
+        "not gRPC: {:?}",
+        &got[..24.min(got.len())]
+    );
+    assert!(got.len() > 32_000, "only {} bytes streamed to the viewer", got.len());
+    let out = text(&o.stdout);
+    if let Some(logs) = out.lines().find(|l| l.starts_with("logs ")) {
+        let _ = std::fs::remove_dir_all(logs.split_whitespace().nth(1).unwrap_or_default());
+    }
+}

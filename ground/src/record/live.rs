@@ -9,7 +9,7 @@
 //! holds up a Zenoh callback (nor, through it, the flight).
 
 use super::{Recorder, Telemetry};
-use rerun::sink::{FileSink, GrpcSink, LogSink};
+use rerun::sink::{FileSink, GrpcSink, GrpcSinkConnectionState, LogSink};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use rrtqx_common::link::{Link, LinkError, Subscription};
 use rrtqx_common::msg::{
@@ -22,6 +22,9 @@ use std::thread::JoinHandle;
 
 /// How to get the viewer's `rerun` binary (the SDK's version).
 pub const INSTALL_HINT: &str = "pip install rerun-sdk==0.36.3";
+
+/// How long a viewer has to accept the recording's connection.
+const VIEWER_CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// The application id of every rrtqx recording.
 pub const APPLICATION_ID: &str = "rrtqx";
@@ -64,6 +67,8 @@ pub enum RecordError {
     NoViewer,
     #[error("starting the Rerun viewer: {0}")]
     Spawn(String),
+    #[error("no Rerun viewer answers at {url} (waited {within:?})")]
+    Unreachable { url: String, within: std::time::Duration },
     #[error(
         "{url} is not a Rerun gRPC proxy URL (like rerun+http://127.0.0.1:9876/proxy): {reason}"
     )]
@@ -94,10 +99,27 @@ fn viewer_sink(viewer: &Viewer) -> Result<GrpcSink, RecordError> {
         }
     };
     let bad = |reason: String| RecordError::BadUrl { url: url.clone(), reason };
-    match url.parse::<rerun::external::re_uri::RedapUri>() {
-        Ok(rerun::external::re_uri::RedapUri::Proxy(uri)) => Ok(GrpcSink::new(uri)),
-        Ok(_) => Err(bad("not a /proxy endpoint".into())),
-        Err(e) => Err(bad(e.to_string())),
+    let sink = match url.parse::<rerun::external::re_uri::RedapUri>() {
+        Ok(rerun::external::re_uri::RedapUri::Proxy(uri)) => GrpcSink::new(uri),
+        Ok(_) => return Err(bad("not a /proxy endpoint".into())),
+        Err(e) => return Err(bad(e.to_string())),
+    };
+    // The SDK's client retries a viewer that is not there forever, and its
+    // sends block once 100 messages wait: the recording would stall and the
+    // flight's end wait minutes. A viewer that does not answer now is none.
+    let deadline = std::time::Instant::now() + VIEWER_CONNECT_TIMEOUT;
+    loop {
+        match sink.status() {
+            GrpcSinkConnectionState::Connected => return Ok(sink),
+            GrpcSinkConnectionState::Connecting { .. } if std::time::Instant::now() < deadline => {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            _ => {
+                // Dropping it waits for its flush (up to 5 s): not here.
+                std::thread::spawn(move || drop(sink));
+                return Err(RecordError::Unreachable { url, within: VIEWER_CONNECT_TIMEOUT });
+            }
+        }
     }
 }
 

@@ -263,6 +263,30 @@ fn without_a_viewer_or_a_file_there_is_no_stream() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A viewer URL nobody answers at is no viewer: the file alone is
+/// recorded, and finishing does not wait on the SDK's endless reconnects
+/// (before, a flight's end waited minutes with its sends blocked).
+#[test]
+fn a_viewer_that_does_not_answer_is_reported_and_the_file_recorded() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let dir = temp("unreachable");
+    let file = dir.join("flight.rrd");
+    let opened = live::open_stream("t", Some(&file), Some(&live::Viewer::Url(url))).unwrap();
+    let why = opened.viewer_error.as_ref().map(|e| e.to_string()).unwrap_or_default();
+    assert!(why.contains("no Rerun viewer answers at") && why.contains(&port.to_string()), "{why}");
+    let mut r = Recorder::new(opened.rec);
+    let started = std::time::Instant::now();
+    fly(&mut r);
+    r.finish();
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(30),
+        "finishing waited on the viewer"
+    );
+    assert!(has_footer(&std::fs::read(&file).unwrap()), "the recording has no footer");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// (width, height, RGBA pixels) of a PNG file.
 fn decode_png(path: &Path) -> (u32, u32, Vec<[u8; 4]>) {
     let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
