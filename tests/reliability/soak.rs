@@ -2,7 +2,7 @@
 //! long-lived sim and air in lockstep — every flight lands where it took
 //! off, nothing touched, no child left behind. The 200-flight soak and its
 //! memory figures are in RELIABILITY.md, and an ignored test runs it
-//! (`cargo test --test reliability -- --ignored the_full_soak`, about nine
+//! (`cargo test --test reliability -- --ignored the_full_soak`, about five
 //! minutes). And a flight that fails is followed by a reset, so the next
 //! one starts from the ground.
 
@@ -32,6 +32,27 @@ fn soak(scenario: &std::path::Path, flights: u32, out: &std::path::Path) -> serd
     v
 }
 
+/// A soak of `flights` that passed whole: every flight landed, nothing
+/// touched or leaked, memory read after flight `mark` and after the last.
+/// Returns air's and sim's (first, last) resident memory in kB.
+fn passed_clean(v: &serde_json::Value, flights: u32, mark: u32) -> [(f64, f64); 2] {
+    assert_eq!(v["pass"], true, "{v}");
+    assert_eq!(v["flights"], flights, "{v}");
+    assert_eq!(v["failures"], 0, "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
+    assert_eq!(v["boundary_violations"], 0, "{v}");
+    assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
+    assert_eq!(v["leaked_ports"], serde_json::json!([]), "{v}");
+    ["air", "sim"].map(|p| {
+        assert_eq!(v["rss_kb"][p]["after_flight"], mark, "{v}");
+        let kb = |k: &str| v["rss_kb"][p][k].as_f64().unwrap_or(0.0);
+        let (first, last) = (kb("first"), kb("last"));
+        assert!(first > 1000.0 && last > 1000.0, "{p}'s memory not read: {v}");
+        eprintln!("{p}: {first} kB after flight {mark}, {last} kB after flight {flights}");
+        (first, last)
+    })
+}
+
 fn out_dir(what: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("soak-{what}-{}", std::process::id()))
@@ -41,22 +62,9 @@ fn out_dir(what: &str) -> std::path::PathBuf {
 fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks() {
     let out = out_dir("five");
     let v = soak(&repo_path("scenarios/soak-shuttle.toml"), 5, &out);
-    assert_eq!(v["pass"], true, "{v}");
-    assert_eq!(v["flights"], 5, "{v}");
-    assert_eq!(v["failures"], 0, "{v}");
-    assert_eq!(v["collisions"], 0, "{v}");
-    assert_eq!(v["boundary_violations"], 0, "{v}");
-    assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
-    assert_eq!(v["leaked_ports"], serde_json::json!([]), "{v}");
     // Memory from the first flight to the fifth, within the soak's 5 %
     // (its pass): read after different flights, not the fifth twice.
-    for p in ["air", "sim"] {
-        assert_eq!(v["rss_kb"][p]["after_flight"], 1, "{v}");
-        let first = v["rss_kb"][p]["first"].as_u64().unwrap_or(0);
-        let last = v["rss_kb"][p]["last"].as_u64().unwrap_or(0);
-        assert!(first > 1000 && last > 1000, "{p}'s memory not read: {v}");
-        eprintln!("{p}: {first} kB after flight 1, {last} kB after flight 5");
-    }
+    passed_clean(&v, 5, 1);
     // Each flight is a whole takeoff-to-landing script: five of them take
     // five times its sim time.
     assert!(v["sim_time_s"].as_f64().unwrap() > 5.0 * 10.0, "{v}");
@@ -81,22 +89,12 @@ fn five_flights_in_a_row_against_the_same_processes_all_land_and_nothing_leaks()
 /// 5 % from flight 10 to flight 200 (the soak's own pass), 0 failures,
 /// nothing leaked.
 #[test]
-#[ignore = "the full soak (200 flights, about nine minutes): RELIABILITY.md"]
+#[ignore = "the full soak (200 flights, about five minutes): RELIABILITY.md"]
 fn the_full_soak() {
     let out = out_dir("full");
     let v = soak(&repo_path("scenarios/soak-shuttle.toml"), 200, &out);
-    eprintln!("the full soak: {}", v["rss_kb"]);
-    assert_eq!(v["pass"], true, "{v}");
-    assert_eq!(v["flights"], 200, "{v}");
-    assert_eq!(v["failures"], 0, "{v}");
-    assert_eq!(v["collisions"], 0, "{v}");
-    assert_eq!(v["leaked_pids"], serde_json::json!([]), "{v}");
-    assert_eq!(v["leaked_ports"], serde_json::json!([]), "{v}");
-    for p in ["air", "sim"] {
-        assert_eq!(v["rss_kb"][p]["after_flight"], 10, "{v}");
-        let first = v["rss_kb"][p]["first"].as_f64().unwrap_or(0.0);
-        let last = v["rss_kb"][p]["last"].as_f64().unwrap_or(f64::INFINITY);
-        assert!(first > 1000.0 && last <= 1.05 * first, "{p}'s memory grew: {v}");
+    for (p, (first, last)) in ["air", "sim"].iter().zip(passed_clean(&v, 200, 10)) {
+        assert!(last <= 1.05 * first, "{p}'s memory grew: {v}");
     }
     let _ = std::fs::remove_dir_all(&out);
 }
