@@ -576,17 +576,28 @@ impl FlightCore {
 
     /// A repaired path (or none) from the planner thread. The path starts
     /// where the planner last knew the vehicle to be; the leg from where it
-    /// is now to that start is checked against `map` (the planner's rule for
-    /// the robot's own edge). When that leg is blocked the vehicle holds
-    /// and [`take_replan_from`](Self::take_replan_from) says where the
-    /// planner must plan from.
+    /// is now to the first waypoint it will fly to — the first one outside
+    /// the waypoint tolerance, since the navigator counts the others as
+    /// reached — is checked against `map` (the planner's rule for the
+    /// robot's own edge). When that leg is blocked the vehicle holds and
+    /// [`take_replan_from`](Self::take_replan_from) says where the planner
+    /// must plan from.
+    ///
+    /// Checking the leg to a start within the tolerance would pin the
+    /// vehicle: inside an approaching obstacle's inflation, the few
+    /// millimetres back to where it was a state ago lead closer to the
+    /// obstacle, so every repair, planned from here, would be refused and
+    /// the vehicle would hold in the obstacle's way.
     pub fn on_path(&mut self, path: Option<(Vec<Vec3>, f64)>, map: &ObstacleMap) {
         if self.nav.mode() != Mode::NavigateToPose {
             return;
         }
         let p = self.vehicle_position().unwrap_or_default();
-        let leg_blocked =
-            path.as_ref().and_then(|(w, _)| w.first()).is_some_and(|w0| !map.escape_free(&p, w0));
+        let tolerance = self.nav.params().waypoint_tolerance_m;
+        let first_leg_end = path.as_ref().and_then(|(w, _)| {
+            w.iter().find(|w| (*w - p).norm() >= tolerance).or(w.last()).copied()
+        });
+        let leg_blocked = first_leg_end.is_some_and(|w| !map.escape_free(&p, &w));
         if leg_blocked {
             self.replan_from = Some(p);
             self.path_cost = None;
@@ -750,6 +761,31 @@ mod tests {
         assert!(!core.navigator().is_blocked());
         assert_eq!(core.navigator().path().map(|(p, _)| p.to_vec()), Some(round));
         assert_eq!(core.take_replan_from(), None);
+    }
+
+    #[test]
+    fn a_vehicle_inside_an_obstacles_inflation_is_not_pinned_by_the_millimetres_back_to_the_path_start(
+    ) {
+        // A sphere 0.22 m above the vehicle's centre (inside the 0.3 m
+        // inflation, even its 0.25 m floor): the repair, planned from where
+        // the vehicle was a state ago (2 mm higher, so closer to it), leads
+        // away below it.
+        let sphere = Obstacle::new("s", Shape::Sphere { radius: 0.1 }, Vec3::new(0.0, 0.0, 3.32));
+        let (mut core, map) = core_and_map_with(&[sphere]);
+        loiter_above_the_floor(&mut core, &map);
+        let goal = Vec3::new(3.0, 0.0, 2.5);
+        let away = vec![Vec3::new(0.0, 0.0, 3.002), Vec3::new(1.0, 0.0, 2.6), goal];
+        assert!(!map.escape_free(&Vec3::new(0.0, 0.0, 3.0), &away[0]), "the start is closer");
+        assert!(map.escape_free(&Vec3::new(0.0, 0.0, 3.0), &away[1]), "the leg flown leads away");
+        assert_eq!(core.commit_goto(goal, Ok((away.clone(), 3.5))), NavReply::Accepted);
+        core.on_path(Some((away.clone(), 3.5)), &map);
+        assert!(!core.navigator().is_blocked(), "the vehicle flies out");
+        assert_eq!(core.take_replan_from(), None);
+        assert_eq!(core.navigator().path().map(|(p, _)| p.to_vec()), Some(away));
+        // A start beyond the tolerance is still a leg of its own.
+        let far = vec![Vec3::new(0.0, 0.0, 3.2), Vec3::new(1.0, 0.0, 2.6), goal];
+        core.on_path(Some((far, 3.5)), &map);
+        assert!(core.navigator().is_blocked(), "the leg up to the sphere is refused");
     }
 
     /// The margin follows how far the vehicle is off the edge it flies, not

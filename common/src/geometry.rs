@@ -162,6 +162,11 @@ impl Obstacle {
     pub fn is_moving(&self) -> bool {
         self.velocity.iter().any(|v| *v != 0.0)
     }
+    /// The obstacle `dt_s` later, moved at its velocity.
+    pub fn advanced_by(&self, dt_s: f64) -> Obstacle {
+        let center_world = self.center_world() + self.velocity_world() * dt_s;
+        Obstacle { center: center_world.into(), ..self.clone() }
+    }
     /// An exact collider for clearance queries.
     pub fn collider(&self) -> Collider {
         Collider::new(&self.shape, &self.center_world())

@@ -202,11 +202,18 @@ impl ObstacleMap {
         }
     }
 
-    /// Tracked obstacles seen at `t`: moved ones become events when they
-    /// moved more than the threshold since they were last handed over.
+    /// Tracked obstacles sensed at `tracked.stamp_s`, applied at `t` (the
+    /// vehicle's clock): each is first carried forward at its measured
+    /// velocity to where it is at `t`, so a message that came late (Zenoh
+    /// behind a MAVLink state stream, a loaded machine) is planned against
+    /// where the obstacle is, not where it was. Moved ones become events
+    /// when they moved more than the threshold since they were last handed
+    /// over.
     pub fn on_tracked(&mut self, tracked: &TrackedObstacles, t: f64) -> Vec<MapEvent> {
+        let age_s = (t - tracked.stamp_s).max(0.0);
         let mut events = Vec::new();
         for o in &tracked.obstacles {
+            let o = &o.advanced_by(age_s);
             match self.entries.get_mut(&o.id) {
                 Some(e) if e.source != Source::Tracked => {
                     // An id collision with a static/operator obstacle: keep ours.

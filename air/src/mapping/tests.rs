@@ -74,7 +74,7 @@ fn tracked_obstacles_move_sweep_and_expire() {
     let mut m = map();
     let mut o = sphere("walker", [1.0, 5.0, 1.0], 0.3);
     o.velocity = [0.4, 0.0, 0.0];
-    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.0, obstacles: vec![o.clone()] }, 0.1);
+    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.1, obstacles: vec![o.clone()] }, 0.1);
     assert_eq!(ev, vec![MapEvent::Upsert(o.clone())], "handed over as measured");
     // Goals are checked against the volume it sweeps over the planner's
     // horizon (0.4 m/s × 0.5 s ahead of it), not behind it.
@@ -86,17 +86,40 @@ fn tracked_obstacles_move_sweep_and_expire() {
     // Small motion: no event; past the threshold: one.
     o.center = [1.03, 5.0, 1.0];
     assert!(m
-        .on_tracked(&TrackedObstacles { stamp_s: 0.1, obstacles: vec![o.clone()] }, 0.2)
+        .on_tracked(&TrackedObstacles { stamp_s: 0.2, obstacles: vec![o.clone()] }, 0.2)
         .is_empty());
     o.center = [1.1, 5.0, 1.0];
     assert_eq!(
-        m.on_tracked(&TrackedObstacles { stamp_s: 0.2, obstacles: vec![o.clone()] }, 0.3).len(),
+        m.on_tracked(&TrackedObstacles { stamp_s: 0.3, obstacles: vec![o.clone()] }, 0.3).len(),
         1
     );
     // The operator cannot remove it; silence removes it.
     assert!(m.apply_edit(&MapEdit::Remove { id: "walker".into() }, 0.4).is_err());
     assert!(m.expire_tracked(1.0).is_empty());
     assert_eq!(m.expire_tracked(2.5), vec![MapEvent::Remove("walker".into())]);
+}
+
+#[test]
+fn a_late_tracked_message_is_planned_where_the_obstacle_is_now() {
+    let mut m = map();
+    let mut o = sphere("walker", [1.0, 2.0, 1.0], 0.3);
+    o.velocity = [1.0, 0.0, 0.0];
+    // Sensed at 0.5 s, applied at 0.75 s: it has come 0.25 m further.
+    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.5, obstacles: vec![o.clone()] }, 0.75);
+    let MapEvent::Upsert(planned) = &ev[0] else { panic!("{ev:?}") };
+    assert!((planned.center_world() - Vec3::new(1.25, 2.0, 1.0)).norm() < 1e-12);
+    assert_eq!(planned.velocity, o.velocity);
+    // A point the stale snapshot's sweep would leave free is in its way.
+    let (infl, horizon) = (m.inflation_m(), PlannerConfig::default().sweep_horizon_s);
+    let just_beyond_stale_sweep = Vec3::new(1.0 + horizon + 0.3 + infl + 0.1, 2.0, 1.0);
+    assert_eq!(
+        m.check_point(&just_beyond_stale_sweep),
+        Err(PointProblem::InObstacle("walker".into()))
+    );
+    // One from the future (a clock step) is taken as it is, not moved back.
+    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 2.0, obstacles: vec![o.clone()] }, 1.0);
+    let MapEvent::Upsert(planned) = &ev[0] else { panic!("{ev:?}") };
+    assert_eq!(planned.center, o.center);
 }
 
 #[test]

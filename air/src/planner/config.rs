@@ -39,7 +39,10 @@ pub struct PlannerConfig {
     /// less than vehicle radius + this.
     pub min_clearance_m: f64,
     /// A moving obstacle is planned against as the volume it sweeps over
-    /// this horizon (s) at its measured velocity.
+    /// this horizon (s) at its measured velocity. It must outlast the time
+    /// between two sends of the obstacle and the time the vehicle takes to
+    /// get out of its way (ARCHITECTURE.md: 1 s let lab-crossing's sphere
+    /// catch a slowed vehicle at 3–4.5 cm over MAVLink under load).
     pub sweep_horizon_s: f64,
     /// Before the first path, grow a second tree from the robot and march
     /// the two greedily toward each other (RRT-Connect); the branch that
@@ -73,7 +76,7 @@ impl Default for PlannerConfig {
             inject_samples: 24,
             robot_reach: 0.1,
             min_clearance_m: 0.05,
-            sweep_horizon_s: 1.0,
+            sweep_horizon_s: 2.5,
             connect: true,
             seed_max_nodes: 20_000,
             informed_fraction: 0.0,
