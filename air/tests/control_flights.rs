@@ -57,6 +57,10 @@ struct Flown {
     gain_err: f64,
     /// (k_p, k_d) of the x axis at τ = 0 after the flight.
     gain0: (f64, f64),
+    /// The same error of the critic's own greedy gain −Q̂_uu⁻¹Q̂_ux, and its
+    /// (k_p, k_d) at τ = 0: what the actor is pulled towards.
+    critic_err: f64,
+    critic0: (f64, f64),
 }
 
 fn kstar(config: &AirConfig) -> Vec<(f64, f64)> {
@@ -92,8 +96,16 @@ fn fly_with(
     } else {
         gain_error(|tau| learner.actor_gain(tau), &kstar(config))
     };
-    let k = learner.actor_gain(0.0);
-    Flown { report: world.finish(), gain_err, gain0: (-k[(0, 0)], -k[(0, 3)]) }
+    let greedy = |tau| learner.critic_gain(tau).unwrap_or_else(|| learner.actor_gain(tau));
+    let critic_err = gain_error(greedy, &kstar(config));
+    let (k, c) = (learner.actor_gain(0.0), greedy(0.0));
+    Flown {
+        report: world.finish(),
+        gain_err,
+        gain0: (-k[(0, 0)], -k[(0, 3)]),
+        critic_err,
+        critic0: (-c[(0, 0)], -c[(0, 3)]),
+    }
 }
 
 fn fly(
@@ -114,12 +126,15 @@ fn print(name: &str, f: &Flown, pd: Option<&Flown>) {
         format!(" (× PD {:.3})", r.goto_cost() / pd.report.goto_cost())
     });
     eprintln!(
-        "{name}: goto cost {:.1}{ratio} | gain err {:.3}, x at τ=0 kp {:.2} kd {:.2}, drift {:.2} | trips {} fallback updates {} | collisions {} | margin {:.3} m (deviation {:.3} m) | reach [{}] s",
+        "{name}: goto cost {:.1}{ratio} | gain err {:.3}, x at τ=0 kp {:.2} kd {:.2}, drift {:.2} | critic's greedy gain err {:.3}, kp {:.2} kd {:.2} | trips {} fallback updates {} | collisions {} | margin {:.3} m (deviation {:.3} m) | reach [{}] s",
         r.goto_cost(),
         f.gain_err,
         f.gain0.0,
         f.gain0.1,
         r.telemetry.last().map_or(0.0, |l| l.actor_drift),
+        f.critic_err,
+        f.critic0.0,
+        f.critic0.1,
         r.trips,
         r.fallback_updates,
         r.collisions,
