@@ -576,10 +576,10 @@ impl FlightCore {
 
     /// A repaired path (or none) from the planner thread. The path starts
     /// where the planner last knew the vehicle to be; the leg from where it
-    /// is now to the first waypoint it will fly to — the first one outside
-    /// the waypoint tolerance, since the navigator counts the others as
-    /// reached — is checked against `map` (the planner's rule for the
-    /// robot's own edge). When that leg is blocked the vehicle holds and
+    /// is now to that start — or, when the start is within the waypoint
+    /// tolerance (the vehicle is there), to the next waypoint — is checked
+    /// against `map` (the planner's rule for the robot's own edge). When
+    /// that leg is blocked the vehicle holds and
     /// [`take_replan_from`](Self::take_replan_from) says where the planner
     /// must plan from.
     ///
@@ -587,15 +587,19 @@ impl FlightCore {
     /// vehicle: inside an approaching obstacle's inflation, the few
     /// millimetres back to where it was a state ago lead closer to the
     /// obstacle, so every repair, planned from here, would be refused and
-    /// the vehicle would hold in the obstacle's way.
+    /// the vehicle would hold in the obstacle's way. Checking past the
+    /// next waypoint would pin it too: the planner routes the robot's edge
+    /// round a corner that the straight leg cuts.
     pub fn on_path(&mut self, path: Option<(Vec<Vec3>, f64)>, map: &ObstacleMap) {
         if self.nav.mode() != Mode::NavigateToPose {
             return;
         }
         let p = self.vehicle_position().unwrap_or_default();
         let tolerance = self.nav.params().waypoint_tolerance_m;
-        let first_leg_end = path.as_ref().and_then(|(w, _)| {
-            w.iter().find(|w| (*w - p).norm() >= tolerance).or(w.last()).copied()
+        let first_leg_end = path.as_ref().and_then(|(w, _)| match w.as_slice() {
+            [w0, w1, ..] if (w0 - p).norm() < tolerance => Some(*w1),
+            [w0, ..] => Some(*w0),
+            [] => None,
         });
         let leg_blocked = first_leg_end.is_some_and(|w| !map.escape_free(&p, &w));
         if leg_blocked {
@@ -804,9 +808,10 @@ mod tests {
         let t = deviation(&mut core, 3, [1.0, 0.07, 3.0]);
         assert!((t.deviation_m.unwrap() - 0.07).abs() < 1e-12, "{t:?}");
         assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.07)));
-        // w1 reached 0.09 m short of it: the next edge starts at w1, and the
-        // 0.09 m are the reach tolerance, not a deviation.
-        let t = deviation(&mut core, 4, [1.91, 0.0, 3.0]);
+        // w1 reached 0.06 m short of it (within the 7 cm its 90° turn
+        // allows): the next edge starts at w1, and the 0.06 m are the reach
+        // tolerance, not a deviation.
+        let t = deviation(&mut core, 4, [1.94, 0.0, 3.0]);
         assert_eq!(core.navigator().path().map(|(_, i)| i), Some(2));
         assert_eq!(t.deviation_m, None);
         // Far off the edge: the margin stops at its maximum and the vehicle

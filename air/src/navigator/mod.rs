@@ -415,7 +415,7 @@ impl Navigator {
                     let last = path.len() - 1;
                     // Skip every waypoint already reached (Algorithm 1, l. 18-20).
                     while *index < last
-                        && (v.p_world - path[*index]).norm() < p.waypoint_tolerance_m
+                        && (v.p_world - path[*index]).norm() < p.reach_tolerance_m(path, *index)
                         && speed < p.waypoint_speed_tolerance_mps
                     {
                         *index += 1;

@@ -1,5 +1,6 @@
 //! The navigator's tolerances and timings (the seed's values by default).
 
+use rrtqx_common::geometry::Vec3;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -10,7 +11,8 @@ pub struct NavParams {
     /// Takeoff switches to Loiter within this distance (m) and speed (m/s).
     pub takeoff_tolerance_m: f64,
     pub takeoff_speed_tolerance_mps: f64,
-    /// An intermediate waypoint counts as reached within this distance (m).
+    /// An intermediate waypoint counts as reached within this distance (m),
+    /// less where the path turns there ([`NavParams::reach_tolerance_m`]).
     pub waypoint_tolerance_m: f64,
     /// ... and below this speed (m/s): the seed's "reached x_r" (x_r has zero
     /// velocity). Each segment then starts near rest, so the tracker flies it
@@ -49,7 +51,35 @@ impl Default for NavParams {
     }
 }
 
+/// At a turn this sharp or sharper the tolerance is at its smallest.
+const TIGHTEST_TURN_COS_HALF: f64 = 0.5;
+
 impl NavParams {
+    /// The distance within which `path[i]` counts as reached: the waypoint
+    /// tolerance where the path goes on straight, shrinking with the turn θ
+    /// it makes there as cos(θ/2), to half of it for turns of 120° and
+    /// more. A vehicle that counts a waypoint as reached while still r
+    /// short of it starts the next edge up to r off it; where the path
+    /// turns back round an obstacle's corner that offset is towards the
+    /// obstacle (a lab-crossing run, flown 7–8 cm off such an edge, came to
+    /// 4.6 cm from the box). The path's start and end keep the plain
+    /// tolerance (there is no turn to measure).
+    pub fn reach_tolerance_m(&self, path: &[Vec3], i: usize) -> f64 {
+        let tolerance = self.waypoint_tolerance_m;
+        if i == 0 || i + 1 >= path.len() {
+            return tolerance;
+        }
+        let (d_in, d_out) = (path[i] - path[i - 1], path[i + 1] - path[i]);
+        let (n_in, n_out) = (d_in.norm(), d_out.norm());
+        if n_in < 1e-9 || n_out < 1e-9 {
+            return tolerance;
+        }
+        // cos(θ/2) = sqrt((1 + cos θ) / 2)
+        let cos_turn = (d_in.dot(&d_out) / (n_in * n_out)).clamp(-1.0, 1.0);
+        let cos_half = ((1.0 + cos_turn) / 2.0).sqrt();
+        tolerance * cos_half.max(TIGHTEST_TURN_COS_HALF)
+    }
+
     /// Every value finite and positive; names the first that is not.
     pub fn validate(&self) -> Result<(), String> {
         let fields = [

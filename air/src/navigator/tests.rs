@@ -92,6 +92,34 @@ fn algorithm_1_sequences_waypoints_and_loiters_at_the_goal() {
 }
 
 #[test]
+fn the_reach_tolerance_shrinks_with_the_turn_a_waypoint_makes() {
+    let p = NavParams::default();
+    let w = |x: f64, y: f64| Vec3::new(x, y, 1.0);
+    let tol = |path: &[Vec3], i| p.reach_tolerance_m(path, i);
+    let straight = [w(0.0, 0.0), w(1.0, 0.0), w(2.0, 0.0)];
+    assert_eq!(tol(&straight, 1), 0.1);
+    let square = [w(0.0, 0.0), w(1.0, 0.0), w(1.0, 1.0)];
+    assert!((tol(&square, 1) - 0.1 * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+    let hairpin = [w(0.0, 0.0), w(1.0, 0.0), w(0.1, 0.1)];
+    assert_eq!(tol(&hairpin, 1), 0.05, "at its tightest");
+    assert_eq!((tol(&hairpin, 0), tol(&hairpin, 2)), (0.1, 0.1), "the ends: no turn");
+}
+
+#[test]
+fn a_waypoint_the_path_turns_back_at_is_reached_closer() {
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    let path = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.1, 0.3, 1.0)];
+    n.begin_navigation(path[2], path.clone());
+    n.on_state(&at(3.0, path[0], true, false));
+    // 8 cm short of the turn, slow: within the plain 0.1 m, but the next
+    // edge would start 8 cm off it, on the side it turns back towards.
+    let out = n.on_state(&at(4.0, Vec3::new(0.92, 0.0, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[1]));
+    let out = n.on_state(&at(5.0, Vec3::new(0.96, 0.0, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[2]));
+}
+
+#[test]
 fn blocked_holds_position_and_resumes_with_a_new_path() {
     let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
     let goal = Vec3::new(2.0, 0.0, 1.0);
