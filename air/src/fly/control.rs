@@ -120,6 +120,9 @@ pub struct Control<S: PlannerSink> {
     pub update_times: UpdateTimes,
     /// Where the wall time of the states went.
     pub wall: WallSplit,
+    /// The oldest tracked-obstacle message applied (vehicle-clock s from its
+    /// sensing to the state it was applied at; the map carries it forward).
+    pub tracked_age_max_s: f64,
 }
 
 /// Where the control thread's wall time went, summed over the states:
@@ -131,9 +134,6 @@ pub struct WallSplit {
     pub to_answer_s: f64,
     pub after_answer_s: f64,
     pub held_s: f64,
-    /// The oldest tracked-obstacle message applied (vehicle-clock s from its
-    /// sensing to the state it was applied at; the map carries it forward).
-    pub tracked_age_max_s: f64,
     /// Statuses held (`--paced`).
     pub holds: u64,
     /// The longest hold (s).
@@ -210,6 +210,7 @@ impl<S: PlannerSink> Control<S> {
             gate: StateGate::default(),
             update_times: UpdateTimes::new(),
             wall: WallSplit::default(),
+            tracked_age_max_s: 0.0,
             epoch: Instant::now(),
         }
     }
@@ -346,7 +347,7 @@ impl<S: PlannerSink> Control<S> {
             std::mem::take(&mut self.pending_tracked).into_iter().partition(|t| t.stamp_s < now_s);
         self.pending_tracked = later;
         for t in ready {
-            self.wall.tracked_age_max_s = self.wall.tracked_age_max_s.max(now_s - t.stamp_s);
+            self.tracked_age_max_s = self.tracked_age_max_s.max(now_s - t.stamp_s);
             let events = lock(&self.map).on_tracked(&t, now_s);
             self.send_events(events);
         }

@@ -448,7 +448,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         held_s = wall.held_s,
         holds = wall.holds,
         longest_hold_s = wall.longest_hold_s,
-        tracked_age_max_s = wall.tracked_age_max_s,
+        tracked_age_max_s = control.tracked_age_max_s,
         decode_errors = link.decode_stats().total(),
         decode_errors_by_reason = ?link.decode_stats().by_reason(),
         implausible_states = ?control.gate.rejected(),

@@ -206,11 +206,13 @@ impl ObstacleMap {
     /// vehicle's clock): each is first carried forward at its measured
     /// velocity to where it is at `t`, so a message that came late (Zenoh
     /// behind a MAVLink state stream, a loaded machine) is planned against
-    /// where the obstacle is, not where it was. Moved ones become events
-    /// when they moved more than the threshold since they were last handed
-    /// over.
+    /// where the obstacle is, not where it was. The carry is at most the
+    /// tracked timeout (a sensor on another clock must not fling an
+    /// obstacle metres off); one stamped after `t` is not moved back.
+    /// Moved ones become events when they moved more than the threshold
+    /// since they were last handed over.
     pub fn on_tracked(&mut self, tracked: &TrackedObstacles, t: f64) -> Vec<MapEvent> {
-        let age_s = (t - tracked.stamp_s).max(0.0);
+        let age_s = (t - tracked.stamp_s).clamp(0.0, self.params.tracked_timeout_s);
         let mut events = Vec::new();
         for o in &tracked.obstacles {
             let o = &o.advanced_by(age_s);

@@ -13,6 +13,16 @@ fn sphere(id: &str, c: [f64; 3], r: f64) -> Obstacle {
     Obstacle::new(id, Shape::Sphere { radius: r }, Vec3::from(c))
 }
 
+/// A tracked sphere of radius 0.3 m moving at `velocity`.
+fn walker(c: [f64; 3], velocity: [f64; 3]) -> Obstacle {
+    Obstacle { velocity, ..sphere("walker", c, 0.3) }
+}
+
+/// A tracked-obstacle message sensed at `stamp_s`.
+fn tracked(stamp_s: f64, o: &Obstacle) -> TrackedObstacles {
+    TrackedObstacles { stamp_s, obstacles: vec![o.clone()] }
+}
+
 fn map() -> ObstacleMap {
     let planner = PlannerConfig::default();
     ObstacleMap::new(
@@ -72,9 +82,8 @@ fn operator_edits_become_events_and_static_ones_are_protected() {
 #[test]
 fn tracked_obstacles_move_sweep_and_expire() {
     let mut m = map();
-    let mut o = sphere("walker", [1.0, 5.0, 1.0], 0.3);
-    o.velocity = [0.4, 0.0, 0.0];
-    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.1, obstacles: vec![o.clone()] }, 0.1);
+    let mut o = walker([1.0, 5.0, 1.0], [0.4, 0.0, 0.0]);
+    let ev = m.on_tracked(&tracked(0.1, &o), 0.1);
     assert_eq!(ev, vec![MapEvent::Upsert(o.clone())], "handed over as measured");
     // Goals are checked against the volume it sweeps over the planner's
     // horizon (0.4 m/s × 0.5 s ahead of it), not behind it.
@@ -85,14 +94,9 @@ fn tracked_obstacles_move_sweep_and_expire() {
     assert!(m.check_point(&behind).is_ok());
     // Small motion: no event; past the threshold: one.
     o.center = [1.03, 5.0, 1.0];
-    assert!(m
-        .on_tracked(&TrackedObstacles { stamp_s: 0.2, obstacles: vec![o.clone()] }, 0.2)
-        .is_empty());
+    assert!(m.on_tracked(&tracked(0.2, &o), 0.2).is_empty());
     o.center = [1.1, 5.0, 1.0];
-    assert_eq!(
-        m.on_tracked(&TrackedObstacles { stamp_s: 0.3, obstacles: vec![o.clone()] }, 0.3).len(),
-        1
-    );
+    assert_eq!(m.on_tracked(&tracked(0.3, &o), 0.3).len(), 1);
     // The operator cannot remove it; silence removes it.
     assert!(m.apply_edit(&MapEdit::Remove { id: "walker".into() }, 0.4).is_err());
     assert!(m.expire_tracked(1.0).is_empty());
@@ -102,13 +106,15 @@ fn tracked_obstacles_move_sweep_and_expire() {
 #[test]
 fn a_late_tracked_message_is_planned_where_the_obstacle_is_now() {
     let mut m = map();
-    let mut o = sphere("walker", [1.0, 2.0, 1.0], 0.3);
-    o.velocity = [1.0, 0.0, 0.0];
+    let o = walker([1.0, 2.0, 1.0], [1.0, 0.0, 0.0]);
+    let planned = |ev: Vec<MapEvent>| match &ev[..] {
+        [MapEvent::Upsert(p)] => p.clone(),
+        _ => panic!("{ev:?}"),
+    };
     // Sensed at 0.5 s, applied at 0.75 s: it has come 0.25 m further.
-    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 0.5, obstacles: vec![o.clone()] }, 0.75);
-    let MapEvent::Upsert(planned) = &ev[0] else { panic!("{ev:?}") };
-    assert!((planned.center_world() - Vec3::new(1.25, 2.0, 1.0)).norm() < 1e-12);
-    assert_eq!(planned.velocity, o.velocity);
+    let now = planned(m.on_tracked(&tracked(0.5, &o), 0.75));
+    assert!((now.center_world() - Vec3::new(1.25, 2.0, 1.0)).norm() < 1e-12);
+    assert_eq!(now.velocity, o.velocity);
     // A point the stale snapshot's sweep would leave free is in its way.
     let (infl, horizon) = (m.inflation_m(), PlannerConfig::default().sweep_horizon_s);
     let just_beyond_stale_sweep = Vec3::new(1.0 + horizon + 0.3 + infl + 0.1, 2.0, 1.0);
@@ -117,9 +123,12 @@ fn a_late_tracked_message_is_planned_where_the_obstacle_is_now() {
         Err(PointProblem::InObstacle("walker".into()))
     );
     // One from the future (a clock step) is taken as it is, not moved back.
-    let ev = m.on_tracked(&TrackedObstacles { stamp_s: 2.0, obstacles: vec![o.clone()] }, 1.0);
-    let MapEvent::Upsert(planned) = &ev[0] else { panic!("{ev:?}") };
-    assert_eq!(planned.center, o.center);
+    assert_eq!(planned(m.on_tracked(&tracked(2.0, &o), 1.0)).center, o.center);
+    // One from another clock, 1000 s behind, is carried the tracked
+    // timeout at most, not 1 km.
+    let timeout = MapParams::default().tracked_timeout_s;
+    let far = planned(m.on_tracked(&tracked(0.0, &o), 1000.0));
+    assert!((far.center[0] - (1.0 + timeout)).abs() < 1e-9, "{far:?}");
 }
 
 #[test]
