@@ -1,18 +1,27 @@
 //! One full tracker update (disturbance observer + critic + excitation
 //! monitor + actor + projection + supervisor + limits + Mellinger + thrust
 //! map) on a moving state, learning and probing active (the flight
-//! defaults); and one in hold (the receding-horizon law, learning paused).
+//! defaults), and the same with the least-squares critic; and one in hold
+//! (the receding-horizon law, learning paused).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{UnitQuaternion, Vector3};
+use rrtqx_air::control::params::CriticUpdate;
 use rrtqx_air::control::{StateEstimate, Tracker, TrackerParams};
 use std::hint::black_box;
 
 fn bench_update(c: &mut Criterion) {
-    let mut tr = Tracker::new(TrackerParams::default()).unwrap();
+    bench_segment(c, "tracker_update", TrackerParams::default());
+    let mut ls = TrackerParams::default();
+    ls.learning.critic_update = CriticUpdate::LeastSquares;
+    bench_segment(c, "tracker_update_least_squares", ls);
+}
+
+fn bench_segment(c: &mut Criterion, name: &str, params: TrackerParams) {
+    let mut tr = Tracker::new(params).unwrap();
     tr.set_reference(Vector3::new(1.0, 2.0, 1.5), 0.0);
     let mut i: u64 = 0;
-    c.bench_function("tracker_update", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             i += 1;
             let t = i as f64 * 0.008;

@@ -4,6 +4,7 @@
 //! other tests, output capture — never make it fail.
 
 use nalgebra::{UnitQuaternion, Vector3};
+use rrtqx_air::control::params::CriticUpdate;
 use rrtqx_air::control::{StateEstimate, Tracker, TrackerParams, TrackingMode};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -59,7 +60,17 @@ fn the_counter_sees_this_threads_allocations_only() {
 
 #[test]
 fn update_does_not_allocate() {
+    updates_do_not_allocate(TrackerParams::default());
+}
+
+#[test]
+fn update_with_the_least_squares_critic_does_not_allocate() {
     let mut params = TrackerParams::default();
+    params.learning.critic_update = CriticUpdate::LeastSquares;
+    updates_do_not_allocate(params);
+}
+
+fn updates_do_not_allocate(mut params: TrackerParams) {
     params.learning.probing_amplitude = 0.5; // exercise every branch
     params.learning.learned_file = "a/path/that/is/never/read.json".into();
     let mut tr = Tracker::new(params).unwrap();

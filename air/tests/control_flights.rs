@@ -322,6 +322,31 @@ fn five_flights_with_the_learned_file_beat_the_pd_law() {
     }
 }
 
+/// The same five flights with the least-squares critic
+/// (`critic_update = "least_squares"`; figures only, BENCHMARKS.md):
+/// asserts safety (no collision, no fallback) and prints the cost and gain
+/// figures beside the gradient's.
+#[test]
+#[ignore = "five flights per seed (~15 s), run with --ignored --nocapture"]
+fn five_flights_least_squares_critic() {
+    use rrtqx_air::control::params::CriticUpdate;
+    let scenario = steps_scenario();
+    let truth = heavy();
+    let mut config = AirConfig::default();
+    config.control.learning.critic_update = CriticUpdate::LeastSquares;
+    for seed in [7, 3, 11] {
+        let pd = fly(&scenario, &truth, seed, &pd_config(), None);
+        let file = temp_file(&format!("ls-series-{seed}.json"));
+        for k in 1..=5 {
+            let f = fly(&scenario, &truth, seed, &config, Some(&file));
+            print(&format!("seed {seed} least squares, flight {k}"), &f, Some(&pd));
+            assert!(f.report.landed && f.report.collisions == 0);
+            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
+        }
+        let _ = std::fs::remove_file(&file);
+    }
+}
+
 /// The trend past five flights (figures only; BENCHMARKS.md): twelve flights
 /// with the file carried, in the scenario's wind with the mass error and in
 /// calm air. Asserts safety only (no collision, no fallback): in wind k_p at

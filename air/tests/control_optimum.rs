@@ -10,7 +10,7 @@
 //! Run with `--nocapture` to see the figures.
 
 use nalgebra::{Matrix2, Vector2, Vector3};
-use rrtqx_air::control::params::CriticForm;
+use rrtqx_air::control::params::{CriticForm, CriticUpdate};
 use rrtqx_air::control::qlearning::{Gain, XBar};
 use rrtqx_air::control::{LearningParams, QLearner, StepGate};
 
@@ -272,6 +272,7 @@ fn other_critic_readings_for_comparison() {
             LearningParams {
                 ec1_rate_form: false,
                 critic_form: CriticForm::Paper,
+                critic_update: CriticUpdate::Gradient,
                 hold_quu: false,
                 ..learning_params()
             },
@@ -279,12 +280,21 @@ fn other_critic_readings_for_comparison() {
         ),
         (
             "paper (16), rate form",
-            LearningParams { critic_form: CriticForm::Paper, hold_quu: false, ..learning_params() },
+            LearningParams {
+                critic_form: CriticForm::Paper,
+                critic_update: CriticUpdate::Gradient,
+                hold_quu: false,
+                ..learning_params()
+            },
             EPISODES,
         ),
         (
             "off-policy in Q̄ coordinates",
-            LearningParams { critic_form: CriticForm::OffPolicy, ..learning_params() },
+            LearningParams {
+                critic_form: CriticForm::OffPolicy,
+                critic_update: CriticUpdate::Gradient,
+                ..learning_params()
+            },
             EPISODES,
         ),
         (
@@ -430,6 +440,7 @@ fn off_policy_correction_is_a_trapezoid() {
             alpha_a: 1e-12,
             alpha_c: 1e-12,
             critic_form: form,
+            critic_update: CriticUpdate::Gradient,
             ..learning_params()
         };
         let w = weights(&params);
@@ -457,4 +468,40 @@ fn off_policy_correction_is_a_trapezoid() {
     );
     assert!((off - va).abs() < 0.05 * va.max(0.1), "{off} vs {va}");
     assert!(va < 2.0, "{va}");
+}
+
+/// The critic by recursive least squares (`critic_update =
+/// "least_squares"`) against the seed's gradient (20), on the same data:
+/// the double integrator with strong probing. Least squares weighs each
+/// direction of the regressor by the information in it, so the velocity
+/// column of Q_ux, which the gradient leaves behind, is identified too.
+#[test]
+fn least_squares_critic_identifies_the_optimum_closer_than_the_gradient() {
+    let plant = Plant { b: 1.0, d: 0.0 };
+    let ls = LearningParams { critic_update: CriticUpdate::LeastSquares, ..learning_params() };
+    let o_ls = evaluate(plant, ls, EPISODES);
+    let o_grad = evaluate(plant, learning_params(), EPISODES);
+    report("double integrator, least squares", &o_ls);
+    report("double integrator, gradient", &o_grad);
+    assert!(!o_ls.fallback);
+    assert!(o_ls.ratio_learned <= 1.03, "{}", o_ls.ratio_learned);
+    assert!(o_ls.gain_err_critic_mean < 0.15, "{}", o_ls.gain_err_critic_mean);
+    assert!(o_ls.gain_err_critic_mean < 0.5 * o_grad.gain_err_critic_mean);
+    assert!(o_ls.gain_err_actor_mean < o_grad.gain_err_actor_mean);
+    assert!(o_ls.gain_err_actor_max < 0.5 * o_grad.gain_err_actor_max);
+}
+
+/// The flight's probing (0.3 m/s², decaying, in the first 80 % of each
+/// horizon) on the double integrator, both critic updates (figures only;
+/// BENCHMARKS.md).
+#[test]
+#[ignore = "figures, run with --ignored --nocapture"]
+fn flight_probing_figures() {
+    for eps in [20, 100, 600] {
+        for update in [CriticUpdate::LeastSquares, CriticUpdate::Gradient] {
+            let p = LearningParams { critic_update: update, ..LearningParams::default() };
+            let o = evaluate(Plant { b: 1.0, d: 0.0 }, p, eps);
+            report(&format!("flight probing, {update:?}, {eps} horizons"), &o);
+        }
+    }
 }

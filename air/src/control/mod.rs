@@ -8,6 +8,7 @@
 //! - [`params`]: parameters with the seed's defaults (serde + validation).
 //! - [`qlearning`]: the actor-critic (13)–(21) with the active terminal error,
 //!   learning in flight (weights kept across waypoints).
+//! - [`ls_critic`]: the critic by recursive least squares (an option).
 //! - [`excitation`]: the excitation monitor (λ_min of running regressor Grams).
 //! - [`safety`]: projection onto stabilising gains, the fallback supervisor.
 //! - [`guidance`]: the position error the law flies on (look-ahead on the
@@ -23,6 +24,7 @@ pub mod bases;
 pub mod disturbance;
 pub mod excitation;
 pub mod guidance;
+pub mod ls_critic;
 pub mod mellinger;
 pub mod params;
 pub mod qlearning;

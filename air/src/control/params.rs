@@ -48,6 +48,43 @@ pub enum CriticForm {
     ValueAdvantage,
 }
 
+/// How the value–advantage critic solves its Bellman residual.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CriticUpdate {
+    /// The seed's normalised gradient (20) on every entry of S_j and G_j.
+    Gradient,
+    /// Recursive least squares on the isotropic critic
+    /// ([`super::ls_critic`]): requires `critic_form = "value_advantage"`,
+    /// `safety.isotropic` and isotropic M, R, P(T).
+    LeastSquares,
+}
+
+/// The least-squares critic ([`super::ls_critic`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LeastSquaresParams {
+    /// Prior covariance of each weight (weight units²): how far the data
+    /// may move the initial critic before it is trusted.
+    pub p0: f64,
+    /// Forgetting time constant (s of learning; 0 = none): the critic
+    /// evaluates an actor that moves, so old intervals lose weight.
+    pub forgetting_s: f64,
+    /// Forgetting stops while the covariance's trace is above this.
+    pub trace_max: f64,
+    /// The actor at a node learns only while the critic's advantage block
+    /// there has a variance below this fraction of its prior: it follows
+    /// the greedy gain only where the data identify it (certainty
+    /// equivalence). 1 or more: always.
+    pub actor_certainty: f64,
+}
+
+impl Default for LeastSquaresParams {
+    fn default() -> Self {
+        Self { p0: 1.0e3, forgetting_s: 20.0, trace_max: 2.5e4, actor_certainty: 0.1 }
+    }
+}
+
 /// The excitation monitor: exponentially forgotten Gram matrices of the
 /// critic's regressors, per basis node and axis; a block learns only while
 /// the smallest eigenvalue of its Gram is above the threshold.
@@ -136,7 +173,9 @@ impl Default for SafetyParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearningParams {
-    /// Critic convergence rate α_c (20).
+    /// Critic convergence rate α_c (20). With the least-squares critic
+    /// (`critic_update`) the rate is the covariance's, and α_c only
+    /// switches the critic on (> 0) or off (0).
     pub alpha_c: f64,
     /// Actor convergence rate α_a (21) (the step is normalised by 1 + x̄ᵀx̄).
     /// The seed's 0.5 is 3.0 here: on the rigid body, five flights of 1 m
@@ -162,6 +201,9 @@ pub struct LearningParams {
     pub ec1_rate_form: bool,
     /// Which reading of (15)/(16) the critic learns, see [`CriticForm`].
     pub critic_form: CriticForm,
+    /// How the critic solves (16), see [`CriticUpdate`].
+    pub critic_update: CriticUpdate,
+    pub least_squares: LeastSquaresParams,
     /// Amplitude s of the critic bases, ν(t) = s b(τ) ⊗ I₄₅ (free in the
     /// paper). With the normalised law (20) the step along σ is
     /// α_c s²|σ|²/(1 + s²|σ|²)^p; weights and status are reported in Q̄
@@ -251,6 +293,8 @@ impl Default for LearningParams {
             kd_init: 3.0,
             ec1_rate_form: true,
             critic_form: CriticForm::ValueAdvantage,
+            critic_update: CriticUpdate::Gradient,
+            least_squares: LeastSquaresParams::default(),
             hold_quu: true,
             critic_basis_scale: 3.0,
             critic_normalisation_power: 1,
@@ -451,6 +495,38 @@ impl LearningParams {
             self.irl_interval_s >= 0.0 && self.irl_interval_s < self.max_dt_s.min(self.horizon_s),
             "must be in [0, min(max_dt_s, horizon_s))",
         )?;
+        if self.critic_update == CriticUpdate::LeastSquares {
+            let iso = |d: &[f64]| d.iter().all(|v| *v == d[0]);
+            let isotropic = iso(&self.m_diag[..3])
+                && iso(&self.m_diag[3..])
+                && iso(&self.p_terminal_diag[..3])
+                && iso(&self.p_terminal_diag[3..])
+                && iso(&self.r_diag)
+                && self.safety.isotropic
+                && self.critic_form == CriticForm::ValueAdvantage;
+            check(
+                "critic_update",
+                0.0,
+                isotropic,
+                "least_squares needs critic_form = value_advantage, safety.isotropic and \
+                 isotropic m_diag, r_diag, p_terminal_diag",
+            )?;
+            let l = &self.least_squares;
+            check("least_squares.p0", l.p0, l.p0 > 0.0, "must be > 0")?;
+            check(
+                "least_squares.forgetting_s",
+                l.forgetting_s,
+                l.forgetting_s >= 0.0,
+                "must be ≥ 0",
+            )?;
+            check("least_squares.trace_max", l.trace_max, l.trace_max > 0.0, "must be > 0")?;
+            check(
+                "least_squares.actor_certainty",
+                l.actor_certainty,
+                l.actor_certainty > 0.0,
+                "must be > 0",
+            )?;
+        }
         let e = &self.excitation;
         check("excitation.window_s", e.window_s, e.window_s > 0.0, "must be > 0")?;
         check(

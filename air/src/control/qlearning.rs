@@ -27,6 +27,9 @@
 //! - e_a (18) with Q̂_uu⁻¹Q̂_ux read off the critic at τ.
 //! - (20)–(21) by Euler once per IRL interval, written as gradient descent on
 //!   (19); the actor step is normalised by 1 + x̄ᵀx̄ like the reference.
+//!   Or the critic by recursive least squares on the same residual
+//!   ([`super::ls_critic`], `critic_update = "least_squares"`), the actor
+//!   then stepping only at nodes whose advantage block the data identify.
 //! - Safe adaptation ([`super::safety`]): the actor is projected onto a set
 //!   of stabilising gains after every step; the critic has a dead-zone on its
 //!   normalised residual; each block (value S_j, advantage G_j) of each node
@@ -48,7 +51,8 @@
 
 use super::bases::{hat_basis, N_NODES};
 use super::excitation::ExcitationMonitor;
-use super::params::{CriticForm, LearningParams, ParamError};
+use super::ls_critic::{self, LsCritic, Theta, PER_NODE};
+use super::params::{CriticForm, CriticUpdate, LearningParams, ParamError};
 use super::safety::{project_gain, Supervisor, SupervisorEvent};
 use super::svec::{quad_feature, smat, svec};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
@@ -123,6 +127,8 @@ struct Interval {
     t0: f64,
     b0: SVector<f64, N_NODES>,
     fx0: SVector<f64, N_XFEAT>,
+    /// The isotropic value features at the first sample (least squares).
+    iso0: [f64; 3],
     feat0: Feature,
     cost: f64,
     /// −∫(u − û) x̄ᵀ b_j dτ per node (value–advantage correction regressor).
@@ -241,6 +247,8 @@ pub struct QLearner {
     /// horizon is a segment's.
     horizon_in_hold: bool,
     segment_started_horizon: bool,
+    /// The least-squares critic (`critic_update = "least_squares"`).
+    ls: Option<LsCritic>,
 }
 
 impl QLearner {
@@ -280,6 +288,8 @@ impl QLearner {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(p.probing_seed);
         let probing = draw_probing(&mut rng, &p);
+        let ls = (p.critic_update == CriticUpdate::LeastSquares)
+            .then(|| LsCritic::new(p.least_squares, theta_of(&init, &p_terminal)));
         Ok(Self {
             p_terminal,
             m,
@@ -301,6 +311,7 @@ impl QLearner {
                 t0: 0.0,
                 b0: SVector::zeros(),
                 fx0: SVector::zeros(),
+                iso0: [0.0; 3],
                 feat0: Feature::zeros(),
                 cost: 0.0,
                 corr_g: [Gain::zeros(); N_NODES],
@@ -320,6 +331,7 @@ impl QLearner {
             realised: None,
             horizon_in_hold: false,
             segment_started_horizon: false,
+            ls,
             params: p,
         })
     }
@@ -340,6 +352,7 @@ impl QLearner {
         self.w = self.init.clone();
         self.checkpoint = self.init.clone();
         self.excitation.reset();
+        self.reset_least_squares();
         self.restart();
     }
 
@@ -477,6 +490,7 @@ impl QLearner {
         self.w = w;
         self.checkpoint = self.w.clone();
         self.g_at_horizon = self.w.va_g;
+        self.reset_least_squares();
         Ok(())
     }
 
@@ -755,7 +769,18 @@ impl QLearner {
 
     fn on_trip(&mut self) {
         self.w = self.checkpoint.clone();
+        self.reset_least_squares();
         self.restart_interval();
+    }
+
+    /// The least squares start over from the current weights (made
+    /// isotropic, the terminal value P(T)) with the prior covariance.
+    fn reset_least_squares(&mut self) {
+        if let Some(ls) = self.ls.as_mut() {
+            let theta = theta_of(&self.w, &self.p_terminal);
+            ls.reset(theta);
+            write_theta(&mut self.w, &theta);
+        }
     }
 
     fn restart_interval(&mut self) {
@@ -842,6 +867,7 @@ impl QLearner {
         iv.t0 = t;
         iv.b0 = *b;
         iv.fx0 = quad_feature(xbar);
+        iv.iso0 = ls_critic::value_feature(xbar);
         iv.cost = 0.0;
         iv.corr_g = [Gain::zeros(); N_NODES];
         if self.params.critic_form != CriticForm::ValueAdvantage {
@@ -912,9 +938,8 @@ impl QLearner {
         gain: &Gain,
     ) {
         // scalars of the parameters (a clone would allocate: learned_file)
-        let (alpha_c, alpha_a, rate_form, power) = (
+        let (alpha_c, rate_form, power) = (
             self.params.alpha_c,
-            self.params.alpha_a,
             self.params.ec1_rate_form,
             self.params.critic_normalisation_power,
         );
@@ -940,6 +965,12 @@ impl QLearner {
             self.note_e_c1(e1, dt);
             self.excitation.observe(dt, &sig_s, &sig_g);
             self.excitation_node = dominant_node(b);
+            if self.ls.is_some() {
+                if alpha_c > 0.0 {
+                    self.learn_least_squares(dt, b, xbar, &sig_g, rate_form);
+                }
+                return self.learn_actor(dt, b, xbar, gain);
+            }
             let nsig =
                 sig_s.norm_squared() + sg2 * sig_g.iter().map(|g| g.norm_squared()).sum::<f64>();
             let in_dead_zone = e1.abs() / (1.0 + s2 * nsig).sqrt() < safety.dead_zone;
@@ -979,7 +1010,13 @@ impl QLearner {
         } else {
             self.learn_q_coordinates(dt, b, xbar, u_hat);
         }
+        self.learn_actor(dt, b, xbar, gain);
+    }
 
+    /// Leakage, then the actor (18), (21) and its projection onto the
+    /// stabilising set; a weight out of bounds trips the fallback.
+    fn learn_actor(&mut self, dt: f64, b: &SVector<f64, N_NODES>, xbar: &XBar, gain: &Gain) {
+        let (alpha_a, safety) = (self.params.alpha_a, self.params.safety);
         if safety.leakage_per_s > 0.0 {
             let outside = if safety.leakage_radius > 0.0 {
                 (self.actor_drift() / safety.leakage_radius - 1.0).clamp(0.0, 1.0)
@@ -987,6 +1024,9 @@ impl QLearner {
                 1.0
             };
             self.leak(dt * safety.leakage_per_s * outside, b);
+            if let Some(ls) = self.ls.as_mut() {
+                ls.set_theta(theta_of(&self.w, &self.p_terminal));
+            }
         }
 
         // actor (18), (21), then the projection onto the stabilising set
@@ -994,8 +1034,13 @@ impl QLearner {
             let e_a = gain * xbar - greedy * xbar;
             let na = 1.0 + xbar.norm_squared();
             let dxe = xbar * e_a.transpose() * (-alpha_a * dt / na);
+            let certainty = self.params.least_squares.actor_certainty;
             for j in 0..N_NODES {
-                if b[j] != 0.0 {
+                // with least squares: only where the critic's advantage
+                // block is identified (certainty equivalence)
+                let certain =
+                    self.ls.as_ref().is_none_or(|ls| ls.advantage_uncertainty(j) < certainty);
+                if b[j] != 0.0 && certain {
                     self.w.wa[j] += dxe * b[j];
                     let mut k = self.w.wa[j].transpose();
                     project_gain(&mut k, &safety);
@@ -1030,6 +1075,57 @@ impl QLearner {
             s.axpy(kj, &w0.va_s.column(j), 1.0 - kj);
             let mut c = w.wc.column_mut(j);
             c.axpy(kj, &w0.wc.column(j), 1.0 - kj);
+        }
+    }
+
+    /// (16) by recursive least squares on the isotropic critic
+    /// ([`super::ls_critic`]); (17) holds exactly (the terminal value is
+    /// P(T)). The interval learns only while the value or advantage block
+    /// of the node it ends on is exciting, and not in the dead-zone.
+    fn learn_least_squares(
+        &mut self,
+        dt: f64,
+        b: &SVector<f64, N_NODES>,
+        xbar: &XBar,
+        corr_g: &[Gain; N_NODES],
+        rate_form: bool,
+    ) {
+        let (exc, dead_zone) = (self.params.excitation, self.params.safety.dead_zone);
+        let s2 = self.params.critic_basis_scale.powi(2);
+        let j_end = dominant_node(b);
+        let value = self.excitation.value_exciting(j_end, exc.value_threshold);
+        let advantage = self.excitation.advantage_exciting(j_end, exc.advantage_threshold);
+        if !(value || advantage) {
+            return;
+        }
+        let scale = if rate_form { 1.0 / dt } else { 1.0 };
+        let (f1, f0) = (ls_critic::value_feature(xbar), self.interval.iso0);
+        let mut phi = Theta::zeros();
+        for j in 0..N_NODES {
+            let k = j * PER_NODE;
+            for c in 0..3 {
+                phi[k + c] = (b[j] * f1[c] - self.interval.b0[j] * f0[c]) * scale;
+            }
+            let g = ls_critic::advantage_feature(&corr_g[j]);
+            phi[k + 3] = g[0];
+            phi[k + 4] = g[1];
+        }
+        let y = -self.interval.cost * scale;
+        let weight = 1.0 / (1.0 + s2 * phi.norm_squared());
+        let Some(ls) = self.ls.as_mut() else { return };
+        let theta = theta_of(&self.w, &self.p_terminal);
+        ls.set_theta(theta);
+        let residual = theta.dot(&phi) - y;
+        if residual.abs() * weight.sqrt() < dead_zone {
+            self.diag.dead_zone_skips += 1;
+            return;
+        }
+        if ls.update(&phi, y, weight, dt) {
+            let theta = *ls.theta();
+            write_theta(&mut self.w, &theta);
+            self.diag.intervals += 1;
+            self.diag.value_steps += value as u64;
+            self.diag.advantage_steps += advantage as u64;
         }
     }
 
@@ -1118,6 +1214,32 @@ impl QLearner {
             self.w.wc.iter().all(ok)
         };
         critic && self.w.wa.iter().all(|m| m.iter().all(ok))
+    }
+}
+
+/// The least-squares weights θ of `w` (isotropic; the terminal node's value
+/// is P(T), which (17) imposes).
+fn theta_of(w: &Weights, p_terminal: &Matrix6<f64>) -> Theta {
+    let mut theta = Theta::zeros();
+    for j in 0..N_NODES {
+        let node = ls_critic::node_theta(&w.va_s.column(j).into_owned(), &w.va_g[j]);
+        for (c, v) in node.iter().enumerate() {
+            theta[j * PER_NODE + c] = *v;
+        }
+    }
+    let k = (N_NODES - 1) * PER_NODE;
+    theta[k] = p_terminal[(0, 0)];
+    theta[k + 1] = p_terminal[(0, 3)];
+    theta[k + 2] = p_terminal[(3, 3)];
+    theta
+}
+
+/// Write θ into the value–advantage weights of `w`.
+fn write_theta(w: &mut Weights, theta: &Theta) {
+    for j in 0..N_NODES {
+        let t = &theta.as_slice()[j * PER_NODE..(j + 1) * PER_NODE];
+        w.va_s.set_column(j, &ls_critic::value_weights(t[0], t[1], t[2]));
+        w.va_g[j] = ls_critic::advantage_weights(t[3], t[4]);
     }
 }
 

@@ -1,0 +1,255 @@
+//! Recursive least squares for the value–advantage critic: the same
+//! Bellman residual (15)–(16) as the gradient law (20), solved for the
+//! critic weights that fit every interval seen so far instead of stepping
+//! down its gradient.
+//!
+//! Why: the off-policy residual's regressor is badly conditioned in flight.
+//! During the PD law's transients e_v and e_p are nearly collinear (the
+//! slow closed-loop pole), so the advantage block's velocity column is
+//! excited far less than its position column; a normalised gradient moves
+//! along the weak direction at a rate proportional to its eigenvalue and
+//! stalls (k_d of the greedy gain stopped at 2.9 against the 2.1 of one
+//! exact policy-evaluation step). Least squares weights each direction by
+//! the information in it (Ioannou & Sun, ch. 4.3: least squares with
+//! forgetting and a bounded covariance), which is the evaluation step of
+//! off-policy policy iteration (Jiang & Jiang 2012) run recursively.
+//!
+//! Structure: the critic is restricted to the set the actor is projected
+//! onto (`safety.isotropic`: one law on every axis, no cross terms), which
+//! holds the optimum because M, R and P(T) are isotropic. Per basis node j:
+//! - value S_j = [[a_j I, b_j I], [b_j I, c_j I]]: ½x̄ᵀS_jx̄ = ½a_j|e_p|² +
+//!   b_j e_p·e_v + ½c_j|e_v|²;
+//! - advantage G_j = Q_ux,j = [g_p,j I, g_v,j I] (Q_uu = R as (8) states).
+//!
+//! Five weights per node, θ ∈ ℝ²⁵. The terminal node's value is P(T)
+//! exactly — (17) imposed as a constraint rather than a penalty — so its
+//! three value weights carry no covariance and never move.
+//!
+//! Per interval the measurement is θᵀφ = −∫cost with the rate-form
+//! regressor φ (see [`QLearner`](super::QLearner)), weighted by the same
+//! normaliser as (20), 1/(1 + s²|φ|²). The covariance is forgotten with a
+//! time constant (the critic evaluates an actor that moves) only while its
+//! trace is below a bound, so directions the data does not excite do not
+//! wind up. Dense fixed-size algebra on a 25 × 25: about 2 000 flops per
+//! interval, no allocation.
+
+use super::bases::N_NODES;
+use super::params::LeastSquaresParams;
+use super::qlearning::{Gain, XBar, N_XFEAT};
+use super::svec::{smat, svec};
+use nalgebra::{Matrix6, SMatrix, SVector};
+
+/// Weights per node: a, b, c of S_j, then g_p, g_v of G_j.
+pub const PER_NODE: usize = 5;
+/// Length of θ.
+pub const N_THETA: usize = PER_NODE * N_NODES;
+/// The critic weights θ, and a regressor of the same length.
+pub type Theta = SVector<f64, N_THETA>;
+type Covariance = SMatrix<f64, N_THETA, N_THETA>;
+
+/// The value features of x̄ under the isotropic structure:
+/// (½|e_p|², e_p·e_v, ½|e_v|²).
+pub fn value_feature(x: &XBar) -> [f64; 3] {
+    let (p, v) = (x.fixed_rows::<3>(0), x.fixed_rows::<3>(3));
+    [0.5 * p.norm_squared(), p.dot(&v), 0.5 * v.norm_squared()]
+}
+
+/// The advantage features of an off-policy correction regressor C (3 × 6,
+/// its inner product with G is the correction): (Σ_i C[i, i], Σ_i C[i, i+3]).
+pub fn advantage_feature(c: &Gain) -> [f64; 2] {
+    let mut f = [0.0; 2];
+    for i in 0..3 {
+        f[0] += c[(i, i)];
+        f[1] += c[(i, i + 3)];
+    }
+    f
+}
+
+/// ½svec(S) of S = [[a I, b I], [b I, c I]].
+pub fn value_weights(a: f64, b: f64, c: f64) -> SVector<f64, N_XFEAT> {
+    let mut s = Matrix6::zeros();
+    for i in 0..3 {
+        s[(i, i)] = a;
+        s[(i + 3, i + 3)] = c;
+        s[(i, i + 3)] = b;
+        s[(i + 3, i)] = b;
+    }
+    svec(&s) * 0.5
+}
+
+/// G = [g_p I, g_v I].
+pub fn advantage_weights(g_p: f64, g_v: f64) -> Gain {
+    let mut g = Gain::zeros();
+    for i in 0..3 {
+        g[(i, i)] = g_p;
+        g[(i, i + 3)] = g_v;
+    }
+    g
+}
+
+/// The isotropic weights nearest (Frobenius) to a node's ½svec(S) and G:
+/// the means of the diagonal entries of each block.
+pub fn node_theta(s_half: &SVector<f64, N_XFEAT>, g: &Gain) -> [f64; PER_NODE] {
+    let s: Matrix6<f64> = smat(&(s_half * 2.0));
+    let mean = |f: &dyn Fn(usize) -> f64| (0..3).map(f).sum::<f64>() / 3.0;
+    [
+        mean(&|i| s[(i, i)]),
+        mean(&|i| s[(i, i + 3)]),
+        mean(&|i| s[(i + 3, i + 3)]),
+        mean(&|i| g[(i, i)]),
+        mean(&|i| g[(i, i + 3)]),
+    ]
+}
+
+/// The recursive least-squares state: θ and its covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LsCritic {
+    params: LeastSquaresParams,
+    theta: Theta,
+    cov: Covariance,
+}
+
+impl LsCritic {
+    /// θ and the prior covariance p0 · I on every weight but the terminal
+    /// node's value.
+    pub fn new(params: LeastSquaresParams, theta: Theta) -> Self {
+        let mut c = Self { params, theta, cov: Covariance::zeros() };
+        c.reset(theta);
+        c
+    }
+
+    /// Start over from θ with the prior covariance.
+    pub fn reset(&mut self, theta: Theta) {
+        self.theta = theta;
+        self.cov = Covariance::zeros();
+        for k in 0..N_THETA {
+            if !is_fixed(k) {
+                self.cov[(k, k)] = self.params.p0;
+            }
+        }
+    }
+
+    pub fn theta(&self) -> &Theta {
+        &self.theta
+    }
+
+    /// Replace θ keeping the covariance (the weights moved outside the
+    /// least squares: leakage, projection).
+    pub fn set_theta(&mut self, theta: Theta) {
+        self.theta = theta;
+    }
+
+    /// The advantage block's variance at node j relative to its prior
+    /// (1 = nothing learned there, → 0 as the data identify it).
+    pub fn advantage_uncertainty(&self, j: usize) -> f64 {
+        let k = j * PER_NODE + 3;
+        (self.cov[(k, k)] + self.cov[(k + 1, k + 1)]) / (2.0 * self.params.p0)
+    }
+
+    /// trace of the covariance (the remaining uncertainty).
+    pub fn trace(&self) -> f64 {
+        self.cov.trace()
+    }
+
+    /// One measurement θᵀφ ≈ y with weight `weight`, over an interval of
+    /// `dt` seconds (the forgetting). Returns false, changing nothing, when
+    /// the result would not be finite.
+    pub fn update(&mut self, phi: &Theta, y: f64, weight: f64, dt: f64) -> bool {
+        let p_phi = self.cov * phi;
+        let den = 1.0 / weight + phi.dot(&p_phi);
+        if !(den.is_finite() && den > 0.0) {
+            return false;
+        }
+        let err = y - self.theta.dot(phi);
+        let gain = p_phi / den;
+        let theta = self.theta + gain * err;
+        if !theta.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        self.theta = theta;
+        self.cov -= gain * p_phi.transpose();
+        // forgetting, bounded: P / λ while tr P is below the bound
+        if self.params.forgetting_s > 0.0 && self.cov.trace() < self.params.trace_max {
+            self.cov *= (dt / self.params.forgetting_s).exp();
+        }
+        // keep the covariance symmetric against round-off
+        let sym = (self.cov + self.cov.transpose()) * 0.5;
+        self.cov = sym;
+        true
+    }
+}
+
+/// The terminal node's value weights are P(T), fixed.
+fn is_fixed(k: usize) -> bool {
+    k / PER_NODE == N_NODES - 1 && k % PER_NODE < 3
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> LeastSquaresParams {
+        LeastSquaresParams { forgetting_s: 0.0, trace_max: 1.0e5, ..LeastSquaresParams::default() }
+    }
+
+    #[test]
+    fn isotropic_weights_round_trip() {
+        let s = value_weights(3.0, -1.5, 7.0);
+        let g = advantage_weights(40.0, 60.0);
+        assert_eq!(node_theta(&s, &g), [3.0, -1.5, 7.0, 40.0, 60.0]);
+        // ½x̄ᵀSx̄ = ½a|p|² + b p·v + ½c|v|²
+        let x = XBar::from_column_slice(&[1.0, -0.5, 0.2, 0.3, 0.1, -0.4]);
+        let f = value_feature(&x);
+        let fx: SVector<f64, N_XFEAT> = super::super::svec::quad_feature(&x);
+        let direct = s.dot(&fx);
+        assert!((direct - (3.0 * f[0] - 1.5 * f[1] + 7.0 * f[2])).abs() < 1e-12);
+    }
+
+    #[test]
+    fn exact_data_is_fitted_and_the_terminal_value_never_moves() {
+        let mut truth = Theta::zeros();
+        for k in 0..N_THETA {
+            truth[k] = 1.0 + k as f64;
+        }
+        let mut start = Theta::zeros();
+        for k in 0..N_THETA {
+            if is_fixed(k) {
+                start[k] = truth[k];
+            }
+        }
+        let mut c = LsCritic::new(params(), start);
+        // pseudo-random regressors
+        let mut s = 0.123_f64;
+        for _ in 0..400 {
+            let mut phi = Theta::zeros();
+            for k in 0..N_THETA {
+                s = (s * 9301.0 + 0.49297).fract();
+                phi[k] = s - 0.5;
+            }
+            assert!(c.update(&phi, truth.dot(&phi), 1.0, 0.01));
+        }
+        assert!((c.theta() - truth).norm() < 1e-3 * truth.norm(), "{}", c.theta() - truth);
+        for k in 0..N_THETA {
+            if is_fixed(k) {
+                assert_eq!(c.theta()[k], truth[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn forgetting_is_bounded_in_unexcited_directions() {
+        let p = LeastSquaresParams {
+            p0: 10.0,
+            forgetting_s: 1.0,
+            trace_max: 500.0,
+            ..LeastSquaresParams::default()
+        };
+        let mut c = LsCritic::new(p, Theta::zeros());
+        let mut phi = Theta::zeros();
+        phi[0] = 1.0; // one direction only
+        for _ in 0..10_000 {
+            c.update(&phi, 0.0, 1.0, 0.01);
+        }
+        assert!(c.trace() < 500.0 * 1.02, "wound up: {}", c.trace());
+    }
+}
