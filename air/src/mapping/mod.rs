@@ -258,23 +258,28 @@ impl ObstacleMap {
     }
 
     /// The vehicle flew `deviation_m` off the planned edge it tracks: the
-    /// margin follows the largest deviation seen (up to `max_margin_m`), as
-    /// an event when it grew by more than the step.
+    /// margin follows the largest deviation seen (up to `max_margin_m`).
+    /// Any deviation past the margin raises it, to the deviation rounded up
+    /// to the next multiple of the step: a deviation just past the margin
+    /// is covered too (it was not, while the margin moved only on a full
+    /// step: 5.5 cm past a 5 cm margin passed a box at 4.5 cm), and the
+    /// planner still hears of it at most once per step.
     pub fn observe_deviation(&mut self, deviation_m: f64) -> Option<MapEvent> {
         if !deviation_m.is_finite() {
             return None;
         }
         self.max_deviation_m = self.max_deviation_m.max(deviation_m);
-        let wanted =
-            self.max_deviation_m.clamp(self.params.initial_margin_m, self.params.max_margin_m);
-        if wanted > self.margin_m + self.params.margin_step_m
-            || (wanted == self.params.max_margin_m && wanted > self.margin_m)
-        {
-            self.margin_m = wanted;
-            Some(MapEvent::SetMargin(wanted))
-        } else {
-            None
+        if self.max_deviation_m <= self.margin_m || self.margin_m >= self.params.max_margin_m {
+            return None;
         }
+        let step = self.params.margin_step_m;
+        let rounded = if step > 0.0 {
+            (self.max_deviation_m / step - 1e-9).ceil() * step
+        } else {
+            self.max_deviation_m
+        };
+        self.margin_m = rounded.clamp(self.params.initial_margin_m, self.params.max_margin_m);
+        Some(MapEvent::SetMargin(self.margin_m))
     }
 
     /// The fraction of the configured speed to fly at: 1 while the margin

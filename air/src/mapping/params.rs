@@ -21,7 +21,9 @@ pub struct MapParams {
     pub max_margin_m: f64,
     /// The slow-down never goes below this fraction of the configured speed.
     pub min_speed_scale: f64,
-    /// The margin is re-sent to the planner when it grew by more than this (m).
+    /// The margin's granularity (m): a deviation past the margin raises it
+    /// to the next multiple of this, so the planner hears of it at most
+    /// once per step.
     pub margin_step_m: f64,
     /// A tracked obstacle is re-sent when it moved more than this (m).
     pub move_threshold_m: f64,

@@ -136,9 +136,12 @@ fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     let mut m = map();
     let max = MapParams::default().max_margin_m;
     assert_eq!(m.observe_deviation(0.04), None, "within the initial margin");
-    assert_eq!(m.observe_deviation(0.065), Some(MapEvent::SetMargin(0.065)));
-    assert!((m.inflation_m() - 0.315).abs() < 1e-12);
-    assert_eq!(m.observe_deviation(0.07), None, "less than a step more");
+    assert_eq!(m.observe_deviation(0.05), None, "at the margin");
+    // Just past the margin: covered, to the next step.
+    assert_eq!(m.observe_deviation(0.0501), Some(MapEvent::SetMargin(0.06)));
+    assert_eq!(m.observe_deviation(0.065), Some(MapEvent::SetMargin(0.07)));
+    assert!((m.inflation_m() - 0.32).abs() < 1e-12);
+    assert_eq!(m.observe_deviation(0.07), None, "covered: no event");
     assert_eq!(m.speed_scale(), 1.0);
     // Up to the maximum the margin covers it, and the speed is kept ...
     assert_eq!(m.observe_deviation(max), Some(MapEvent::SetMargin(max)));
