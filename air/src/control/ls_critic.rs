@@ -106,6 +106,8 @@ pub fn node_theta(s_half: &SVector<f64, N_XFEAT>, g: &Gain) -> [f64; PER_NODE] {
 pub struct LsCritic {
     params: LeastSquaresParams,
     theta: Theta,
+    /// θ at the last reset: what an unidentified node reads out.
+    theta_ref: Theta,
     cov: Covariance,
 }
 
@@ -113,7 +115,7 @@ impl LsCritic {
     /// θ and the prior covariance p0 · I on every weight but the terminal
     /// node's value.
     pub fn new(params: LeastSquaresParams, theta: Theta) -> Self {
-        let mut c = Self { params, theta, cov: Covariance::zeros() };
+        let mut c = Self { params, theta, theta_ref: theta, cov: Covariance::zeros() };
         c.reset(theta);
         c
     }
@@ -121,6 +123,7 @@ impl LsCritic {
     /// Start over from θ with the prior covariance.
     pub fn reset(&mut self, theta: Theta) {
         self.theta = theta;
+        self.theta_ref = theta;
         self.cov = Covariance::zeros();
         for k in 0..N_THETA {
             if !is_fixed(k) {
@@ -133,17 +136,25 @@ impl LsCritic {
         &self.theta
     }
 
-    /// Replace θ keeping the covariance (the weights moved outside the
-    /// least squares: leakage, projection).
-    pub fn set_theta(&mut self, theta: Theta) {
-        self.theta = theta;
-    }
-
     /// The advantage block's variance at node j relative to its prior
     /// (1 = nothing learned there, → 0 as the data identify it).
     pub fn advantage_uncertainty(&self, j: usize) -> f64 {
         let k = j * PER_NODE + 3;
         (self.cov[(k, k)] + self.cov[(k + 1, k + 1)]) / (2.0 * self.params.p0)
+    }
+
+    /// θ where the node's advantage block is identified (uncertainty below
+    /// `certainty`), the reset's θ elsewhere.
+    pub fn readout(&self, certainty: f64) -> Theta {
+        let mut out = self.theta_ref;
+        for j in 0..N_NODES {
+            if self.advantage_uncertainty(j) < certainty {
+                for c in 0..PER_NODE {
+                    out[j * PER_NODE + c] = self.theta[j * PER_NODE + c];
+                }
+            }
+        }
+        out
     }
 
     /// trace of the covariance (the remaining uncertainty).
@@ -234,6 +245,32 @@ mod tests {
                 assert_eq!(c.theta()[k], truth[k]);
             }
         }
+    }
+
+    #[test]
+    fn only_identified_nodes_read_out_the_estimate() {
+        let mut c = LsCritic::new(params(), Theta::zeros());
+        let (g1_p, g1_v) = (PER_NODE + 3, PER_NODE + 4);
+        for k in 0..200 {
+            // rich data on node 0's advantage block
+            let mut phi = Theta::zeros();
+            phi[3] = 1.0 + (k % 3) as f64;
+            phi[4] = 1.0 - (k % 5) as f64 * 0.3;
+            c.update(&phi, 2.0 * phi[3] + 3.0 * phi[4], 1.0, 0.01);
+            // a faint signal on node 1's: the estimate moves, the data do
+            // not identify it
+            let mut phi = Theta::zeros();
+            phi[g1_p] = 0.01;
+            c.update(&phi, 0.5, 1.0, 0.01);
+        }
+        assert!(c.advantage_uncertainty(0) < 0.01, "{}", c.advantage_uncertainty(0));
+        assert!(c.advantage_uncertainty(1) > 0.1, "{}", c.advantage_uncertainty(1));
+        assert!(c.theta()[g1_p] > 10.0, "{}", c.theta()[g1_p]);
+        let out = c.readout(0.1);
+        assert!((out[3] - 2.0).abs() < 1e-3 && (out[4] - 3.0).abs() < 1e-3, "{out}");
+        assert_eq!((out[g1_p], out[g1_v]), (0.0, 0.0), "node 1 reads the reset's weights");
+        // with no certainty required, the raw estimate
+        assert_eq!(c.readout(f64::INFINITY), *c.theta());
     }
 
     #[test]

@@ -1024,8 +1024,11 @@ impl QLearner {
                 1.0
             };
             self.leak(dt * safety.leakage_per_s * outside, b);
-            if let Some(ls) = self.ls.as_mut() {
-                ls.set_theta(theta_of(&self.w, &self.p_terminal));
+            if let Some(ls) = self.ls.as_ref() {
+                // the least-squares critic does not drift (bounded
+                // covariance, dead-zone): only its actor leaks
+                let theta = ls.readout(self.params.least_squares.actor_certainty);
+                write_theta(&mut self.w, &theta);
             }
         }
 
@@ -1081,7 +1084,10 @@ impl QLearner {
     /// (16) by recursive least squares on the isotropic critic
     /// ([`super::ls_critic`]); (17) holds exactly (the terminal value is
     /// P(T)). The interval learns only while the value or advantage block
-    /// of the node it ends on is exciting, and not in the dead-zone.
+    /// of the node it ends on is exciting, and not in the dead-zone. The
+    /// critic the rest of the learner reads (Q̂, the greedy gain, the
+    /// learned file) is the estimate at the nodes the data identify and
+    /// the weights of the last reset elsewhere.
     fn learn_least_squares(
         &mut self,
         dt: f64,
@@ -1113,15 +1119,13 @@ impl QLearner {
         let y = -self.interval.cost * scale;
         let weight = 1.0 / (1.0 + s2 * phi.norm_squared());
         let Some(ls) = self.ls.as_mut() else { return };
-        let theta = theta_of(&self.w, &self.p_terminal);
-        ls.set_theta(theta);
-        let residual = theta.dot(&phi) - y;
+        let residual = ls.theta().dot(&phi) - y;
         if residual.abs() * weight.sqrt() < dead_zone {
             self.diag.dead_zone_skips += 1;
             return;
         }
         if ls.update(&phi, y, weight, dt) {
-            let theta = *ls.theta();
+            let theta = ls.readout(self.params.least_squares.actor_certainty);
             write_theta(&mut self.w, &theta);
             self.diag.intervals += 1;
             self.diag.value_steps += value as u64;
