@@ -32,6 +32,13 @@
 //! trace is below a bound, so directions the data does not excite do not
 //! wind up. Dense fixed-size algebra on a 25 × 25: about 2 000 flops per
 //! interval, no allocation.
+//!
+//! [`LsCritic::readout`] is what the rest of the learner sees: the estimate
+//! at the nodes whose advantage block the data identify (its variance below
+//! a fraction of the prior), the weights of the last reset elsewhere. The
+//! flight's probing never identifies the late nodes (τ ≥ 0.75), where the
+//! raw estimate's greedy gain wandered to 5–24 against a Riccati gain of
+//! 1.9 → 0.
 
 use super::bases::N_NODES;
 use super::params::LeastSquaresParams;
