@@ -496,20 +496,37 @@ impl LearningParams {
             "must be in [0, min(max_dt_s, horizon_s))",
         )?;
         if self.critic_update == CriticUpdate::LeastSquares {
+            // the least-squares critic is isotropic: each key that is not
+            // is named
+            const NEEDS: &str = "must be isotropic (equal on every axis) with \
+                                 critic_update = least_squares";
             let iso = |d: &[f64]| d.iter().all(|v| *v == d[0]);
-            let isotropic = iso(&self.m_diag[..3])
-                && iso(&self.m_diag[3..])
-                && iso(&self.p_terminal_diag[..3])
-                && iso(&self.p_terminal_diag[3..])
-                && iso(&self.r_diag)
-                && self.safety.isotropic
-                && self.critic_form == CriticForm::ValueAdvantage;
+            check("m_diag", self.m_diag[0], iso(&self.m_diag[..3]), NEEDS)?;
+            check("m_diag", self.m_diag[3], iso(&self.m_diag[3..]), NEEDS)?;
             check(
-                "critic_update",
+                "p_terminal_diag",
+                self.p_terminal_diag[0],
+                iso(&self.p_terminal_diag[..3]),
+                NEEDS,
+            )?;
+            check(
+                "p_terminal_diag",
+                self.p_terminal_diag[3],
+                iso(&self.p_terminal_diag[3..]),
+                NEEDS,
+            )?;
+            check("r_diag", self.r_diag[0], iso(&self.r_diag), NEEDS)?;
+            check(
+                "safety.isotropic",
                 0.0,
-                isotropic,
-                "least_squares needs critic_form = value_advantage, safety.isotropic and \
-                 isotropic m_diag, r_diag, p_terminal_diag",
+                self.safety.isotropic,
+                "must be true (1) with critic_update = least_squares",
+            )?;
+            check(
+                "critic_form",
+                0.0,
+                self.critic_form == CriticForm::ValueAdvantage,
+                "must be value_advantage with critic_update = least_squares",
             )?;
             let l = &self.least_squares;
             check("least_squares.p0", l.p0, l.p0 > 0.0, "must be > 0")?;
@@ -689,6 +706,22 @@ mod tests {
         let mut p = TrackerParams::default();
         p.learning.safety.kd_max = 2.0;
         assert_eq!(p.validate().unwrap_err().name, "kp_init", "the PD law outside the set");
+    }
+
+    #[test]
+    fn the_least_squares_critic_names_the_key_that_is_not_isotropic() {
+        let mut p = TrackerParams::default();
+        p.learning.critic_update = CriticUpdate::LeastSquares;
+        p.validate().unwrap();
+        let mut q = p.clone();
+        q.learning.r_diag[2] = 30.0;
+        assert_eq!(q.validate().unwrap_err().name, "r_diag");
+        let mut q = p.clone();
+        q.learning.safety.isotropic = false;
+        assert_eq!(q.validate().unwrap_err().name, "safety.isotropic");
+        let mut q = p.clone();
+        q.learning.critic_form = CriticForm::OffPolicy;
+        assert_eq!(q.validate().unwrap_err().name, "critic_form");
     }
 
     #[test]

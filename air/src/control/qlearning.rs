@@ -1445,6 +1445,38 @@ mod tests {
         (before, l.actor_drift())
     }
 
+    /// A critic whose greedy gain is softer than the actor, and data that
+    /// identify nothing (a fixed state, unprobed): the gradient's actor
+    /// follows the critic, the least-squares actor waits until the data
+    /// identify the node.
+    #[test]
+    fn the_least_squares_actor_waits_for_an_identified_critic() {
+        let drift = |update: CriticUpdate| {
+            let params = LearningParams { critic_update: update, ..LearningParams::default() };
+            let mut l = QLearner::new(&params).unwrap();
+            let r = Matrix3::from_diagonal(&Vector3::from_column_slice(&params.r_diag));
+            let mut soft = Gain::zeros();
+            for i in 0..3 {
+                soft[(i, i)] = -1.0;
+                soft[(i, i + 3)] = -2.0;
+            }
+            let mut wc = l.critic_weights();
+            for j in 0..N_NODES {
+                let mut q = l.critic_matrix(crate::control::bases::NODE_TAU[j]);
+                let g: Gain = -(r * soft);
+                q.fixed_view_mut::<3, 6>(6, 0).copy_from(&g);
+                q.fixed_view_mut::<6, 3>(0, 6).copy_from(&g.transpose());
+                wc.set_column(j, &(svec(&q) * 0.5));
+            }
+            let wa = *l.initial_actor_weights();
+            l.set_weights(&wc, &wa).unwrap();
+            learn_at(&mut l, &XBar::from_column_slice(&[0.4, -0.2, 0.1, 0.1, 0.0, -0.1]), 2000);
+            l.actor_drift()
+        };
+        assert!(drift(CriticUpdate::Gradient) > 0.1, "the gradient's actor moves");
+        assert_eq!(drift(CriticUpdate::LeastSquares), 0.0, "nothing identified, nothing moves");
+    }
+
     #[test]
     fn leakage_pulls_drifted_weights_back_to_the_initial_law() {
         let (before, without) = drift_after_20_s(0.0, 0.0);
