@@ -17,6 +17,9 @@
 //!   (`tests/data/reference_costs.toml`); memory per node
 //!   (`Rrtx::memory_bytes() / node_count()`: capacities of the node store,
 //!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
+//!
+//! `RRTQX_BENCH_GAMMA_FACTOR=F` sets the planner's `gamma_factor` (the
+//! shrinking ball's multiplier on the paper's γ bound, default 1.1).
 
 #[path = "../tests/common/reference.rs"]
 mod reference;
@@ -54,10 +57,21 @@ fn scenes() -> Vec<Scene> {
     vec![scene("lab-21-boxes", 0.25), scene("forest-200", 1.0), scene("maze-3-level", 0.6)]
 }
 
+/// The flight's planner config for the arena, with `gamma_factor` from
+/// `RRTQX_BENCH_GAMMA_FACTOR` when it is set (the neighbour ball's
+/// trade-off between repair time and cost, BENCHMARKS.md).
+fn config(arena: &rrtqx_common::geometry::Arena) -> PlannerConfig {
+    let mut c = PlannerConfig::for_arena(arena);
+    if let Ok(g) = std::env::var("RRTQX_BENCH_GAMMA_FACTOR") {
+        c.gamma_factor = g.parse().expect("RRTQX_BENCH_GAMMA_FACTOR is a number");
+    }
+    c
+}
+
 fn planner(s: &Scene, seed: u64) -> Rrtx {
     let arena = s.scenario.arena();
     Rrtx::new(
-        PlannerConfig::for_arena(&arena),
+        config(&arena),
         arena,
         &s.scenario.obstacles,
         s.scenario.vehicle_radius(),

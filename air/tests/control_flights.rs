@@ -61,6 +61,46 @@ struct Flown {
     /// (k_p, k_d) at τ = 0: what the actor is pulled towards.
     critic_err: f64,
     critic0: (f64, f64),
+    /// (τ, K*, actor, greedy) as (k_p, k_d) of the x axis at τ = 0, ⅛, …, 1.
+    profile: Vec<(f64, [(f64, f64); 3])>,
+}
+
+/// The x axis's (k_p, k_d) of a gain.
+fn kp_kd(k: &rrtqx_air::control::qlearning::Gain) -> (f64, f64) {
+    (-k[(0, 0)], -k[(0, 3)])
+}
+
+/// The actor and the critic's greedy gain against the Riccati gain over the
+/// horizon, and the gain error a learner would keep if it matched the
+/// Riccati gain on τ < ½ and kept the PD law on τ ≥ ½ (where a settled
+/// vehicle gives the critic little data).
+fn print_profile(name: &str, f: &Flown, config: &AirConfig) {
+    for (tau, [r, a, c]) in &f.profile {
+        eprintln!(
+            "{name}  τ = {tau:.3}: K* ({:.2}, {:.2})  actor ({:.2}, {:.2})  greedy ({:.2}, {:.2})",
+            r.0, r.1, a.0, a.1, c.0, c.1
+        );
+    }
+    let ks = kstar(config);
+    let lp = &config.control.learning;
+    let n = ks.len() - 1;
+    let half = |tau: f64| {
+        let (kp, kd) = if tau < 0.5 {
+            ks[(tau * n as f64).round() as usize]
+        } else {
+            (lp.kp_init, lp.kd_init)
+        };
+        let mut k = rrtqx_air::control::qlearning::Gain::zeros();
+        for a in 0..3 {
+            k[(a, a)] = -kp;
+            k[(a, a + 3)] = -kd;
+        }
+        k
+    };
+    eprintln!(
+        "{name}  gain error with K* on τ < ½ and the PD law on τ ≥ ½: {:.3}",
+        gain_error(half, &ks)
+    );
 }
 
 fn kstar(config: &AirConfig) -> Vec<(f64, f64)> {
@@ -90,22 +130,24 @@ fn fly_with(
         panic!("seed {seed}: {e} at t = {:.1} s", world.time());
     }
     let learner = world.core.tracker().learner();
+    let ks = kstar(config);
     let gain_err = if config.control.learning.learning_off() {
         let k0 = learner.initial_gain();
-        gain_error(|_| k0, &kstar(config))
+        gain_error(|_| k0, &ks)
     } else {
-        gain_error(|tau| learner.actor_gain(tau), &kstar(config))
+        gain_error(|tau| learner.actor_gain(tau), &ks)
     };
     let greedy = |tau| learner.critic_gain(tau).unwrap_or_else(|| learner.actor_gain(tau));
-    let critic_err = gain_error(greedy, &kstar(config));
-    let (k, c) = (learner.actor_gain(0.0), greedy(0.0));
-    Flown {
-        report: world.finish(),
-        gain_err,
-        gain0: (-k[(0, 0)], -k[(0, 3)]),
-        critic_err,
-        critic0: (-c[(0, 0)], -c[(0, 3)]),
-    }
+    let critic_err = gain_error(greedy, &ks);
+    let profile = (0..=8)
+        .map(|i| {
+            let tau = i as f64 / 8.0;
+            let r = ks[(tau * (ks.len() - 1) as f64).round() as usize];
+            (tau, [r, kp_kd(&learner.actor_gain(tau)), kp_kd(&greedy(tau))])
+        })
+        .collect();
+    let (gain0, critic0) = (kp_kd(&learner.actor_gain(0.0)), kp_kd(&greedy(0.0)));
+    Flown { report: world.finish(), gain_err, gain0, critic_err, critic0, profile }
 }
 
 fn fly(
@@ -310,6 +352,7 @@ fn five_flights_with_the_learned_file_beat_the_pd_law() {
             flights.push(f);
         }
         let fifth = &flights[4];
+        print_profile(&format!("seed {seed} flight 5"), fifth, &config);
         let ratio = fifth.report.goto_cost() / pd.report.goto_cost();
         assert!(ratio <= 0.85, "seed {seed}: fifth flight {ratio:.3} × the PD law's cost");
         assert!(
@@ -322,24 +365,25 @@ fn five_flights_with_the_learned_file_beat_the_pd_law() {
     }
 }
 
-/// The same five flights with the least-squares critic
-/// (`critic_update = "least_squares"`; figures only, BENCHMARKS.md):
-/// asserts safety (no collision, no fallback) and prints the cost and gain
-/// figures beside the gradient's.
+/// The same five flights with the seed's gradient critic (20)
+/// (`critic_update = "gradient"`, on every sample, where it flew best;
+/// figures only, BENCHMARKS.md): asserts safety (no collision, no fallback)
+/// and prints the cost and gain figures beside the default's.
 #[test]
 #[ignore = "five flights per seed (~15 s), run with --ignored --nocapture"]
-fn five_flights_least_squares_critic() {
+fn five_flights_gradient_critic() {
     use rrtqx_air::control::params::CriticUpdate;
     let scenario = steps_scenario();
     let truth = heavy();
     let mut config = AirConfig::default();
-    config.control.learning.critic_update = CriticUpdate::LeastSquares;
+    config.control.learning.critic_update = CriticUpdate::Gradient;
+    config.control.learning.irl_interval_s = 0.0;
     for seed in [7, 3, 11] {
         let pd = fly(&scenario, &truth, seed, &pd_config(), None);
-        let file = temp_file(&format!("ls-series-{seed}.json"));
+        let file = temp_file(&format!("gradient-series-{seed}.json"));
         for k in 1..=5 {
             let f = fly(&scenario, &truth, seed, &config, Some(&file));
-            print(&format!("seed {seed} least squares, flight {k}"), &f, Some(&pd));
+            print(&format!("seed {seed} gradient, flight {k}"), &f, Some(&pd));
             assert!(f.report.landed && f.report.collisions == 0);
             assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
         }

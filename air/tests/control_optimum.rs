@@ -227,6 +227,10 @@ fn report(name: &str, o: &Outcome) {
 /// in the first 80 % of each horizon).
 fn learning_params() -> LearningParams {
     LearningParams {
+        // the seed's gradient law (20) on every sample; the least-squares
+        // critic (the flight default) is compared with it below
+        critic_update: CriticUpdate::Gradient,
+        irl_interval_s: 0.0,
         probing_amplitude: 2.0,
         probing_fraction: 1.0,
         probing_decay_s: 1e9,
@@ -478,7 +482,13 @@ fn off_policy_correction_is_a_trapezoid() {
 #[test]
 fn least_squares_critic_identifies_the_optimum_closer_than_the_gradient() {
     let plant = Plant { b: 1.0, d: 0.0 };
-    let ls = LearningParams { critic_update: CriticUpdate::LeastSquares, ..learning_params() };
+    let flight = LearningParams::default();
+    let ls = LearningParams {
+        critic_update: flight.critic_update,
+        irl_interval_s: flight.irl_interval_s,
+        ..learning_params()
+    };
+    assert_eq!(ls.critic_update, CriticUpdate::LeastSquares);
     let o_ls = evaluate(plant, ls, EPISODES);
     let o_grad = evaluate(plant, learning_params(), EPISODES);
     report("double integrator, least squares", &o_ls);

@@ -99,8 +99,9 @@ fn the_full_soak() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// The shuttle with too little time (12 s of a ~22 s flight): every flight
-/// times out in the air. Without the reset the next takeoff would find air
+/// The shuttle with too little time (6 s, with the script's 5 s of grace
+/// 11 s, of a ~17 s flight; 12 s left 17 s, which a learned flight of
+/// 16.95 s beat): every flight times out in the air. Without the reset the next takeoff would find air
 /// still flying and be refused (wrong_mode), and so on down the soak.
 #[test]
 fn after_a_failed_flight_the_soak_resets_the_vehicle_so_the_next_starts_clean() {
@@ -110,7 +111,7 @@ fn after_a_failed_flight_the_soak_resets_the_vehicle_so_the_next_starts_clean() 
         .expect("the soak scenario");
     assert!(shuttle.contains("within_s = 60"), "the shuttle's time limit moved");
     let short = out.join("soak-short.toml");
-    std::fs::write(&short, shuttle.replace("within_s = 60", "within_s = 12"))
+    std::fs::write(&short, shuttle.replace("within_s = 60", "within_s = 6"))
         .expect("the short scenario");
     let v = soak(&short, 3, &out.join("logs"));
     assert_eq!(v["pass"], false, "{v}");

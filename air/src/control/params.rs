@@ -53,10 +53,12 @@ pub enum CriticForm {
 #[serde(rename_all = "snake_case")]
 pub enum CriticUpdate {
     /// The seed's normalised gradient (20) on every entry of S_j and G_j.
+    /// It flew best with `irl_interval_s = 0` (every sample).
     Gradient,
     /// Recursive least squares on the isotropic critic
-    /// ([`super::ls_critic`]): requires `critic_form = "value_advantage"`,
-    /// `safety.isotropic` and isotropic M, R, P(T).
+    /// ([`super::ls_critic`]), the default: requires
+    /// `critic_form = "value_advantage"`, `safety.isotropic` and isotropic
+    /// M, R, P(T) while learning is on.
     LeastSquares,
 }
 
@@ -248,9 +250,12 @@ pub struct LearningParams {
     /// over this many seconds of samples (integrals by the trapezoid per
     /// sample), and (20)–(21) step once per interval. 0 = every sample, as
     /// Algorithm 1 (l. 9) has it. A longer interval divides the weight of
-    /// the measurement noise in σ by its length, but in flight it learned
-    /// less (0.04 s: 0.91 ×, 0.016 s: 0.88 ×, every sample: 0.81 × the PD
-    /// law's cost after five flights).
+    /// the measurement noise in σ by its length. With the least-squares
+    /// critic (the default) 0.04 s flew best: 0.74–0.77 × the PD law's cost
+    /// after five flights of steps, against 0.79–0.81 × with every sample
+    /// (the critic's greedy gain nearer the Riccati gain). The gradient
+    /// learned less with it (0.04 s: 0.91 ×, 0.016 s: 0.88 ×, every
+    /// sample: 0.81 ×): set 0 with `critic_update = "gradient"`.
     pub irl_interval_s: f64,
     /// Learning runs only above this altitude (m, world z).
     pub min_altitude_m: f64,
@@ -293,7 +298,7 @@ impl Default for LearningParams {
             kd_init: 3.0,
             ec1_rate_form: true,
             critic_form: CriticForm::ValueAdvantage,
-            critic_update: CriticUpdate::Gradient,
+            critic_update: CriticUpdate::LeastSquares,
             least_squares: LeastSquaresParams::default(),
             hold_quu: true,
             critic_basis_scale: 3.0,
@@ -306,7 +311,7 @@ impl Default for LearningParams {
             probing_min_hz: 0.5,
             probing_max_hz: 2.0,
             probing_seed: 0x5eed,
-            irl_interval_s: 0.0,
+            irl_interval_s: 0.04,
             min_altitude_m: 0.6,
             max_dt_s: 0.1,
             weight_bound: 1.0e5,
@@ -495,11 +500,12 @@ impl LearningParams {
             self.irl_interval_s >= 0.0 && self.irl_interval_s < self.max_dt_s.min(self.horizon_s),
             "must be in [0, min(max_dt_s, horizon_s))",
         )?;
-        if self.critic_update == CriticUpdate::LeastSquares {
+        if self.critic_update == CriticUpdate::LeastSquares && !self.learning_off() {
             // the least-squares critic is isotropic: each key that is not
-            // is named
+            // is named (with learning off nothing is solved for)
             const NEEDS: &str = "must be isotropic (equal on every axis) with \
-                                 critic_update = least_squares";
+                                 critic_update = least_squares (the default); \
+                                 critic_update = gradient learns per-axis weights";
             let iso = |d: &[f64]| d.iter().all(|v| *v == d[0]);
             check("m_diag", self.m_diag[0], iso(&self.m_diag[..3]), NEEDS)?;
             check("m_diag", self.m_diag[3], iso(&self.m_diag[3..]), NEEDS)?;
@@ -520,13 +526,15 @@ impl LearningParams {
                 "safety.isotropic",
                 0.0,
                 self.safety.isotropic,
-                "must be true (1) with critic_update = least_squares",
+                "must be true (1) with critic_update = least_squares (the default), \
+                 or set critic_update = gradient",
             )?;
             check(
                 "critic_form",
                 0.0,
                 self.critic_form == CriticForm::ValueAdvantage,
-                "must be value_advantage with critic_update = least_squares",
+                "must be value_advantage with critic_update = least_squares (the \
+                 default), or set critic_update = gradient",
             )?;
             let l = &self.least_squares;
             check("least_squares.p0", l.p0, l.p0 > 0.0, "must be > 0")?;
@@ -730,6 +738,9 @@ mod tests {
         p.learning.alpha_c = 0.0;
         p.learning.alpha_a = 0.0;
         p.learning.probing_amplitude = 2.0;
+        // per-axis weights, which the least-squares critic (the default)
+        // refuses while it learns
+        p.learning.r_diag = [20.0, 25.0, 30.0];
         p.learning.learned_file = "weights.json".into();
         p.validate().unwrap();
         assert!(p.learning.learning_off());

@@ -288,7 +288,8 @@ impl QLearner {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(p.probing_seed);
         let probing = draw_probing(&mut rng, &p);
-        let ls = (p.critic_update == CriticUpdate::LeastSquares)
+        // with learning off (the fixed initial law) nothing is solved for
+        let ls = (p.critic_update == CriticUpdate::LeastSquares && !p.learning_off())
             .then(|| LsCritic::new(p.least_squares, theta_of(&init, &p_terminal)));
         Ok(Self {
             p_terminal,
@@ -1388,8 +1389,14 @@ mod tests {
 
     #[test]
     fn the_actor_stays_in_the_stabilising_set() {
-        // a large actor rate and a critic that wants a positive gain
-        let params = LearningParams { alpha_a: 50.0, ..LearningParams::default() };
+        // a large actor rate and a critic that wants a positive gain (the
+        // gradient's actor, which moves at once; the least-squares one waits
+        // for identified nodes and then steps through the same projection)
+        let params = LearningParams {
+            alpha_a: 50.0,
+            critic_update: CriticUpdate::Gradient,
+            ..LearningParams::default()
+        };
         let mut l = QLearner::new(&params).unwrap();
         let mut wc = l.critic_weights();
         for j in 0..N_NODES {

@@ -498,6 +498,10 @@ mod tests {
         let mut params = TrackerParams::default();
         params.learning.probing_amplitude = 1.0;
         params.learning.probing_fraction = 1.0;
+        // the gradient critic moves within these 2.4 s; the least-squares
+        // one (the default) waits for identified nodes, and carries over
+        // the same way
+        params.learning.critic_update = crate::control::params::CriticUpdate::Gradient;
         let mut tr = Tracker::new(params).unwrap();
         tr.set_reference(Vec3::new(1.0, 0.0, 1.5), 0.0);
         let state = |t: f64| StateEstimate {
