@@ -1,8 +1,9 @@
 //! One full tracker update (disturbance observer + critic + excitation
 //! monitor + actor + projection + supervisor + limits + Mellinger + thrust
 //! map) on a moving state, learning and probing active (the flight
-//! defaults), and the same with the least-squares critic; and one in hold
-//! (the receding-horizon law, learning paused).
+//! defaults: the least-squares critic), and the same with the seed's
+//! gradient critic (20) on every sample; and one in hold (the
+//! receding-horizon law, learning paused).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -12,9 +13,10 @@ use std::hint::black_box;
 
 fn bench_update(c: &mut Criterion) {
     bench_segment(c, "tracker_update", TrackerParams::default());
-    let mut ls = TrackerParams::default();
-    ls.learning.critic_update = CriticUpdate::LeastSquares;
-    bench_segment(c, "tracker_update_least_squares", ls);
+    let mut gradient = TrackerParams::default();
+    gradient.learning.critic_update = CriticUpdate::Gradient;
+    gradient.learning.irl_interval_s = 0.0;
+    bench_segment(c, "tracker_update_gradient", gradient);
 }
 
 fn bench_segment(c: &mut Criterion, name: &str, params: TrackerParams) {

@@ -60,13 +60,16 @@ fn the_counter_sees_this_threads_allocations_only() {
 
 #[test]
 fn update_does_not_allocate() {
-    updates_do_not_allocate(TrackerParams::default());
+    let params = TrackerParams::default();
+    assert_eq!(params.learning.critic_update, CriticUpdate::LeastSquares, "the default");
+    updates_do_not_allocate(params);
 }
 
 #[test]
-fn update_with_the_least_squares_critic_does_not_allocate() {
+fn update_with_the_gradient_critic_does_not_allocate() {
     let mut params = TrackerParams::default();
-    params.learning.critic_update = CriticUpdate::LeastSquares;
+    params.learning.critic_update = CriticUpdate::Gradient;
+    params.learning.irl_interval_s = 0.0;
     updates_do_not_allocate(params);
 }
 

@@ -393,10 +393,11 @@ fn five_flights_gradient_critic() {
 
 /// The trend past five flights (figures only; BENCHMARKS.md): twelve flights
 /// with the file carried, in the scenario's wind with the mass error and in
-/// calm air. Asserts safety only (no collision, no fallback): in wind k_p at
-/// τ = 0 keeps falling past the Riccati gain's 0.80 while k_d stays near
-/// 3.1, and the cost rises again after the fifth or sixth flight; in calm
-/// air it levels off at about 0.95 × the PD law's.
+/// calm air. Asserts safety only (no collision, no fallback): in wind the
+/// cost stays at 0.77 × the PD law's from the fifth flight to the twelfth
+/// while k_d at τ = 0 creeps from 2.9 to 2.5 (Riccati 1.79); in calm air
+/// the first flight identifies τ = 0 and the later ones, softer, nothing
+/// more (0.80 × from the second flight on).
 #[test]
 #[ignore = "24 flights, run with --ignored --nocapture"]
 fn twelve_flights_trend() {

@@ -8,7 +8,8 @@
 //! - [`params`]: parameters with the seed's defaults (serde + validation).
 //! - [`qlearning`]: the actor-critic (13)–(21) with the active terminal error,
 //!   learning in flight (weights kept across waypoints).
-//! - [`ls_critic`]: the critic by recursive least squares (an option).
+//! - [`ls_critic`]: the critic by recursive least squares (the default;
+//!   `critic_update = "gradient"` is the seed's (20)).
 //! - [`excitation`]: the excitation monitor (λ_min of running regressor Grams).
 //! - [`safety`]: projection onto stabilising gains, the fallback supervisor.
 //! - [`guidance`]: the position error the law flies on (look-ahead on the
