@@ -454,7 +454,6 @@ pub fn run(args: FlyArgs) -> Result<()> {
         implausible_states = ?control.gate.rejected(),
         reanchored = control.gate.reanchored(),
         geofence_clamps = lock(&control.core).geofence_clamps(),
-        learning_fallback_trips = lock(&control.core).tracker().learner().trips(),
         "rrtqx-air stopping"
     );
     // Every sender to the planner goes before joining its thread.
