@@ -521,7 +521,7 @@ impl FlightCore {
         let start = self.vehicle_position().ok_or_else(|| {
             Rejection::new(RejectReason::VehicleNotReady, "no vehicle state received")
         })?;
-        match map.check_point(goal) {
+        match map.check_goal(goal) {
             Ok(()) => Ok(start),
             Err(PointProblem::OutsideArena) => Err(Rejection::new(
                 RejectReason::GoalOutsideArena,
@@ -530,7 +530,7 @@ impl FlightCore {
                     goal.x,
                     goal.y,
                     goal.z,
-                    map.inflation_m()
+                    map.goal_inflation_m()
                 ),
             )),
             Err(PointProblem::InObstacle(id)) => Err(Rejection::new(

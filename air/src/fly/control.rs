@@ -379,7 +379,11 @@ impl<S: PlannerSink> Control<S> {
             let mut map = lock(&self.map);
             let mut core = lock(&self.core);
             let grown = core.follow_deviation(&tick, &mut map);
-            (grown, core.take_replan_from(), core.battery_failsafe(&map))
+            let battery = core.battery_failsafe(&map);
+            if let Some(RequestOutcome::Plan { goal, .. }) = &battery {
+                map.set_goal(Some(*goal));
+            }
+            (grown, core.take_replan_from(), battery)
         };
         if let Some(p) = replan_from {
             self.planner.send(PlannerMsg::ReplanFrom(p), now_s);

@@ -314,6 +314,17 @@ pub fn run(args: FlyArgs) -> Result<()> {
                 let reply = match outcome {
                     RequestOutcome::Reply(r) => r,
                     RequestOutcome::Plan { start, goal } => {
+                        // The tree to it is built with the margin this goal allows.
+                        let goal_before = {
+                            let mut m = lock(&map);
+                            let before = m.set_goal(Some(goal));
+                            tracing::info!(
+                                margin_m = m.margin_m(),
+                                limit_m = m.margin_limit_m(),
+                                "kinodynamic margin for the goal"
+                            );
+                            before
+                        };
                         let (reply_tx, reply_rx) = mpsc::sync_channel(1);
                         let sent =
                             lock(&tx).send(PlannerMsg::NewGoal { start, goal, reply: reply_tx });
@@ -323,7 +334,11 @@ pub fn run(args: FlyArgs) -> Result<()> {
                                 .unwrap_or_else(|_| Err("the planner did not answer".into())),
                             Err(_) => Err("the planner thread is gone".into()),
                         };
-                        lock(&core).commit_goto(goal, path)
+                        let reply = lock(&core).commit_goto(goal, path);
+                        if reply != NavReply::Accepted {
+                            lock(&map).set_goal(goal_before);
+                        }
+                        reply
                     }
                 };
                 tracing::info!(?req, ?reply, "nav request");

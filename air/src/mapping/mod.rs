@@ -3,7 +3,9 @@
 //! and the inflation: vehicle radius + the planner's clearance floor + a
 //! kinodynamic margin that follows the largest measured deviation of the
 //! flown path from its planned edge (RRT-Q^X's augmentation) up to a
-//! maximum, past which the vehicle is slowed instead.
+//! maximum, past which the vehicle is slowed instead. The maximum is lower
+//! while the goal would otherwise fall inside the inflated map (a goal
+//! checked with a 5 cm margin under a ceiling is walled off by a 6 cm one).
 //!
 //! Pure: every change comes in as a call with its time and goes out as a
 //! list of [`MapEvent`]s for the planner.
@@ -58,6 +60,8 @@ pub struct ObstacleMap {
     sweep_horizon_s: f64,
     margin_m: f64,
     max_deviation_m: f64,
+    /// The goal the planner plans to: the margin must not wall it off.
+    goal_world: Option<Vec3>,
     entries: BTreeMap<String, Entry>,
 }
 
@@ -80,6 +84,7 @@ impl ObstacleMap {
             min_clearance_m: planner.min_clearance_m,
             sweep_horizon_s: planner.sweep_horizon_s,
             max_deviation_m: 0.0,
+            goal_world: None,
             entries: BTreeMap::new(),
         };
         for o in obstacles {
@@ -125,14 +130,30 @@ impl ObstacleMap {
         MapEvent::Upsert(o)
     }
 
-    /// Is `p_world` a valid goal: inside the arena and clear of every
-    /// inflated obstacle?
+    /// Is `p_world` inside the arena and clear of every inflated obstacle?
     pub fn check_point(&self, p_world: &Vec3) -> Result<(), PointProblem> {
-        let inflation = self.inflation_m();
+        self.check_point_with(p_world, self.inflation_m())
+    }
+
+    /// Is `p_world` a valid goal? It must be clear with the initial margin
+    /// ([`Self::goal_inflation_m`]): when the present margin is larger,
+    /// [`Self::set_goal`] lowers it for the flight there, and the vehicle
+    /// flies slower instead.
+    pub fn check_goal(&self, p_world: &Vec3) -> Result<(), PointProblem> {
+        self.check_point_with(p_world, self.goal_inflation_m())
+    }
+
+    /// The inflation a goal is checked with: vehicle radius + clearance
+    /// floor + the initial margin (or the present one, when smaller).
+    pub fn goal_inflation_m(&self) -> f64 {
+        self.floor_m() + self.margin_m.min(self.params.initial_margin_m)
+    }
+
+    fn check_point_with(&self, p_world: &Vec3, inflation: f64) -> Result<(), PointProblem> {
         if !self.arena.contains(p_world, inflation) {
             return Err(PointProblem::OutsideArena);
         }
-        match self.inflated_obstacle_at(p_world) {
+        match self.obstacle_within(p_world, inflation) {
             Some(id) => Err(PointProblem::InObstacle(id.to_string())),
             None => Ok(()),
         }
@@ -140,7 +161,10 @@ impl ObstacleMap {
 
     /// The id of an obstacle whose inflated shape holds `p_world`.
     pub fn inflated_obstacle_at(&self, p_world: &Vec3) -> Option<&str> {
-        let inflation = self.inflation_m();
+        self.obstacle_within(p_world, self.inflation_m())
+    }
+
+    fn obstacle_within(&self, p_world: &Vec3, inflation: f64) -> Option<&str> {
         self.entries
             .values()
             .find(|e| self.planned_collider(e).point_distance(p_world) <= inflation)
@@ -258,39 +282,80 @@ impl ObstacleMap {
     }
 
     /// The vehicle flew `deviation_m` off the planned edge it tracks: the
-    /// margin follows the largest deviation seen (up to `max_margin_m`).
-    /// Any deviation past the margin raises it, to the deviation rounded up
-    /// to the next multiple of the step: a deviation just past the margin
-    /// is covered too (it was not, while the margin moved only on a full
-    /// step: 5.5 cm past a 5 cm margin passed a box at 4.5 cm), and the
-    /// planner still hears of it at most once per step.
+    /// margin follows the largest deviation seen (up to
+    /// [`Self::margin_limit_m`]). Any deviation past the margin raises it,
+    /// to the deviation rounded up to the next multiple of the step: a
+    /// deviation just past the margin is covered too (it was not, while the
+    /// margin moved only on a full step: 5.5 cm past a 5 cm margin passed a
+    /// box at 4.5 cm), and the planner still hears of it at most once per
+    /// step.
     pub fn observe_deviation(&mut self, deviation_m: f64) -> Option<MapEvent> {
         if !deviation_m.is_finite() {
             return None;
         }
         self.max_deviation_m = self.max_deviation_m.max(deviation_m);
-        if self.max_deviation_m <= self.margin_m || self.margin_m >= self.params.max_margin_m {
-            return None;
-        }
+        let wanted = self.wanted_margin_m();
+        (wanted > self.margin_m).then(|| {
+            self.margin_m = wanted;
+            MapEvent::SetMargin(wanted)
+        })
+    }
+
+    /// The planner is to plan to `goal_world` (its tree is built with the
+    /// margin as it is then): the margin follows the measured deviation up
+    /// to the limit this goal allows, lowered or raised at once. Returns
+    /// the goal before, to put back when no path to this one is found.
+    pub fn set_goal(&mut self, goal_world: Option<Vec3>) -> Option<Vec3> {
+        let before = std::mem::replace(&mut self.goal_world, goal_world);
+        self.margin_m = self.wanted_margin_m();
+        before
+    }
+
+    /// The goal the margin is limited by.
+    pub fn goal_world(&self) -> Option<Vec3> {
+        self.goal_world
+    }
+
+    /// The largest margin to fly with: `max_margin_m`, or less where a
+    /// larger one would put the goal inside the inflated arena faces or
+    /// static and operator obstacles (tracked ones move on); never below
+    /// the initial margin, which the goal was checked with.
+    pub fn margin_limit_m(&self) -> f64 {
+        let by_goal = self.goal_world.map_or(f64::INFINITY, |g| {
+            let clearance = self
+                .entries
+                .values()
+                .filter(|e| e.source != Source::Tracked)
+                .map(|e| self.planned_collider(e).point_distance(&g))
+                .fold(self.arena.clearance(&g), f64::min);
+            // A micrometre inside, so the goal stays free after rounding.
+            clearance - self.floor_m() - 1e-6
+        });
+        self.params.max_margin_m.min(by_goal).max(self.params.initial_margin_m)
+    }
+
+    /// The largest deviation seen, rounded up to the margin's step, within
+    /// the initial margin and the limit.
+    fn wanted_margin_m(&self) -> f64 {
         let step = self.params.margin_step_m;
         let rounded = if step > 0.0 {
             (self.max_deviation_m / step - 1e-9).ceil() * step
         } else {
             self.max_deviation_m
         };
-        self.margin_m = rounded.clamp(self.params.initial_margin_m, self.params.max_margin_m);
-        Some(MapEvent::SetMargin(self.margin_m))
+        rounded.min(self.margin_limit_m()).max(self.params.initial_margin_m)
     }
 
     /// The fraction of the configured speed to fly at: 1 while the margin
-    /// covers the largest measured deviation; past `max_margin_m` the
-    /// deviation (which grows with speed) is brought back under the margin
-    /// by flying slower, down to `min_speed_scale`.
+    /// covers the largest measured deviation; past the margin's limit the
+    /// deviation (which grows with speed) is brought back under it by
+    /// flying slower, down to `min_speed_scale`.
     pub fn speed_scale(&self) -> f64 {
-        if self.max_deviation_m <= self.params.max_margin_m {
+        let limit = self.margin_limit_m();
+        if self.max_deviation_m <= limit {
             1.0
         } else {
-            (self.params.max_margin_m / self.max_deviation_m).max(self.params.min_speed_scale)
+            (limit / self.max_deviation_m).max(self.params.min_speed_scale)
         }
     }
 

@@ -14,10 +14,13 @@ pub struct MapParams {
     /// under its 1.3 m ceiling allows.
     pub initial_margin_m: f64,
     /// The margin follows the largest measured deviation up to this (m): in
-    /// a narrow corridor a larger one would wall the goal off. Past it the
-    /// vehicle is slowed instead ([`ObstacleMap::speed_scale`]).
+    /// a narrow corridor a larger one would wall the goal off. It stops
+    /// lower where a larger one would put the goal itself inside the
+    /// inflated map ([`ObstacleMap::margin_limit_m`]). Past it the vehicle
+    /// is slowed instead ([`ObstacleMap::speed_scale`]).
     ///
     /// [`ObstacleMap::speed_scale`]: super::ObstacleMap::speed_scale
+    /// [`ObstacleMap::margin_limit_m`]: super::ObstacleMap::margin_limit_m
     pub max_margin_m: f64,
     /// The slow-down never goes below this fraction of the configured speed.
     pub min_speed_scale: f64,

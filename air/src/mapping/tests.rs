@@ -157,6 +157,45 @@ fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     assert!((m.max_deviation_m() - 100.0).abs() < 1e-12);
 }
 
+/// Seen flying the lab: a goal 0.30 m under the ceiling, accepted with the
+/// 5 cm margin, was walled off for good when the margin grew to 6 cm on the
+/// way there (the tree at its node cap, "blocked" to the end). The margin
+/// now stops where the goal would leave the free space, and the vehicle
+/// flies slower instead; the next goal, with room, lets it follow the
+/// deviation again, and a later goal under the ceiling is still accepted.
+#[test]
+fn the_margin_never_walls_the_goal_off() {
+    let mut m = map();
+    let (initial, max) = (MapParams::default().initial_margin_m, MapParams::default().max_margin_m);
+    let under_ceiling = Vec3::new(1.0, 1.0, 3.0 - 0.30);
+    assert!(m.check_goal(&under_ceiling).is_ok());
+    m.set_goal(Some(under_ceiling));
+    assert!((m.margin_limit_m() - initial).abs() < 1e-5, "{}", m.margin_limit_m());
+    // A 6 cm deviation on the way: no growth, the goal stays free, and
+    // the vehicle slows to bring the deviation under the margin.
+    assert_eq!(m.observe_deviation(0.06), None);
+    assert!(m.check_point(&under_ceiling).is_ok());
+    assert!((m.speed_scale() - m.margin_limit_m() / 0.06).abs() < 1e-9, "{}", m.speed_scale());
+    // A goal with room: the margin covers the deviation at once.
+    let open = Vec3::new(1.0, 1.0, 1.5);
+    assert_eq!(m.set_goal(Some(open)), Some(under_ceiling));
+    assert!((m.margin_m() - 0.06).abs() < 1e-12 && m.speed_scale() == 1.0);
+    assert!(m.check_point(&under_ceiling).is_err(), "6 cm walls the first goal off");
+    // ... which is accepted again, the margin lowered for the flight there.
+    assert!(m.check_goal(&under_ceiling).is_ok());
+    m.set_goal(Some(under_ceiling));
+    assert!(m.check_point(&under_ceiling).is_ok());
+    // Obstacles limit it as the arena faces do; tracked ones do not.
+    let beside = Vec3::new(5.0, 5.0 + 1.0 + 0.32, 1.0);
+    m.set_goal(Some(beside));
+    assert!((m.margin_limit_m() - 0.07).abs() < 1e-5, "{}", m.margin_limit_m());
+    m.on_tracked(&tracked(0.0, &walker([1.0, 1.0, 1.5], [0.1, 0.0, 0.0])), 0.0);
+    m.set_goal(Some(open));
+    assert!((m.margin_limit_m() - max).abs() < 1e-12);
+    // A goal nearer than the initial margin allows is refused.
+    assert!(m.check_goal(&Vec3::new(1.0, 1.0, 3.0 - 0.29)).is_err());
+}
+
 #[test]
 fn point_segment_distance_is_exact() {
     let (a, b) = (Vec3::zeros(), Vec3::new(2.0, 0.0, 0.0));
