@@ -3,7 +3,9 @@
 //! - the lab flown by `rrtqx-ground demo` (takeoff → goto → land, no contact);
 //! - a sphere dropped by `rrtqx-ground map add` on the current path
 //!   mid-flight: repaired, flown around, no contact;
-//! - a tracked sphere crossing the corridors (`scenarios/lab-crossing.toml`);
+//! - a tracked sphere crossing the corridors (`scenarios/lab-crossing.toml`),
+//!   and there and back to a goal under the ceiling that a grown margin
+//!   must not wall off (`scenarios/lab-crossing-return.toml`);
 //! - rejections with their reasons, nothing changed;
 //! - ground killed mid-flight → the vehicle finishes and loiters; sim killed
 //!   → air reports "vehicle lost" and stops commanding; both restarted →
@@ -244,6 +246,21 @@ fn a_tracked_sphere_crossing_the_corridors_is_avoided() {
     assert_eq!(v["outcome"], "landed", "{v}");
     assert_eq!(v["collisions"], 0, "{v}");
     assert_eq!(v["boundary_violations"], 0, "{v}");
+    assert!(v["min_clearance_m"].as_f64().unwrap() >= 0.05, "{v}");
+}
+
+/// The way back ends 0.30 m under the ceiling: the goal is free with the
+/// initial 5 cm margin only. A margin grown on the way there once walled it
+/// off for good (a ten-minute flight held "blocked" to its end); seed 2's
+/// goto back is refused ("no path") when the margin's limit ignores the
+/// goal.
+#[test]
+fn a_grown_margin_does_not_wall_off_a_goal_under_the_ceiling() {
+    let _one = serial();
+    let v = demo_json("scenarios/lab-crossing-return.toml", &["--lockstep", "--seed", "2"]);
+    assert_eq!(v["outcome"], "landed", "{v}");
+    assert_eq!(v["pass"], true, "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
     assert!(v["min_clearance_m"].as_f64().unwrap() >= 0.05, "{v}");
 }
 

@@ -88,6 +88,8 @@ struct Tree {
     flown: Option<Vec<Vec3>>,
     /// Since a map event (vehicle clock), with the compute spent on it.
     dirty: Option<(f64, Duration)>,
+    /// The kinodynamic margin the tree last had a path with.
+    margin_with_path: f64,
 }
 
 pub struct PlannerWork<S: PlannerSink> {
@@ -254,6 +256,7 @@ impl<S: PlannerSink> PlannerWork<S> {
             );
             // A path: act now. No path: keep repairing for a while before
             // saying "blocked" (growth may find a way round).
+            let lost = path.is_none();
             if path.is_some() || now_s - since_s > BLOCKED_AFTER_S {
                 if decision != Switch::Keep {
                     self.sink.path_changed(PathChange {
@@ -267,9 +270,25 @@ impl<S: PlannerSink> PlannerWork<S> {
                     t.flown = path.map(|p| p.waypoints);
                 }
                 t.dirty = None;
+                if lost && t.rrtx.margin() > t.margin_with_path {
+                    // The margin grew since the last path and walled it off:
+                    // back to the margin that had one, and slower.
+                    let lowered = {
+                        let mut map = self.map.lock().unwrap_or_else(|p| p.into_inner());
+                        map.limit_margin(&t.goal, t.margin_with_path)
+                    };
+                    if let Some(ev) = lowered {
+                        tracing::info!(?ev, "no path since the margin grew: lowered for this goal");
+                        apply(t, ev);
+                        t.dirty = Some((now_s, Duration::ZERO));
+                    }
+                }
             } else {
                 t.dirty = Some((since_s, spent));
             }
+        }
+        if t.rrtx.has_path() {
+            t.margin_with_path = t.rrtx.margin();
         }
         if now_s - self.last_tree_s >= self.tree_period_s {
             self.last_tree_s = now_s;
@@ -309,7 +328,8 @@ impl<S: PlannerSink> PlannerWork<S> {
             Some(path) => {
                 let answer = Ok((path.waypoints.clone(), path.cost));
                 let flown = Some(path.waypoints.clone());
-                (Some(Tree { rrtx, goal, flown, dirty: None }), answer)
+                let margin_with_path = rrtx.margin();
+                (Some(Tree { rrtx, goal, flown, dirty: None, margin_with_path }), answer)
             }
             None => (None, Err(format!("no path within {budget}"))),
         }
@@ -374,6 +394,7 @@ fn apply(t: &mut Tree, ev: MapEvent) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rrtqx_air::mapping::MapParams;
     use rrtqx_air::planner::PlannerConfig;
     use rrtqx_common::geometry::Arena;
 
@@ -441,6 +462,46 @@ mod tests {
         assert!(last.iter().any(|p| p.y > 8.5), "{last:?}");
         let without = full_tree_after_a_wall(false);
         assert_eq!(without.last().unwrap().1, None, "{without:?}");
+    }
+
+    /// A margin grown past a slot's width takes the only path away: the
+    /// work puts the margin back to the one that had a path, for this goal
+    /// (the vehicle flies slower), and hands the path over again; without
+    /// it the vehicle would hold "blocked" for good.
+    #[test]
+    fn a_margin_that_walled_the_path_off_is_lowered_for_the_goal() {
+        let arena = Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] };
+        let rrtx = PlannerConfig::default();
+        let params = MapParams { max_margin_m: 0.3, ..MapParams::default() };
+        // Wall to wall at x = 5 but for a slot 1 m tall under the ceiling:
+        // open with inflation 0.30 (0.4 m to fly in), shut with 0.55.
+        let wall = rrtqx_common::geometry::Obstacle::new(
+            "wall",
+            rrtqx_common::geometry::Shape::Box { half_extents: [0.2, 5.0, 1.0] },
+            Vec3::new(5.0, 5.0, 1.0),
+        );
+        let map = Arc::new(Mutex::new(ObstacleMap::new(params, arena, 0.2, &rrtx, &[wall])));
+        let handed: Handed = Arc::default();
+        let planner = PlannerParams { max_nodes: 3_000, rrtx, ..PlannerParams::default() };
+        let mut work =
+            PlannerWork::new(planner, Pacing::Counted, 2.0, map.clone(), Recorder(handed.clone()));
+        let (start, goal) = (Vec3::new(1.0, 5.0, 1.0), Vec3::new(9.0, 5.0, 1.0));
+        map.lock().unwrap().set_goal(Some(goal));
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        work.handle(PlannerMsg::NewGoal { start, goal, reply: tx }, 0.0);
+        rx.recv().unwrap().expect("a first path through the slot");
+        let grown = map.lock().unwrap().observe_deviation(0.3).expect("the margin grows");
+        work.handle(PlannerMsg::Event(grown), 1.0);
+        for i in 0..100 {
+            work.work(1.0 + 0.01 * i as f64, Instant::now());
+        }
+        let handed = handed.lock().unwrap().clone();
+        let blocked = handed.iter().position(|(_, p)| p.is_none()).expect("the slot shut");
+        let back = handed[blocked..].last().unwrap().1.as_ref().expect("a path again");
+        assert!(back.iter().any(|p| p.z > 2.0), "through the slot: {back:?}");
+        let map = map.lock().unwrap();
+        assert!((map.margin_m() - 0.05).abs() < 1e-12, "{}", map.margin_m());
+        assert!(map.speed_scale() < 1.0, "{}", map.speed_scale());
     }
 
     /// A new goal's path goes to the viewers; after "replan from here" the

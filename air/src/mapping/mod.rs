@@ -62,6 +62,9 @@ pub struct ObstacleMap {
     max_deviation_m: f64,
     /// The goal the planner plans to: the margin must not wall it off.
     goal_world: Option<Vec3>,
+    /// For this goal, the margin the planner last had a path with, once a
+    /// larger one took the path away ([`ObstacleMap::limit_margin`]).
+    goal_margin_limit_m: Option<f64>,
     entries: BTreeMap<String, Entry>,
 }
 
@@ -85,6 +88,7 @@ impl ObstacleMap {
             sweep_horizon_s: planner.sweep_horizon_s,
             max_deviation_m: 0.0,
             goal_world: None,
+            goal_margin_limit_m: None,
             entries: BTreeMap::new(),
         };
         for o in obstacles {
@@ -307,8 +311,27 @@ impl ObstacleMap {
     /// the goal before, to put back when no path to this one is found.
     pub fn set_goal(&mut self, goal_world: Option<Vec3>) -> Option<Vec3> {
         let before = std::mem::replace(&mut self.goal_world, goal_world);
+        self.goal_margin_limit_m = None;
         self.margin_m = self.wanted_margin_m();
         before
+    }
+
+    /// The planner lost its path to `goal_world` when the margin grew past
+    /// `margin_m`, the one it last had a path with (a corridor narrower
+    /// than the grown inflation): for the rest of this goal the margin
+    /// stays at most that and the vehicle flies slower instead of holding
+    /// "blocked" for good. The margin's event, if it fell; nothing when
+    /// `goal_world` is no longer the goal.
+    pub fn limit_margin(&mut self, goal_world: &Vec3, margin_m: f64) -> Option<MapEvent> {
+        if self.goal_world != Some(*goal_world) {
+            return None;
+        }
+        self.goal_margin_limit_m = Some(margin_m);
+        let wanted = self.wanted_margin_m();
+        (wanted < self.margin_m).then(|| {
+            self.margin_m = wanted;
+            MapEvent::SetMargin(wanted)
+        })
     }
 
     /// The goal the margin is limited by.
@@ -318,8 +341,9 @@ impl ObstacleMap {
 
     /// The largest margin to fly with: `max_margin_m`, or less where a
     /// larger one would put the goal inside the inflated arena faces or
-    /// static and operator obstacles (tracked ones move on); never below
-    /// the initial margin, which the goal was checked with.
+    /// static and operator obstacles (tracked ones move on) or took the
+    /// path to it away ([`Self::limit_margin`]); never below the initial
+    /// margin, which the goal was checked with.
     pub fn margin_limit_m(&self) -> f64 {
         let by_goal = self.goal_world.map_or(f64::INFINITY, |g| {
             let clearance = self
@@ -331,7 +355,8 @@ impl ObstacleMap {
             // A micrometre inside, so the goal stays free after rounding.
             clearance - self.floor_m() - 1e-6
         });
-        self.params.max_margin_m.min(by_goal).max(self.params.initial_margin_m)
+        let by_path = self.goal_margin_limit_m.unwrap_or(f64::INFINITY);
+        self.params.max_margin_m.min(by_goal).min(by_path).max(self.params.initial_margin_m)
     }
 
     /// The largest deviation seen, rounded up to the margin's step, within

@@ -194,6 +194,14 @@ fn the_margin_never_walls_the_goal_off() {
     assert!((m.margin_limit_m() - max).abs() < 1e-12);
     // A goal nearer than the initial margin allows is refused.
     assert!(m.check_goal(&Vec3::new(1.0, 1.0, 3.0 - 0.29)).is_err());
+    // The planner lost its path when the margin grew: back to the margin
+    // that had one, for that goal only, and slower.
+    assert_eq!(m.limit_margin(&under_ceiling, 0.05), None, "not the goal");
+    assert!((m.margin_m() - 0.06).abs() < 1e-12);
+    assert_eq!(m.limit_margin(&open, 0.05), Some(MapEvent::SetMargin(0.05)));
+    assert!(m.speed_scale() < 1.0);
+    m.set_goal(Some(open));
+    assert!((m.margin_m() - 0.06).abs() < 1e-12, "a new goal starts over");
 }
 
 #[test]
