@@ -15,14 +15,14 @@ use super::planner_work::{PathReply, PlannerMsg, PlannerSink, PlannerWork};
 use super::update_times::UpdateTimes;
 use super::vehicle_clock::VehicleClock;
 use rrtqx_air::flight::{FlightCore, RequestOutcome};
-use rrtqx_air::mapping::{MapEvent, ObstacleMap};
+use rrtqx_air::mapping::{GoalLimit, MapEvent, ObstacleMap};
 use rrtqx_air::vehicle::state_gate::{StateGate, Verdict};
 use rrtqx_air::vehicle::{VehicleEvent, VehicleInterface};
 use rrtqx_common::geometry::Vec3;
 use rrtqx_common::link::Publisher;
 use rrtqx_common::msg::{
-    AttitudeThrust, Health, LearningStatus, LearningWeights, MapEdit, MapSnapshot, NavStatus,
-    PaceKey, Release, TrackedObstacles, VehicleState,
+    AttitudeThrust, Health, LearningStatus, LearningWeights, MapEdit, MapSnapshot, NavReply,
+    NavStatus, PaceKey, Release, TrackedObstacles, VehicleState,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -115,8 +115,10 @@ pub struct Control<S: PlannerSink> {
     last_stamp: Option<f64>,
     /// Every state passes it before the flight core.
     pub gate: StateGate,
-    /// The low-battery failsafe's landing spot, while the planner plans to it.
-    failsafe_goal: Option<(Vec3, Receiver<PathReply>)>,
+    /// The low-battery failsafe's landing spot while the planner plans to
+    /// it, the planner's answer to come, and what limited the margin before
+    /// (put back when the spot is refused).
+    failsafe_goal: Option<(Vec3, Receiver<PathReply>, GoalLimit)>,
     pub update_times: UpdateTimes,
     /// Where the wall time of the states went.
     pub wall: WallSplit,
@@ -375,15 +377,19 @@ impl<S: PlannerSink> Control<S> {
         }
 
         // Lock order everywhere: the map, then the core.
-        let (grown, replan_from, battery) = {
+        let (grown, replan_from, battery, goal_before) = {
             let mut map = lock(&self.map);
             let mut core = lock(&self.core);
-            let grown = core.follow_deviation(&tick, &mut map);
+            let mut grown = core.follow_deviation(&tick, &mut map);
             let battery = core.battery_failsafe(&map);
+            let mut goal_before = GoalLimit::default();
             if let Some(RequestOutcome::Plan { goal, .. }) = &battery {
-                map.set_goal(Some(*goal));
+                // The landing spot's tree is built with the margin its limit
+                // allows; a growth under the old goal's limit is void.
+                goal_before = map.set_goal(Some(*goal));
+                grown = None;
             }
-            (grown, core.take_replan_from(), battery)
+            (grown, core.take_replan_from(), battery, goal_before)
         };
         if let Some(p) = replan_from {
             self.planner.send(PlannerMsg::ReplanFrom(p), now_s);
@@ -393,7 +399,7 @@ impl<S: PlannerSink> Control<S> {
             if let RequestOutcome::Plan { start, goal } = outcome {
                 let (reply, rx) = std::sync::mpsc::sync_channel(1);
                 self.planner.send(PlannerMsg::NewGoal { start, goal, reply }, now_s);
-                self.failsafe_goal = Some((goal, rx));
+                self.failsafe_goal = Some((goal, rx, goal_before));
             }
         }
         self.poll_failsafe_goal();
@@ -480,13 +486,16 @@ impl<S: PlannerSink> Control<S> {
 
     /// The path to the failsafe's landing spot, once the planner answered.
     fn poll_failsafe_goal(&mut self) {
-        let Some((goal, rx)) = &self.failsafe_goal else { return };
+        let Some((goal, rx, goal_before)) = &self.failsafe_goal else { return };
         let path = match rx.try_recv() {
             Ok(path) => path,
             Err(TryRecvError::Empty) => return,
             Err(TryRecvError::Disconnected) => Err("the planner is gone".into()),
         };
         let reply = lock(&self.core).commit_goto(*goal, path);
+        if reply != NavReply::Accepted {
+            lock(&self.map).restore_goal(*goal_before);
+        }
         tracing::info!(?reply, "low battery: path to the landing spot");
         self.failsafe_goal = None;
     }

@@ -336,7 +336,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
                         };
                         let reply = lock(&core).commit_goto(goal, path);
                         if reply != NavReply::Accepted {
-                            lock(&map).set_goal(goal_before);
+                            lock(&map).restore_goal(goal_before);
                         }
                         reply
                     }

@@ -201,6 +201,18 @@ impl<S: PlannerSink> PlannerWork<S> {
         let Some(t) = self.tree.as_mut() else { return };
         let began = Instant::now();
         let max_nodes = self.params.max_nodes;
+        // The tree plans with the map's margin: whatever changed it (a
+        // growth, a goto refused) reaches the tree here, if its event has
+        // not already — but not a new goal's, while this tree's goal waits
+        // for its successor.
+        let margin = {
+            let map = self.map.lock().unwrap_or_else(|p| p.into_inner());
+            map.goal_world().is_none_or(|g| g == t.goal).then(|| map.margin_m())
+        };
+        if let Some(margin) = margin.filter(|&m| m != t.rrtx.margin()) {
+            apply(t, MapEvent::SetMargin(margin));
+            t.dirty.get_or_insert((now_s, Duration::ZERO));
+        }
         if t.dirty.is_some() {
             // Repair: just ReduceInconsistency (no new samples).
             t.rrtx.settle();
@@ -275,11 +287,14 @@ impl<S: PlannerSink> PlannerWork<S> {
                     // back to the margin that had one, and slower.
                     let lowered = {
                         let mut map = self.map.lock().unwrap_or_else(|p| p.into_inner());
-                        map.limit_margin(&t.goal, t.margin_with_path)
+                        map.limit_margin(&t.goal, t.margin_with_path).then(|| map.margin_m())
                     };
-                    if let Some(ev) = lowered {
-                        tracing::info!(?ev, "no path since the margin grew: lowered for this goal");
-                        apply(t, ev);
+                    if let Some(m) = lowered {
+                        tracing::info!(
+                            margin_m = m,
+                            "no path since the margin grew: lowered for this goal"
+                        );
+                        apply(t, MapEvent::SetMargin(m));
                         t.dirty = Some((now_s, Duration::ZERO));
                     }
                 }
@@ -499,9 +514,18 @@ mod tests {
         let blocked = handed.iter().position(|(_, p)| p.is_none()).expect("the slot shut");
         let back = handed[blocked..].last().unwrap().1.as_ref().expect("a path again");
         assert!(back.iter().any(|p| p.z > 2.0), "through the slot: {back:?}");
-        let map = map.lock().unwrap();
-        assert!((map.margin_m() - 0.05).abs() < 1e-12, "{}", map.margin_m());
-        assert!(map.speed_scale() < 1.0, "{}", map.speed_scale());
+        let m = map.lock().unwrap().margin_m();
+        assert!((m - 0.05).abs() < 1e-12, "{m}");
+        assert!(map.lock().unwrap().speed_scale() < 1.0);
+        assert_eq!(work.tree.as_ref().unwrap().rrtx.margin(), m, "the tree flies the map's margin");
+        // A margin changed without an event (here the goal's limit lifted,
+        // as when a refused goto puts back the goal before) reaches the
+        // tree at the next slice.
+        map.lock().unwrap().set_goal(None);
+        let m = map.lock().unwrap().margin_m();
+        assert!((m - 0.3).abs() < 1e-12, "no limit without a goal: {m}");
+        work.work(3.0, Instant::now());
+        assert_eq!(work.tree.as_ref().unwrap().rrtx.margin(), m);
     }
 
     /// A new goal's path goes to the viewers; after "replan from here" the

@@ -48,6 +48,14 @@ struct Entry {
     planned: Obstacle,
 }
 
+/// What limits the margin for a goal: the goal, and the margin its path
+/// allowed once a larger one took the path away.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GoalLimit {
+    goal_world: Option<Vec3>,
+    by_path_m: Option<f64>,
+}
+
 /// The map.
 #[derive(Clone, Debug)]
 pub struct ObstacleMap {
@@ -148,9 +156,9 @@ impl ObstacleMap {
     }
 
     /// The inflation a goal is checked with: vehicle radius + clearance
-    /// floor + the initial margin (or the present one, when smaller).
+    /// floor + the initial margin.
     pub fn goal_inflation_m(&self) -> f64 {
-        self.floor_m() + self.margin_m.min(self.params.initial_margin_m)
+        self.floor_m() + self.params.initial_margin_m
     }
 
     fn check_point_with(&self, p_world: &Vec3, inflation: f64) -> Result<(), PointProblem> {
@@ -308,30 +316,37 @@ impl ObstacleMap {
     /// The planner is to plan to `goal_world` (its tree is built with the
     /// margin as it is then): the margin follows the measured deviation up
     /// to the limit this goal allows, lowered or raised at once. Returns
-    /// the goal before, to put back when no path to this one is found.
-    pub fn set_goal(&mut self, goal_world: Option<Vec3>) -> Option<Vec3> {
-        let before = std::mem::replace(&mut self.goal_world, goal_world);
-        self.goal_margin_limit_m = None;
-        self.margin_m = self.wanted_margin_m();
+    /// what limited the margin before, for [`Self::restore_goal`] when the
+    /// goto is refused. The planner work brings its tree to the map's
+    /// margin at its next slice, so no event is needed.
+    pub fn set_goal(&mut self, goal_world: Option<Vec3>) -> GoalLimit {
+        let before = GoalLimit { goal_world: self.goal_world, by_path_m: self.goal_margin_limit_m };
+        self.restore_goal(GoalLimit { goal_world, by_path_m: None });
         before
+    }
+
+    /// Put back what limited the margin before [`Self::set_goal`]: the goal
+    /// and the margin its path allowed ([`Self::limit_margin`]).
+    pub fn restore_goal(&mut self, limit: GoalLimit) {
+        self.goal_world = limit.goal_world;
+        self.goal_margin_limit_m = limit.by_path_m;
+        self.margin_m = self.wanted_margin_m();
     }
 
     /// The planner lost its path to `goal_world` when the margin grew past
     /// `margin_m`, the one it last had a path with (a corridor narrower
     /// than the grown inflation): for the rest of this goal the margin
     /// stays at most that and the vehicle flies slower instead of holding
-    /// "blocked" for good. The margin's event, if it fell; nothing when
-    /// `goal_world` is no longer the goal.
-    pub fn limit_margin(&mut self, goal_world: &Vec3, margin_m: f64) -> Option<MapEvent> {
+    /// "blocked" for good. Returns whether the margin fell; nothing changes
+    /// when `goal_world` is no longer the goal.
+    pub fn limit_margin(&mut self, goal_world: &Vec3, margin_m: f64) -> bool {
         if self.goal_world != Some(*goal_world) {
-            return None;
+            return false;
         }
         self.goal_margin_limit_m = Some(margin_m);
-        let wanted = self.wanted_margin_m();
-        (wanted < self.margin_m).then(|| {
-            self.margin_m = wanted;
-            MapEvent::SetMargin(wanted)
-        })
+        let before = self.margin_m;
+        self.margin_m = self.wanted_margin_m();
+        self.margin_m < before
     }
 
     /// The goal the margin is limited by.
@@ -352,7 +367,8 @@ impl ObstacleMap {
                 .filter(|e| e.source != Source::Tracked)
                 .map(|e| self.planned_collider(e).point_distance(&g))
                 .fold(self.arena.clearance(&g), f64::min);
-            // A micrometre inside, so the goal stays free after rounding.
+            // A micrometre short of the goal's clearance (the initial
+            // margin below still wins, for a goal checked right at it).
             clearance - self.floor_m() - 1e-6
         });
         let by_path = self.goal_margin_limit_m.unwrap_or(f64::INFINITY);

@@ -178,7 +178,7 @@ fn the_margin_never_walls_the_goal_off() {
     assert!((m.speed_scale() - m.margin_limit_m() / 0.06).abs() < 1e-9, "{}", m.speed_scale());
     // A goal with room: the margin covers the deviation at once.
     let open = Vec3::new(1.0, 1.0, 1.5);
-    assert_eq!(m.set_goal(Some(open)), Some(under_ceiling));
+    m.set_goal(Some(open));
     assert!((m.margin_m() - 0.06).abs() < 1e-12 && m.speed_scale() == 1.0);
     assert!(m.check_point(&under_ceiling).is_err(), "6 cm walls the first goal off");
     // ... which is accepted again, the margin lowered for the flight there.
@@ -196,12 +196,15 @@ fn the_margin_never_walls_the_goal_off() {
     assert!(m.check_goal(&Vec3::new(1.0, 1.0, 3.0 - 0.29)).is_err());
     // The planner lost its path when the margin grew: back to the margin
     // that had one, for that goal only, and slower.
-    assert_eq!(m.limit_margin(&under_ceiling, 0.05), None, "not the goal");
+    assert!(!m.limit_margin(&under_ceiling, 0.05), "not the goal");
     assert!((m.margin_m() - 0.06).abs() < 1e-12);
-    assert_eq!(m.limit_margin(&open, 0.05), Some(MapEvent::SetMargin(0.05)));
-    assert!(m.speed_scale() < 1.0);
-    m.set_goal(Some(open));
+    assert!(m.limit_margin(&open, 0.05));
+    assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale() < 1.0);
+    // A goto refused puts back the goal and that limit together.
+    let before = m.set_goal(Some(Vec3::new(2.0, 2.0, 1.5)));
     assert!((m.margin_m() - 0.06).abs() < 1e-12, "a new goal starts over");
+    m.restore_goal(before);
+    assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale() < 1.0);
 }
 
 #[test]
