@@ -70,6 +70,10 @@ pub struct ObstacleMap {
     max_deviation_m: f64,
     /// The goal the planner plans to: the margin must not wall it off.
     goal_world: Option<Vec3>,
+    /// The largest margin that keeps that goal free of the arena faces and
+    /// the static and operator obstacles (∞ without a goal): computed when
+    /// the goal or those obstacles change, not at every deviation sample.
+    by_goal_m: f64,
     /// For this goal, the margin the planner last had a path with, once a
     /// larger one took the path away ([`ObstacleMap::limit_margin`]).
     goal_margin_limit_m: Option<f64>,
@@ -96,6 +100,7 @@ impl ObstacleMap {
             sweep_horizon_s: planner.sweep_horizon_s,
             max_deviation_m: 0.0,
             goal_world: None,
+            by_goal_m: f64::INFINITY,
             goal_margin_limit_m: None,
             entries: BTreeMap::new(),
         };
@@ -186,6 +191,12 @@ impl ObstacleMap {
     /// An operator edit. Static and tracked obstacles are not the operator's
     /// to change: editing one is refused with the reason.
     pub fn apply_edit(&mut self, edit: &MapEdit, t: f64) -> Result<Vec<MapEvent>, String> {
+        let events = self.edit(edit, t);
+        self.refresh_goal_limit();
+        events
+    }
+
+    fn edit(&mut self, edit: &MapEdit, t: f64) -> Result<Vec<MapEvent>, String> {
         match edit {
             MapEdit::Upsert(o) => {
                 if let Some(e) = self.entries.get(&o.id) {
@@ -229,9 +240,9 @@ impl ObstacleMap {
                     .collect())
             }
             MapEdit::Snapshot(all) => {
-                let mut events = self.apply_edit(&MapEdit::Clear, t)?;
+                let mut events = self.edit(&MapEdit::Clear, t)?;
                 for o in all {
-                    events.extend(self.apply_edit(&MapEdit::Upsert(o.clone()), t)?);
+                    events.extend(self.edit(&MapEdit::Upsert(o.clone()), t)?);
                 }
                 Ok(events)
             }
@@ -330,7 +341,23 @@ impl ObstacleMap {
     pub fn restore_goal(&mut self, limit: GoalLimit) {
         self.goal_world = limit.goal_world;
         self.goal_margin_limit_m = limit.by_path_m;
+        self.refresh_goal_limit();
         self.margin_m = self.wanted_margin_m();
+    }
+
+    fn refresh_goal_limit(&mut self) {
+        self.by_goal_m = self.goal_world.map_or(f64::INFINITY, |g| {
+            let clearance = self
+                .entries
+                .values()
+                .filter(|e| e.source != Source::Tracked)
+                .map(|e| self.planned_collider(e).point_distance(&g))
+                .fold(self.arena.clearance(&g), f64::min);
+            // A micrometre short of the goal's clearance (the initial
+            // margin in `margin_limit_m` still wins, for a goal checked
+            // right at it).
+            clearance - self.floor_m() - 1e-6
+        });
     }
 
     /// The planner lost its path to `goal_world` when the margin grew past
@@ -360,19 +387,8 @@ impl ObstacleMap {
     /// path to it away ([`Self::limit_margin`]); never below the initial
     /// margin, which the goal was checked with.
     pub fn margin_limit_m(&self) -> f64 {
-        let by_goal = self.goal_world.map_or(f64::INFINITY, |g| {
-            let clearance = self
-                .entries
-                .values()
-                .filter(|e| e.source != Source::Tracked)
-                .map(|e| self.planned_collider(e).point_distance(&g))
-                .fold(self.arena.clearance(&g), f64::min);
-            // A micrometre short of the goal's clearance (the initial
-            // margin below still wins, for a goal checked right at it).
-            clearance - self.floor_m() - 1e-6
-        });
         let by_path = self.goal_margin_limit_m.unwrap_or(f64::INFINITY);
-        self.params.max_margin_m.min(by_goal).min(by_path).max(self.params.initial_margin_m)
+        self.params.max_margin_m.min(self.by_goal_m).min(by_path).max(self.params.initial_margin_m)
     }
 
     /// The largest deviation seen, rounded up to the margin's step, within

@@ -192,6 +192,12 @@ fn the_margin_never_walls_the_goal_off() {
     m.on_tracked(&tracked(0.0, &walker([1.0, 1.0, 1.5], [0.1, 0.0, 0.0])), 0.0);
     m.set_goal(Some(open));
     assert!((m.margin_limit_m() - max).abs() < 1e-12);
+    // An operator's obstacle placed beside the goal limits it as well.
+    let crate_edit = MapEdit::Upsert(sphere("crate", [1.0, 1.0 + 0.5 + 0.32, 1.5], 0.5));
+    m.apply_edit(&crate_edit, 0.0).unwrap();
+    assert!((m.margin_limit_m() - 0.07).abs() < 1e-5, "{}", m.margin_limit_m());
+    m.apply_edit(&MapEdit::Remove { id: "crate".into() }, 0.0).unwrap();
+    assert!((m.margin_limit_m() - max).abs() < 1e-12);
     // A goal nearer than the initial margin allows is refused.
     assert!(m.check_goal(&Vec3::new(1.0, 1.0, 3.0 - 0.29)).is_err());
     // The planner lost its path when the margin grew: back to the margin
