@@ -35,7 +35,12 @@ fn bin_dir() -> Result<PathBuf> {
 /// are built first, once per process and in the same profile, so the demo
 /// never runs stale ones — with cargo's progress on stderr, since the first
 /// build takes minutes; `RRTQX_NO_BUILD=1` (the end-to-end tests, which
-/// cargo already built) skips that.
+/// cargo already built) skips that. The build names rrtqx-ground too, though
+/// it is fresh: cargo unifies the dependencies' features over the packages
+/// it is given, and without ground serde, syn, rustls, tokio-util and a
+/// dozen more would get other features than `cargo run -p rrtqx-ground`
+/// gave them, so everything above them (zenoh's whole tree) would be
+/// compiled a second time.
 pub fn sibling(name: &str) -> Result<PathBuf> {
     static BUILT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     let dir = bin_dir()?;
@@ -44,7 +49,8 @@ pub fn sibling(name: &str) -> Result<PathBuf> {
         let built = BUILT.get_or_init(|| {
             let release = dir.file_name().is_some_and(|d| d == "release");
             let mut cmd = Command::new(cargo);
-            cmd.args(["build", "-p", "rrtqx-sim", "-p", "rrtqx-air", "--bins"]);
+            cmd.args(["build", "--bins"]);
+            cmd.args(["-p", "rrtqx-ground", "-p", "rrtqx-sim", "-p", "rrtqx-air"]);
             if release {
                 cmd.arg("--release");
             }
