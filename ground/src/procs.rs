@@ -57,6 +57,16 @@ pub fn sibling(name: &str) -> Result<PathBuf> {
             if let Ok(manifest) = std::env::var("CARGO_MANIFEST_DIR") {
                 cmd.current_dir(Path::new(&manifest).join(".."));
             }
+            // `cargo run` gave this process its package's variables; build
+            // scripts that watch them (ring's: CARGO_PKG_NAME,
+            // CARGO_MANIFEST_DIR) would see them change, run again, and
+            // take rustls, zenoh's links and rerun's gRPC client with them,
+            // here and again in the next plain cargo command.
+            for (key, _) in std::env::vars_os() {
+                if key.to_str().is_some_and(is_package_variable) {
+                    cmd.env_remove(key);
+                }
+            }
             eprintln!("rrtqx-ground: building rrtqx-sim and rrtqx-air (minutes the first time)");
             match cmd.stdout(Stdio::null()).status() {
                 Ok(s) if s.success() => Ok(()),
@@ -76,6 +86,17 @@ pub fn sibling(name: &str) -> Result<PathBuf> {
         );
     }
     Ok(path)
+}
+
+/// A variable cargo sets for the package it runs or builds (not one of its
+/// configuration variables such as `CARGO_HOME` or `CARGO_TARGET_DIR`).
+fn is_package_variable(key: &str) -> bool {
+    key.starts_with("CARGO_PKG_")
+        || key.starts_with("CARGO_MANIFEST_")
+        || matches!(
+            key,
+            "CARGO_CRATE_NAME" | "CARGO_BIN_NAME" | "CARGO_PRIMARY_PACKAGE" | "OUT_DIR"
+        )
 }
 
 /// An `--air-config` file air would refuse: caught before anything starts.
@@ -191,5 +212,15 @@ mod tests {
         assert!(!port_free(port), "held by a listener");
         drop(listener);
         assert!(port_free(port), "free once the listener is gone");
+    }
+
+    #[test]
+    fn the_nested_build_drops_the_package_variables_and_keeps_cargos_configuration() {
+        for key in ["CARGO_PKG_NAME", "CARGO_PKG_VERSION_MAJOR", "CARGO_MANIFEST_DIR", "OUT_DIR"] {
+            assert!(is_package_variable(key), "{key}");
+        }
+        for key in ["CARGO_HOME", "CARGO_TARGET_DIR", "CARGO_BUILD_JOBS", "CARGO", "PATH"] {
+            assert!(!is_package_variable(key), "{key}");
+        }
     }
 }
