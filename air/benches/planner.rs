@@ -140,21 +140,26 @@ fn drop_spot(p: &Rrtx, radius: f64, i: usize, n: usize) -> Vec3 {
     c + across(&dir) * side
 }
 
-/// One map event timed as the flight process handles it: the event, the
-/// settling of the whole queue (`Rrtx::settle`, as `PlannerWork::work`
-/// does), and the read of the path the navigator would fly.
+/// One map event timed as the flight process handles it: the event and
+/// the read of the path the navigator would fly (`PlannerWork::work` hands
+/// a repaired path over first), then, timed apart, the settling of what
+/// the repair left queued (`Rrtx::settle`, which the flight process runs
+/// after the hand-over, before growth).
 #[derive(Clone, Copy, Default)]
 struct Repair {
     event: Duration,
-    settle: Duration,
     read: Duration,
+    settle: Duration,
     /// Cost of the path read (INFINITY when none).
     cost: f64,
+    /// Expansions of the focused search when the path came from it.
+    focus: Option<usize>,
 }
 
 impl Repair {
+    /// From the event until the path is read.
     fn total(&self) -> Duration {
-        self.event + self.settle + self.read
+        self.event + self.read
     }
 }
 
@@ -162,11 +167,12 @@ fn timed_repair(p: &mut Rrtx, event: impl FnOnce(&mut Rrtx)) -> Repair {
     let t0 = Instant::now();
     event(p);
     let t1 = Instant::now();
-    p.settle();
-    let t2 = Instant::now();
     let cost = black_box(p.path()).map_or(f64::INFINITY, |q| q.cost);
+    let t2 = Instant::now();
+    p.settle();
     let t3 = Instant::now();
-    Repair { event: t1 - t0, settle: t2 - t1, read: t3 - t2, cost }
+    let focus = p.last_focus();
+    Repair { event: t1 - t0, read: t2 - t1, settle: t3 - t2, cost, focus }
 }
 
 /// Drop a sphere at `spot`, timed ([`timed_repair`]); untimed, it is
@@ -230,12 +236,16 @@ fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
         let mut x: Vec<f64> = repairs.iter().map(|r| ms(f(r))).collect();
         quantiles(&mut x).0
     };
-    let (event, settle, read) = (phase(|r| r.event), phase(|r| r.settle), phase(|r| r.read));
+    let (event, read, settle) = (phase(|r| r.event), phase(|r| r.read), phase(|r| r.settle));
     // A drop that closes the only passage leaves no path: counted, and left
     // out of the ratio.
     let mut ratio: Vec<f64> =
         repairs.iter().map(|r| r.cost / reference).filter(|r| r.is_finite()).collect();
     let blocked = repairs.len() - ratio.len();
+    let mut expansions: Vec<f64> =
+        repairs.iter().filter_map(|r| r.focus).map(|k| k as f64).collect();
+    let focused = expansions.len();
+    let expansions = if expansions.is_empty() { f64::NAN } else { quantiles(&mut expansions).0 };
     let (r50, rmax) = if ratio.is_empty() {
         (f64::NAN, f64::NAN)
     } else {
@@ -244,7 +254,8 @@ fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
     };
     println!(
         "  {label:34} n={:3}: median {p50:.3} ms, p95 {p95:.3} ms, max {max:.3} ms \
-         (event {event:.3} + settle {settle:.3} + read {read:.3}); no path after {blocked}; \
+         (event {event:.3} + read {read:.3}; then settle {settle:.3}); focused {focused} \
+         (median {expansions:.0} expansions); no path after {blocked}; \
          cost / unchanged reference: median {r50:.4}, max {rmax:.4}",
         repairs.len()
     );

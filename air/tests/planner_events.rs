@@ -350,3 +350,39 @@ fn the_maze_first_path_comes_from_the_seed_trees_meeting() {
     assert!(with[11] < 16_000, "{with:?}");
     assert!(with[6] <= 11_000, "median {}: {with:?}", with[6]);
 }
+
+#[test]
+fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_to_the_paper_repairs_cost() {
+    // The same tree twice (the focus does not touch growth), one repairing
+    // as the paper does.
+    let (mut focused, arena, mut obs) = grown(4, 3000);
+    let cfg = PlannerConfig { focus_expansions: 0, ..focused.config().clone() };
+    let mut paper = Rrtx::new(cfg, arena, &obs, 0.2, START.into(), GOAL.into(), 4).unwrap();
+    paper.step(UntilNodes { nodes: 3000, max_iterations: 150_000 });
+    focused.settle();
+    paper.settle();
+    assert_eq!(focused.cost(), paper.cost(), "the same tree");
+    // On the tree path's middle node, so the robot's branch is cut.
+    let tree = focused.tree_path().unwrap();
+    let spot = tree[tree.len() / 2];
+    let blocker = Obstacle::new("drop", Shape::Sphere { radius: 0.3 }, spot);
+    focused.add_obstacle(blocker.clone()).unwrap();
+    paper.add_obstacle(blocker.clone()).unwrap();
+    obs.push(blocker);
+    let expansions = focused.last_focus().expect("the robot's path came from the search");
+    assert!(expansions < 3000 / 4, "{expansions} expansions");
+    assert_eq!(paper.last_focus(), None);
+    // Read before anything settles the orphans behind it: valid, and as
+    // short as the paper's full repair (which is ε-consistent only).
+    check_path(&focused, 0.2, &arena, &obs, &GOAL.into()).unwrap();
+    let (f, q) = (focused.cost().unwrap(), paper.cost().unwrap());
+    assert!(f <= q + 1e-9 && f >= q - 0.01, "focused {f} against {q}");
+    // Settling the rest keeps the path's cost and restores the invariants.
+    focused.settle();
+    check_invariants(&focused, &arena, &obs).unwrap();
+    assert!(
+        (focused.cost().unwrap() - f).abs() <= 0.01,
+        "{} after settling",
+        focused.cost().unwrap()
+    );
+}

@@ -194,13 +194,15 @@ impl<S: PlannerSink> PlannerWork<S> {
         }
     }
 
-    /// One slice of work: repair first when the map changed, then growth
-    /// (until `deadline` in real time, a fixed sample count in lockstep),
-    /// the switch decision, and the viewer's tree when due.
+    /// One slice of work: repair first when the map changed, and hand a
+    /// repaired path over at once; then settle what the repair left queued
+    /// (the focused repair leaves the orphans behind the robot's path),
+    /// growth (until `deadline` in real time, a fixed sample count in
+    /// lockstep), and the viewer's tree when due.
     pub fn work(&mut self, now_s: f64, deadline: Instant) {
-        let Some(t) = self.tree.as_mut() else { return };
         let began = Instant::now();
         let max_nodes = self.params.max_nodes;
+        let Some(t) = self.tree.as_mut() else { return };
         // The tree plans with the map's margin: whatever changed it (a
         // growth, a goto refused) reaches the tree here, if its event has
         // not already — but not a new goal's, while this tree's goal waits
@@ -213,9 +215,20 @@ impl<S: PlannerSink> PlannerWork<S> {
             apply(t, MapEvent::SetMargin(margin));
             t.dirty.get_or_insert((now_s, Duration::ZERO));
         }
-        if t.dirty.is_some() {
-            // Repair: just ReduceInconsistency (no new samples).
+        let repaired = t.dirty.is_some();
+        if repaired && t.rrtx.has_path() {
+            self.hand_over(now_s, began);
+        }
+        let Some(t) = self.tree.as_mut() else { return };
+        if repaired {
+            // The rest of the repair: every node ε-consistent again. A
+            // path handed over from the focused search (on a tree that was
+            // not settled it may be a little longer than the settled one's)
+            // is weighed against the settled path below, as any rewire is.
             t.rrtx.settle();
+            if t.dirty.is_none() && t.rrtx.last_focus().is_some() {
+                t.dirty = Some((now_s, Duration::ZERO));
+            }
         }
         if t.rrtx.node_count() < max_nodes {
             match self.pacing {
@@ -243,65 +256,10 @@ impl<S: PlannerSink> PlannerWork<S> {
             // Blocked until now, and growth found a way: hand it over.
             t.dirty = Some((now_s, Duration::ZERO));
         }
-        if let Some((since_s, spent)) = t.dirty {
-            let spent = spent + began.elapsed();
-            let path = t.rrtx.path();
-            let rrtx = &t.rrtx;
-            let decision = decide(
-                t.flown.as_deref(),
-                &rrtx.robot_world(),
-                path.as_ref().map(|p| (p.waypoints.as_slice(), p.cost)),
-                self.params.switch_improvement,
-                |a, b| {
-                    if *a == rrtx.robot_world() {
-                        rrtx.is_robot_edge_free(b)
-                    } else {
-                        rrtx.is_segment_free(a, b)
-                    }
-                },
-            );
-            tracing::debug!(
-                has_path = path.is_some(),
-                ?decision,
-                nodes = rrtx.node_count(),
-                "repaired"
-            );
-            // A path: act now. No path: keep repairing for a while before
-            // saying "blocked" (growth may find a way round).
-            let lost = path.is_none();
-            if path.is_some() || now_s - since_s > BLOCKED_AFTER_S {
-                if decision != Switch::Keep {
-                    self.sink.path_changed(PathChange {
-                        path: path.as_ref(),
-                        goal: t.goal,
-                        nodes: t.rrtx.node_count(),
-                        now_s,
-                        replan_ms: (now_s - since_s) * 1e3,
-                        compute_us: spent.as_secs_f64() * 1e6,
-                    });
-                    t.flown = path.map(|p| p.waypoints);
-                }
-                t.dirty = None;
-                if lost && t.rrtx.margin() > t.margin_with_path {
-                    // The margin grew since the last path and walled it off:
-                    // back to the margin that had one, and slower.
-                    let lowered = {
-                        let mut map = self.map.lock().unwrap_or_else(|p| p.into_inner());
-                        map.limit_margin(&t.goal, t.margin_with_path).then(|| map.margin_m())
-                    };
-                    if let Some(m) = lowered {
-                        tracing::info!(
-                            margin_m = m,
-                            "no path since the margin grew: lowered for this goal"
-                        );
-                        apply(t, MapEvent::SetMargin(m));
-                        t.dirty = Some((now_s, Duration::ZERO));
-                    }
-                }
-            } else {
-                t.dirty = Some((since_s, spent));
-            }
+        if t.dirty.is_some() {
+            self.hand_over(now_s, began);
         }
+        let Some(t) = self.tree.as_mut() else { return };
         if t.rrtx.has_path() {
             t.margin_with_path = t.rrtx.margin();
         }
@@ -311,6 +269,72 @@ impl<S: PlannerSink> PlannerWork<S> {
             if let Some(update) = self.view.update(now_s, n, t.rrtx.tree_edges_with_ids()) {
                 self.sink.tree(update);
             }
+        }
+    }
+
+    /// After a map event (`dirty`): read the path, decide whether the
+    /// navigator takes it, and report it; without one for
+    /// [`BLOCKED_AFTER_S`], report "blocked" (and lower a margin that grew
+    /// since the last path).
+    fn hand_over(&mut self, now_s: f64, began: Instant) {
+        let Some(t) = self.tree.as_mut() else { return };
+        let Some((since_s, spent)) = t.dirty else { return };
+        let spent = spent + began.elapsed();
+        let path = t.rrtx.path();
+        let rrtx = &t.rrtx;
+        let decision = decide(
+            t.flown.as_deref(),
+            &rrtx.robot_world(),
+            path.as_ref().map(|p| (p.waypoints.as_slice(), p.cost)),
+            self.params.switch_improvement,
+            |a, b| {
+                if *a == rrtx.robot_world() {
+                    rrtx.is_robot_edge_free(b)
+                } else {
+                    rrtx.is_segment_free(a, b)
+                }
+            },
+        );
+        tracing::debug!(
+            has_path = path.is_some(),
+            ?decision,
+            nodes = rrtx.node_count(),
+            "repaired"
+        );
+        // A path: act now. No path: keep repairing for a while before
+        // saying "blocked" (growth may find a way round).
+        let lost = path.is_none();
+        if path.is_some() || now_s - since_s > BLOCKED_AFTER_S {
+            if decision != Switch::Keep {
+                self.sink.path_changed(PathChange {
+                    path: path.as_ref(),
+                    goal: t.goal,
+                    nodes: t.rrtx.node_count(),
+                    now_s,
+                    replan_ms: (now_s - since_s) * 1e3,
+                    compute_us: spent.as_secs_f64() * 1e6,
+                });
+                t.flown = path.map(|p| p.waypoints);
+            }
+            t.dirty = None;
+            if lost && t.rrtx.margin() > t.margin_with_path {
+                // The margin grew since the last path and walled it off:
+                // back to the margin that had one, and slower.
+                let lowered = {
+                    let mut map = self.map.lock().unwrap_or_else(|p| p.into_inner());
+                    map.limit_margin(&t.goal, t.margin_with_path).then(|| map.margin_m())
+                };
+                if let Some(m) = lowered {
+                    tracing::info!(
+                        margin_m = m,
+                        "no path since the margin grew: lowered for this goal"
+                    );
+                    apply(t, MapEvent::SetMargin(m));
+                    t.dirty = Some((now_s, Duration::ZERO));
+                }
+            }
+        } else {
+            t.dirty = Some((since_s, spent));
         }
     }
 

@@ -62,6 +62,11 @@ pub struct PlannerConfig {
     /// toward the obstacle the corner wraps (1 cm let lab-tour seed 1 come
     /// to 4.4 cm).
     pub pull_slack_m: f64,
+    /// Expansions allowed to the focused repair (`focus.rs`: after an event
+    /// that cuts the robot's branch, A* from the robot finds its path
+    /// before RRTˣ re-propagates the orphans); past them, or with 0, the
+    /// event repairs as the paper does.
+    pub focus_expansions: usize,
 }
 
 impl Default for PlannerConfig {
@@ -81,6 +86,7 @@ impl Default for PlannerConfig {
             seed_max_nodes: 20_000,
             informed_fraction: 0.0,
             pull_slack_m: 0.02,
+            focus_expansions: 4_000,
         }
     }
 }

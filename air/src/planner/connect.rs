@@ -207,6 +207,7 @@ impl Rrtx {
     /// map edit), which would otherwise say "no path" for ever. Returns the
     /// rounds run.
     pub fn seek(&mut self, mut budget: impl Budget) -> usize {
+        self.pull_deferred();
         let mut rounds = 0;
         while !self.has_path() {
             let progress =

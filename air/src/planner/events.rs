@@ -82,7 +82,14 @@ impl Rrtx {
     /// `added`, follow an inflation change from `old_inflation` at the arena
     /// faces, then UpdateLMC, PropagateDescendants, VerrifyQueue(robot),
     /// ReduceInconsistency.
+    ///
+    /// When the event orphans the robot's node, its path is found first
+    /// (`focus.rs`) and ReduceInconsistency is left to the next call that
+    /// runs it (growth, the robot's move, [`settle`](Self::settle)): on a
+    /// settled tree the path read right after is the one the repair would
+    /// settle on.
     fn apply_events(&mut self, removed: &[Entry], added: &[Entry], old_inflation: f64) {
+        self.pull_deferred();
         // The seed tree's edges were checked against the old map.
         self.drop_seed();
         let inflation = self.inflation();
@@ -115,11 +122,14 @@ impl Rrtx {
                 }
             }
         }
-        self.propagate_descendants();
+        let focused = self.propagate_descendants();
+        self.focus.last = focused.then_some(self.focus.expansions);
         if self.robot != NONE {
             self.verify_queue(self.robot);
         }
-        self.reduce_inconsistency();
+        if !focused {
+            self.reduce_inconsistency();
+        }
         self.refresh_robot();
     }
 
@@ -295,9 +305,13 @@ impl Rrtx {
     /// later fall reaches the orphans by a rewire — without queueing and
     /// popping the ring of non-orphans around the orphaned region, which was
     /// half the repair's work.
-    pub(crate) fn propagate_descendants(&mut self) {
+    ///
+    /// The robot's path is searched for once the orphans are known and
+    /// before they are reset (`focus.rs`); returns whether it was found and
+    /// applied.
+    pub(crate) fn propagate_descendants(&mut self) -> bool {
         if self.orphans.is_empty() {
-            return;
+            return false;
         }
         let mut orphans = std::mem::take(&mut self.orphans);
         let mut i = 0;
@@ -313,6 +327,9 @@ impl Rrtx {
             }
             i += 1;
         }
+        self.orphans = orphans;
+        let focused = self.focused_search();
+        let mut orphans = std::mem::take(&mut self.orphans);
         // Reset. An orphan's parent is an orphan too unless v is where the
         // tree was cut, so only there is v taken out of a child set; the
         // orphans' own child sets are emptied whole.
@@ -326,12 +343,29 @@ impl Rrtx {
         for &v in &orphans {
             self.graph.get_mut(v).children.clear();
         }
-        // The orphan marks stay up while the orphans pull (UpdateLMC skips
-        // orphans), so no orphan pulls from another.
-        for &v in &orphans {
+        if focused {
+            // The robot's path is known: the other orphans, reset (no
+            // parent, infinite cost) and still marked, pull when the queue
+            // is next processed.
+            self.apply_focused_path();
+            self.unpulled.extend_from_slice(&orphans);
+        } else {
+            self.pull(&orphans);
+        }
+        orphans.clear();
+        self.orphans = orphans;
+        focused
+    }
+
+    /// Each reset orphan takes the best parent among its non-orphan
+    /// out-neighbours and, with one, is queued. The orphan marks stay up
+    /// while the orphans pull (UpdateLMC skips orphans), so no orphan pulls
+    /// from another.
+    fn pull(&mut self, orphans: &[u32]) {
+        for &v in orphans {
             self.update_lmc(v);
         }
-        for &v in &orphans {
+        for &v in orphans {
             let n = self.graph.cost_mut(v);
             n.orphan = false;
             n.pulled = n.lmc < INF;
@@ -342,7 +376,19 @@ impl Rrtx {
             let c = &costs[v as usize];
             c.pulled.then_some((v, c.g, c.lmc))
         }));
+    }
+
+    /// The pull a focused repair left for later (the path's own nodes
+    /// excepted: they have their costs): run before anything processes the
+    /// queue, grows the tree, moves the robot or applies the next event.
+    pub(crate) fn pull_deferred(&mut self) {
+        if self.unpulled.is_empty() {
+            return;
+        }
+        let mut orphans = std::mem::take(&mut self.unpulled);
+        orphans.retain(|&v| self.graph.cost(v).orphan);
+        self.pull(&orphans);
         orphans.clear();
-        self.orphans = orphans;
+        self.unpulled = orphans;
     }
 }

@@ -9,6 +9,8 @@
 //! - [`rrtx`]: the growth loop, UpdateLMC, Rewire, ReduceInconsistency;
 //! - `events`: obstacle add / remove / move, margin changes;
 //! - `dead`: nodes an obstacle covers, out of the kd-tree until freed;
+//! - `focus`: after an event that cuts the robot's branch, its new path
+//!   found first by A* from the robot (the orphans' old costs as heuristic);
 //! - `robot`: the robot's node; `path`: path extraction and views;
 //! - `connect`: before the first path, a tree from the robot that meets
 //!   the RRTˣ tree greedily (RRT-Connect) and joins it;
@@ -22,6 +24,7 @@ mod connect;
 mod dead;
 pub mod error;
 mod events;
+mod focus;
 pub mod graph;
 mod informed;
 pub mod obstacles;

@@ -12,6 +12,7 @@ impl Rrtx {
     /// is reached, find a new one when the robot's edge is blocked or the
     /// target has no path, and repair up to the robot's key.
     pub fn update_robot(&mut self, p_world: Vec3) {
+        self.pull_deferred();
         self.robot_world = p_world;
         let inflation = self.inflation();
         let mut moved = false;

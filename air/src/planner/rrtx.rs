@@ -8,6 +8,7 @@
 use super::config::{Budget, PlannerConfig, StepProgress, StepReport};
 use super::connect::{saturate, Seeds};
 use super::error::PlanError;
+use super::focus::FocusScratch;
 use super::graph::{Cost, Graph, Nbr, INF, NONE, ORIG};
 use super::obstacles::ObstacleStore;
 use super::queue::{InconsistencyQueue, Key};
@@ -50,9 +51,13 @@ pub struct Rrtx {
     /// Before the first path: the trees grown from the robot and the goal
     /// (`connect`).
     pub(crate) seed: Option<Seeds>,
+    /// The focused repair's search buffers (`focus.rs`).
+    pub(crate) focus: FocusScratch,
     /// Has this tree had a path? After that, growth repairs it (its dense
     /// tree finds the way round faster and better than a fresh seed path).
     pub(crate) had_path: bool,
+    /// Orphans a focused repair reset but left to pull (`pull_deferred`).
+    pub(crate) unpulled: Vec<u32>,
     // Scratch buffers, reused so the hot loops do not allocate.
     pub(crate) near: Vec<Nbr>,
     pub(crate) orphans: Vec<u32>,
@@ -159,6 +164,8 @@ impl Rrtx {
             pending: VecDeque::new(),
             dead: Vec::new(),
             seed: None,
+            focus: FocusScratch::default(),
+            unpulled: Vec::new(),
             had_path: false,
             near: Vec::new(),
             orphans: Vec::new(),
@@ -240,6 +247,7 @@ impl Rrtx {
 
     /// Grow and rewire until `budget` says stop (anytime).
     pub fn step(&mut self, mut budget: impl Budget) -> StepReport {
+        self.pull_deferred();
         let n0 = self.graph.len();
         let mut iterations = 0;
         loop {
@@ -265,6 +273,7 @@ impl Rrtx {
     /// Drain the whole queue (not only up to the robot's key), leaving every
     /// node ε-consistent. For tests and analysis; `step` stays lazy.
     pub fn settle(&mut self) {
+        self.pull_deferred();
         while let Some(v) = self.queue.pop() {
             self.process_popped(v);
         }
@@ -537,6 +546,7 @@ impl Rrtx {
     /// ReduceInconsistency: pop until the robot's node is consistent and no
     /// queued key is below its key (everything when there is no robot node).
     pub(crate) fn reduce_inconsistency(&mut self) {
+        self.pull_deferred();
         while let Some(top) = self.queue.peek() {
             let rb = self.robot;
             let go_on = rb == NONE || {
