@@ -19,14 +19,18 @@
 //!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
 //!
 //! `RRTQX_BENCH_GAMMA_FACTOR=F` sets the planner's `gamma_factor` (the
-//! shrinking ball's multiplier on the paper's γ bound, default 1.1).
+//! shrinking ball's multiplier on the paper's γ bound, default 1.1), and
+//! `RRTQX_BENCH_FOCUS_EXPANSIONS=N` its `focus_expansions` (the focused
+//! repair's budget, 0 = the paper's repair alone).
 
 #[path = "../tests/common/reference.rs"]
 mod reference;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use reference::reference_cost;
-use rrtqx_air::planner::{PlannerConfig, Rrtx, StepProgress, UntilNodes};
+use rrtqx_air::planner::{
+    FocusOutcome, FocusReport, PlannerConfig, Rrtx, StepProgress, UntilNodes,
+};
 use rrtqx_common::geometry::{Obstacle, Shape, Vec3};
 use rrtqx_common::scenario::{Command, Scenario};
 use std::hint::black_box;
@@ -58,12 +62,16 @@ fn scenes() -> Vec<Scene> {
 }
 
 /// The flight's planner config for the arena, with `gamma_factor` from
-/// `RRTQX_BENCH_GAMMA_FACTOR` when it is set (the neighbour ball's
-/// trade-off between repair time and cost, BENCHMARKS.md).
+/// `RRTQX_BENCH_GAMMA_FACTOR` (the neighbour ball's trade-off between
+/// repair time and cost) and `focus_expansions` from
+/// `RRTQX_BENCH_FOCUS_EXPANSIONS` when they are set (BENCHMARKS.md).
 fn config(arena: &rrtqx_common::geometry::Arena) -> PlannerConfig {
     let mut c = PlannerConfig::for_arena(arena);
     if let Ok(g) = std::env::var("RRTQX_BENCH_GAMMA_FACTOR") {
         c.gamma_factor = g.parse().expect("RRTQX_BENCH_GAMMA_FACTOR is a number");
+    }
+    if let Ok(n) = std::env::var("RRTQX_BENCH_FOCUS_EXPANSIONS") {
+        c.focus_expansions = n.parse().expect("RRTQX_BENCH_FOCUS_EXPANSIONS is a count");
     }
     c
 }
@@ -152,8 +160,8 @@ struct Repair {
     settle: Duration,
     /// Cost of the path read (INFINITY when none).
     cost: f64,
-    /// Expansions of the focused search when the path came from it.
-    focus: Option<usize>,
+    /// The focused search, when one ran.
+    focus: Option<FocusReport>,
 }
 
 impl Repair {
@@ -242,9 +250,21 @@ fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
     let mut ratio: Vec<f64> =
         repairs.iter().map(|r| r.cost / reference).filter(|r| r.is_finite()).collect();
     let blocked = repairs.len() - ratio.len();
-    let mut expansions: Vec<f64> =
-        repairs.iter().filter_map(|r| r.focus).map(|k| k as f64).collect();
+    let uncut = repairs
+        .iter()
+        .filter(|r| r.focus.is_some_and(|f| f.outcome == FocusOutcome::Uncut))
+        .count();
+    let searched = repairs.iter().filter(|r| r.focus.is_some()).count() - uncut;
+    let mut expansions: Vec<f64> = repairs
+        .iter()
+        .filter_map(|r| r.focus.filter(|f| f.outcome == FocusOutcome::Found))
+        .map(|f| f.expansions as f64)
+        .collect();
     let focused = expansions.len();
+    let proved = repairs
+        .iter()
+        .filter(|r| r.focus.is_some_and(|f| f.outcome == FocusOutcome::NoPath))
+        .count();
     let expansions = if expansions.is_empty() { f64::NAN } else { quantiles(&mut expansions).0 };
     let (r50, rmax) = if ratio.is_empty() {
         (f64::NAN, f64::NAN)
@@ -254,7 +274,8 @@ fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
     };
     println!(
         "  {label:34} n={:3}: median {p50:.3} ms, p95 {p95:.3} ms, max {max:.3} ms \
-         (event {event:.3} + read {read:.3}; then settle {settle:.3}); focused {focused} \
+         (event {event:.3} + read {read:.3}; then settle {settle:.3}); focused {focused} of {searched} searched, \
+         {proved} proved no path, {uncut} uncut \
          (median {expansions:.0} expansions); no path after {blocked}; \
          cost / unchanged reference: median {r50:.4}, max {rmax:.4}",
         repairs.len()

@@ -5,7 +5,9 @@
 mod common;
 
 use common::{brute_segment_free, check_invariants, check_path, ScenarioProblem};
-use rrtqx_air::planner::{Iterations, PlanError, PlannerConfig, Rrtx, StepProgress, UntilNodes};
+use rrtqx_air::planner::{
+    FocusOutcome, Iterations, PlanError, PlannerConfig, Rrtx, StepProgress, UntilNodes,
+};
 use rrtqx_common::geometry::{Arena, Obstacle, Shape, Vec3};
 
 /// A 12 × 6 × 3 m hall split by a wall at x = 6 with a door in the middle.
@@ -369,8 +371,9 @@ fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_to_the_paper_repa
     focused.add_obstacle(blocker.clone()).unwrap();
     paper.add_obstacle(blocker.clone()).unwrap();
     obs.push(blocker);
-    let expansions = focused.last_focus().expect("the robot's path came from the search");
-    assert!(expansions < 3000 / 4, "{expansions} expansions");
+    let search = focused.last_focus().expect("the robot's branch was cut");
+    assert_eq!(search.outcome, FocusOutcome::Found, "the robot's path came from the search");
+    assert!(search.expansions < 3000 / 4, "{} expansions", search.expansions);
     assert_eq!(paper.last_focus(), None);
     // Read before anything settles the orphans behind it: valid, and as
     // short as the paper's full repair (which is ε-consistent only).
@@ -385,4 +388,46 @@ fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_to_the_paper_repa
         "{} after settling",
         focused.cost().unwrap()
     );
+}
+
+#[test]
+fn a_plug_in_the_door_is_proved_pathless_by_the_focused_search_and_the_repair_agrees() {
+    let (mut p, arena, mut obs) = grown(3, 2000);
+    p.settle();
+    let plug = Obstacle::new(
+        "plug",
+        Shape::Box { half_extents: [0.3, 1.0, 1.6] },
+        Vec3::new(6.0, 3.0, 1.5),
+    );
+    p.add_obstacle(plug.clone()).unwrap();
+    obs.push(plug);
+    let search = p.last_focus().expect("the robot's branch was cut");
+    assert_eq!(search.outcome, FocusOutcome::NoPath, "{search:?}");
+    assert!(!p.has_path() && p.path().is_none());
+    p.settle();
+    assert!(!p.has_path());
+    check_invariants(&p, &arena, &obs).unwrap();
+}
+
+#[test]
+fn a_drop_off_the_robots_branch_leaves_its_path_and_defers_the_repair() {
+    let (mut p, arena, mut obs) = grown(5, 3000);
+    p.settle();
+    let before = p.cost().unwrap();
+    let tree: Vec<Vec3> = p.tree_path().unwrap();
+    // In the far half of the hall's first room, away from the path.
+    let spot = (1..20)
+        .map(|k| Vec3::new(0.5 + 0.25 * f64::from(k), 5.2, 1.5))
+        .find(|c| tree.iter().all(|w| (w - c).norm() > 1.5))
+        .expect("a spot away from the path");
+    let drop = Obstacle::new("drop", Shape::Sphere { radius: 0.3 }, spot);
+    p.add_obstacle(drop.clone()).unwrap();
+    obs.push(drop);
+    let report = p.last_focus().expect("an addition");
+    assert_eq!(report.outcome, FocusOutcome::Uncut, "{report:?}");
+    assert_eq!(p.cost(), Some(before), "the robot's path stands");
+    check_path(&p, 0.2, &arena, &obs, &GOAL.into()).unwrap();
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+    assert!((p.cost().unwrap() - before).abs() <= 1e-9, "settled: {:?}", p.cost());
 }

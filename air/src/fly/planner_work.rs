@@ -14,7 +14,7 @@
 
 use rrtqx_air::config::PlannerParams;
 use rrtqx_air::mapping::{MapEvent, ObstacleMap};
-use rrtqx_air::planner::{PlannedPath, Rrtx, StepProgress};
+use rrtqx_air::planner::{FocusOutcome, PlannedPath, Rrtx, StepProgress};
 use rrtqx_air::replan::{decide, Switch};
 use rrtqx_air::tree_view::TreeView;
 use rrtqx_common::geometry::Vec3;
@@ -226,7 +226,9 @@ impl<S: PlannerSink> PlannerWork<S> {
             // not settled it may be a little longer than the settled one's)
             // is weighed against the settled path below, as any rewire is.
             t.rrtx.settle();
-            if t.dirty.is_none() && t.rrtx.last_focus().is_some() {
+            if t.dirty.is_none()
+                && t.rrtx.last_focus().is_some_and(|f| f.outcome == FocusOutcome::Found)
+            {
                 t.dirty = Some((now_s, Duration::ZERO));
             }
         }

@@ -64,8 +64,8 @@ pub struct PlannerConfig {
     pub pull_slack_m: f64,
     /// Expansions allowed to the focused repair (`focus.rs`: after an event
     /// that cuts the robot's branch, A* from the robot finds its path
-    /// before RRTˣ re-propagates the orphans); past them, or with 0, the
-    /// event repairs as the paper does.
+    /// before RRTˣ re-propagates the orphans), and never more than there
+    /// are orphans; past them, or with 0, the event repairs as the paper does.
     pub focus_expansions: usize,
 }
 

@@ -5,6 +5,7 @@
 //! the events for every obstacle and for the arena faces).
 
 use super::error::PlanError;
+use super::focus::{FocusOutcome, FocusReport};
 use super::graph::{Cost, INF, NONE};
 use super::obstacles::{segment_hits, Entry};
 use super::rrtx::Rrtx;
@@ -90,6 +91,7 @@ impl Rrtx {
     /// settle on.
     fn apply_events(&mut self, removed: &[Entry], added: &[Entry], old_inflation: f64) {
         self.pull_deferred();
+        self.focus.last = None;
         // The seed tree's edges were checked against the old map.
         self.drop_seed();
         let inflation = self.inflation();
@@ -122,8 +124,8 @@ impl Rrtx {
                 }
             }
         }
-        let focused = self.propagate_descendants();
-        self.focus.last = focused.then_some(self.focus.expansions);
+        let only_added = removed.is_empty() && old_inflation <= inflation;
+        let focused = self.propagate_descendants(only_added);
         if self.robot != NONE {
             self.verify_queue(self.robot);
         }
@@ -307,9 +309,11 @@ impl Rrtx {
     /// half the repair's work.
     ///
     /// The robot's path is searched for once the orphans are known and
-    /// before they are reset (`focus.rs`); returns whether it was found and
-    /// applied.
-    pub(crate) fn propagate_descendants(&mut self) -> bool {
+    /// before they are reset (`focus.rs`); returns whether it found the
+    /// path (applied), leaving the rest to the next processing of the
+    /// queue — as it does when `only_added` obstacles left the robot's
+    /// branch whole.
+    pub(crate) fn propagate_descendants(&mut self, only_added: bool) -> bool {
         if self.orphans.is_empty() {
             return false;
         }
@@ -328,7 +332,14 @@ impl Rrtx {
             i += 1;
         }
         self.orphans = orphans;
-        let focused = self.focused_search();
+        let robot_cut = self.robot != NONE && self.graph.cost(self.robot).orphan;
+        let deferrable = only_added && self.cfg.focus_expansions > 0;
+        let search = if deferrable && self.robot != NONE && !robot_cut {
+            self.focus.last = Some(FocusReport { expansions: 0, outcome: FocusOutcome::Uncut });
+            Some(FocusOutcome::Uncut)
+        } else {
+            self.focused_search()
+        };
         let mut orphans = std::mem::take(&mut self.orphans);
         // Reset. An orphan's parent is an orphan too unless v is where the
         // tree was cut, so only there is v taken out of a child set; the
@@ -343,18 +354,21 @@ impl Rrtx {
         for &v in &orphans {
             self.graph.get_mut(v).children.clear();
         }
-        if focused {
+        let found = matches!(search, Some(FocusOutcome::Found | FocusOutcome::Uncut));
+        if found {
             // The robot's path is known: the other orphans, reset (no
             // parent, infinite cost) and still marked, pull when the queue
             // is next processed.
-            self.apply_focused_path();
+            if search == Some(FocusOutcome::Found) {
+                self.apply_focused_path();
+            }
             self.unpulled.extend_from_slice(&orphans);
         } else {
             self.pull(&orphans);
         }
         orphans.clear();
         self.orphans = orphans;
-        focused
+        found
     }
 
     /// Each reset orphan takes the best parent among its non-orphan

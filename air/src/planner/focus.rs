@@ -62,6 +62,34 @@ impl Ord for Open {
     }
 }
 
+/// What the last event's focused search did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FocusReport {
+    /// Nodes expanded.
+    pub expansions: usize,
+    pub outcome: FocusOutcome,
+}
+
+/// How a focused search ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FocusOutcome {
+    /// The robot's path, taken by the repair.
+    Found,
+    /// Every node the robot's node can reach was expanded and none has a
+    /// path: re-propagation cannot give that node one. The event still
+    /// repairs as the paper does, since another node near the robot may
+    /// have a path once its orphans have pulled (answering "no path" at
+    /// once left 6 of the lab's 51 bench drops without the path the full
+    /// repair finds).
+    NoPath,
+    /// Past the budget: the event repaired as the paper does.
+    GaveUp,
+    /// No search: the event only added obstacles and the robot's branch
+    /// was not cut, so its path stands (nothing got cheaper, and its own
+    /// cost did not change) and the whole repair waits like a focused one.
+    Uncut,
+}
+
 /// The search's buffers, kept between events so a search does not
 /// allocate once they have grown.
 #[derive(Default)]
@@ -77,9 +105,8 @@ pub(crate) struct FocusScratch {
     pub(crate) path: Vec<(u32, f64)>,
     /// Expansions of the last search.
     pub(crate) expansions: usize,
-    /// Did the last event's repair take the robot's path from a search,
-    /// and after how many expansions?
-    pub(crate) last: Option<usize>,
+    /// The last event's search, if one ran.
+    pub(crate) last: Option<FocusReport>,
 }
 
 impl FocusScratch {
@@ -100,40 +127,44 @@ impl FocusScratch {
 }
 
 impl Rrtx {
-    /// When the last obstacle event's repair took the robot's path from the
-    /// focused search: its expansions (`None`: the robot's branch was not
-    /// cut, the search failed, or it is off).
-    pub fn last_focus(&self) -> Option<usize> {
+    /// The focused search of the last obstacle event (`None`: none ran —
+    /// the robot's branch was not cut, or the search is off).
+    pub fn last_focus(&self) -> Option<FocusReport> {
         self.focus.last
     }
 
     /// The search, run with the orphan marks up and the orphans' old costs
-    /// still in place: fills `focus.path` and returns `true` when the
-    /// robot's node is an orphan and a path was found within
-    /// `focus_expansions`.
-    pub(crate) fn focused_search(&mut self) -> bool {
+    /// still in place, when the robot's node is an orphan: fills
+    /// `focus.path` when it finds the path. `None`: no search ran.
+    pub(crate) fn focused_search(&mut self) -> Option<FocusOutcome> {
         let start = self.robot;
-        let cap = self.cfg.focus_expansions;
+        // Past the orphans' count the search can only be going through
+        // nodes without a path, and the repair it replaces pops at most
+        // every orphan. (A cap of an eighth of the orphans gave up 5 of the
+        // maze's 44 searches and tripled its p95 without helping the lab.)
+        let cap = self.cfg.focus_expansions.min(self.orphans.len());
         if cap == 0 || start == NONE || !self.graph.cost(start).orphan {
-            return false;
+            return None;
         }
         let mut s = std::mem::take(&mut self.focus);
         let epoch = s.begin(self.graph.len());
         let costs = &self.graph.costs;
         let nodes = &self.graph.nodes;
-        // An orphan's old cost; one without any (never consistent) gets 0,
-        // which is still a lower bound.
+        // The search ends at a non-orphan with a path (its cost is exact);
+        // it goes through orphans (their old cost as heuristic) and through
+        // nodes without a path (0, still a lower bound), so that running
+        // out of nodes proves the robot's node has none.
+        let ends = |v: u32| {
+            let c = &costs[v as usize];
+            !c.orphan && c.lmc < INF
+        };
         let h = |v: u32| {
             let c = &costs[v as usize];
-            let old = c.g.min(c.lmc);
-            if c.orphan {
-                if old < INF {
-                    old
-                } else {
-                    0.0
-                }
+            let known = if c.orphan { c.g.min(c.lmc) } else { c.lmc };
+            if known < INF {
+                known
             } else {
-                c.lmc
+                0.0
             }
         };
         s.seen[start as usize] = epoch;
@@ -141,16 +172,19 @@ impl Rrtx {
         s.prev[start as usize] = NONE;
         s.open.push(Open { f: h(start), g: 0.0, id: start });
         let mut end = None;
+        let mut outcome = FocusOutcome::NoPath;
         while let Some(Open { g, id, .. }) = s.open.pop() {
             if g > s.from_robot[id as usize] {
                 continue; // a stale entry
             }
-            if !costs[id as usize].orphan {
+            if ends(id) {
                 end = Some((id, g + costs[id as usize].lmc));
+                outcome = FocusOutcome::Found;
                 break;
             }
             s.expansions += 1;
             if s.expansions > cap {
+                outcome = FocusOutcome::GaveUp;
                 break;
             }
             for e in &nodes[id as usize].nbrs {
@@ -163,28 +197,23 @@ impl Rrtx {
                     continue;
                 }
                 let hu = h(e.id);
-                if hu == INF {
-                    continue; // a non-orphan without a path
-                }
                 s.seen[u] = epoch;
                 s.from_robot[u] = to_u;
                 s.prev[u] = id;
                 s.open.push(Open { f: to_u + hu, g: to_u, id: e.id });
             }
         }
-        let found = if let Some((last, total)) = end {
+        if let Some((last, total)) = end {
             let mut v = last;
             while v != NONE {
                 s.path.push((v, total - s.from_robot[v as usize]));
                 v = s.prev[v as usize];
             }
             s.path.reverse();
-            true
-        } else {
-            false
-        };
+        }
+        s.last = Some(FocusReport { expansions: s.expansions, outcome });
         self.focus = s;
-        found
+        Some(outcome)
     }
 
     /// After PropagateDescendants reset the orphans: the path's orphans take

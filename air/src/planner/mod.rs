@@ -36,5 +36,6 @@ pub mod rrtx;
 pub use config::{Budget, Iterations, PlannerConfig, StepProgress, StepReport, UntilNodes};
 pub use error::PlanError;
 pub use events::MAX_PENDING_EVENTS;
+pub use focus::{FocusOutcome, FocusReport};
 pub use path::{polyline_length, NodeInfo, PlannedPath};
 pub use rrtx::Rrtx;
