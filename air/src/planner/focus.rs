@@ -110,6 +110,14 @@ pub(crate) struct FocusScratch {
 }
 
 impl FocusScratch {
+    /// Heap bytes held by the buffers (capacities).
+    pub(crate) fn heap_bytes(&self) -> usize {
+        self.open.capacity() * std::mem::size_of::<Open>()
+            + self.from_robot.capacity() * 8
+            + (self.prev.capacity() + self.seen.capacity()) * 4
+            + self.path.capacity() * std::mem::size_of::<(u32, f64)>()
+    }
+
     fn begin(&mut self, n: usize) -> u32 {
         self.open.clear();
         self.path.clear();

@@ -187,7 +187,10 @@ impl Rrtx {
         let kd = self.graph.len() * (3 * 8 + 4) * 4 / 3 + self.graph.len() / 32 * 16;
         // priority-queue: index map (key u32 + Key 24 B + hash/slot ~16 B) + heap u32.
         let queue = self.queue.capacity() * (4 + 24 + 16 + 8);
-        let scratch = self.stamp.capacity() * 4 + self.region.capacity() * 4;
+        let scratch = self.stamp.capacity() * 4
+            + self.region.capacity() * 4
+            + self.unpulled.capacity() * 4
+            + self.focus.heap_bytes();
         let events = self.pending.capacity() * 24 + self.dead.capacity() * 4;
         nodes + kd + queue + scratch + events
     }
