@@ -23,6 +23,11 @@ fn hall() -> (Arena, Vec<Obstacle>) {
     (arena, vec![wall("wall-s", 0.0, 2.2), wall("wall-n", 3.8, 6.0)])
 }
 
+/// A box that fills the hall's door.
+fn door_plug() -> Obstacle {
+    Obstacle::new("plug", Shape::Box { half_extents: [0.3, 1.0, 1.6] }, Vec3::new(6.0, 3.0, 1.5))
+}
+
 const START: [f64; 3] = [1.0, 1.0, 1.5];
 const GOAL: [f64; 3] = [11.0, 5.0, 1.5];
 
@@ -82,11 +87,7 @@ fn blocking_the_path_reroutes_and_removing_restores_the_cost() {
 fn walling_off_the_goal_gives_no_path_and_reopening_brings_it_back() {
     let (mut p, arena, mut obs) = grown(3, 2000);
     let before = p.path().unwrap().cost;
-    let plug = Obstacle::new(
-        "plug",
-        Shape::Box { half_extents: [0.3, 1.0, 1.6] },
-        Vec3::new(6.0, 3.0, 1.5),
-    );
+    let plug = door_plug();
     p.add_obstacle(plug.clone()).unwrap();
     obs.push(plug);
     assert!(p.path().is_none());
@@ -394,11 +395,7 @@ fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_to_the_paper_repa
 fn a_plug_in_the_door_is_proved_pathless_by_the_focused_search_and_the_repair_agrees() {
     let (mut p, arena, mut obs) = grown(3, 2000);
     p.settle();
-    let plug = Obstacle::new(
-        "plug",
-        Shape::Box { half_extents: [0.3, 1.0, 1.6] },
-        Vec3::new(6.0, 3.0, 1.5),
-    );
+    let plug = door_plug();
     p.add_obstacle(plug.clone()).unwrap();
     obs.push(plug);
     let search = p.last_focus().expect("the robot's branch was cut");

@@ -27,8 +27,9 @@
 //! long detour) is dropped and the event repairs as the paper does.
 //!
 //! On a tree that was not settled before the event the old costs may be
-//! stale, and the path found a little longer than the settled one; the
-//! flight process weighs the two once it has settled.
+//! stale, and after a move the space it freed is not yet propagated, so
+//! the path found may be a little longer than the settled one; the flight
+//! process weighs the two once it has settled.
 
 use super::graph::{INF, NONE};
 use super::rrtx::Rrtx;
