@@ -355,7 +355,7 @@ fn the_maze_first_path_comes_from_the_seed_trees_meeting() {
 }
 
 #[test]
-fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_to_the_paper_repairs_cost() {
+fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_no_longer_than_the_paper_repair() {
     // The same tree twice (the focus does not touch growth), one repairing
     // as the paper does.
     let (mut focused, arena, mut obs) = grown(4, 3000);
@@ -376,11 +376,12 @@ fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_to_the_paper_repa
     assert_eq!(search.outcome, FocusOutcome::Found, "the robot's path came from the search");
     assert!(search.expansions < 3000 / 4, "{} expansions", search.expansions);
     assert_eq!(paper.last_focus(), None);
-    // Read before anything settles the orphans behind it: valid, and as
-    // short as the paper's full repair (which is ε-consistent only).
+    // Read before anything settles the orphans behind it: valid, and no
+    // longer than the paper's full repair (shorter here: the search also
+    // takes the edges CullNeighbors dropped from N+, focus.rs).
     check_path(&focused, 0.2, &arena, &obs, &GOAL.into()).unwrap();
     let (f, q) = (focused.cost().unwrap(), paper.cost().unwrap());
-    assert!(f <= q + 1e-9 && f >= q - 0.01, "focused {f} against {q}");
+    assert!(f <= q + 1e-9 && f >= q - 0.05, "focused {f} against {q}");
     // Settling the rest keeps the path's cost and restores the invariants.
     focused.settle();
     check_invariants(&focused, &arena, &obs).unwrap();
@@ -404,6 +405,84 @@ fn a_plug_in_the_door_is_proved_pathless_by_the_focused_search_and_the_repair_ag
     p.settle();
     assert!(!p.has_path());
     check_invariants(&p, &arena, &obs).unwrap();
+}
+
+/// The point at arc length `s_m` along a polyline, and a horizontal unit
+/// vector across the segment it lies on.
+fn along_and_across(w: &[Vec3], s_m: f64) -> (Vec3, Vec3) {
+    let mut left = s_m;
+    let mut at = (w[w.len() - 1], w[w.len() - 1] - w[w.len() - 2]);
+    for seg in w.windows(2) {
+        let l = (seg[1] - seg[0]).norm();
+        if l > 0.0 && left <= l {
+            at = (seg[0] + (seg[1] - seg[0]) * (left / l), seg[1] - seg[0]);
+            break;
+        }
+        left -= l;
+    }
+    let h = Vec3::new(-at.1.y, at.1.x, 0.0);
+    (at.0, if h.norm() < 1e-9 { Vec3::x() } else { h.normalize() })
+}
+
+#[test]
+fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() {
+    // The lab's winding corridor: most drops on its path seal the robot
+    // off (the search must prove it), the others force detours. The same
+    // tree twice, one repairing as the paper does; 51 drops spread along
+    // the path and beside it, each removed again before the next.
+    let lab = ScenarioProblem::load("lab-21-boxes.toml");
+    let radius = lab.scenario.vehicle_radius();
+    let cfg = PlannerConfig::for_arena(&lab.arena);
+    let mut focused = lab.planner(cfg.clone(), 3);
+    let mut paper = lab.planner(PlannerConfig { focus_expansions: 0, ..cfg }, 3);
+    for p in [&mut focused, &mut paper] {
+        p.step(UntilNodes { nodes: 5000, max_iterations: 500_000 });
+        p.settle();
+    }
+    assert_eq!(focused.cost(), paper.cost(), "the same tree");
+    let path = focused.path().expect("a path");
+    let mut obstacles = lab.scenario.obstacles.clone();
+    let (mut found, mut proved, mut shorter) = (0, 0, 0);
+    for i in 0..51 {
+        let end = 0.25 + 0.3;
+        let s = end + (path.cost - 2.0 * end) * (i as f64 + 0.5) / 51.0;
+        let (on, side) = along_and_across(&path.waypoints, s);
+        let spot = on + side * [0.0, 0.175, -0.175][i % 3];
+        let drop = Obstacle::new("drop", Shape::Sphere { radius: 0.25 }, spot);
+        obstacles.push(drop.clone());
+        focused.add_obstacle(drop.clone()).unwrap();
+        paper.add_obstacle(drop).unwrap();
+        // Read before anything settles: valid by the brute-force checker.
+        check_path(&focused, radius, &lab.arena, &obstacles, &lab.goal)
+            .unwrap_or_else(|e| panic!("drop {i}: {e}"));
+        let search = focused.last_focus().unwrap_or_else(|| panic!("drop {i}: no search"));
+        let (f, q) = (focused.cost(), paper.cost());
+        match search.outcome {
+            FocusOutcome::Found => found += 1,
+            FocusOutcome::NoPath => {
+                proved += 1;
+                assert_eq!(q, None, "drop {i}: proved pathless, but the paper's repair has a path");
+            }
+            other => panic!("drop {i}: {other:?}"),
+        }
+        if let Some(q) = q {
+            let f = f.unwrap_or_else(|| panic!("drop {i}: no path, the paper's repair has {q}"));
+            assert!(f <= q + 1e-9, "drop {i}: focused {f} against the paper's {q}");
+            shorter += usize::from(f < q - 1e-3);
+        }
+        focused.settle();
+        assert_eq!(focused.cost().is_some(), f.is_some(), "drop {i}: settling changed the answer");
+        obstacles.pop();
+        assert!(focused.remove_obstacle("drop") && paper.remove_obstacle("drop"));
+        focused.settle();
+        paper.settle();
+    }
+    check_invariants(&focused, &lab.arena, &obstacles).unwrap();
+    // Both answers occur; and searching every neighbour entry (culled from
+    // N+ or not) finds shorter paths than the paper's repair, whose
+    // propagation CullNeighbors has thinned.
+    assert!(found >= 5 && proved >= 5, "{found} found, {proved} proved pathless");
+    assert!(shorter >= 1, "{shorter} shorter than the paper's");
 }
 
 #[test]

@@ -63,9 +63,12 @@ pub struct PlannerConfig {
     /// to 4.4 cm).
     pub pull_slack_m: f64,
     /// Expansions allowed to the focused repair (`focus.rs`: after an event
-    /// that cuts the robot's branch, A* from the robot finds its path
-    /// before RRTˣ re-propagates the orphans), and never more than there
-    /// are orphans; past them, or with 0, the event repairs as the paper does.
+    /// that cuts the robot's branch, A* from the robot finds its path, or
+    /// proves it has none, before RRTˣ re-propagates the orphans), and
+    /// never more than there are orphans; past them, or with 0, the event
+    /// repairs as the paper does. The default is the flight's `max_nodes`,
+    /// so the orphans' count is the cap: a search given up pays for itself
+    /// and the repair (BENCHMARKS.md).
     pub focus_expansions: usize,
 }
 
@@ -86,7 +89,7 @@ impl Default for PlannerConfig {
             seed_max_nodes: 20_000,
             informed_fraction: 0.0,
             pull_slack_m: 0.02,
-            focus_expansions: 4_000,
+            focus_expansions: 20_000,
         }
     }
 }

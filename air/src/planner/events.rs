@@ -84,11 +84,11 @@ impl Rrtx {
     /// faces, then UpdateLMC, PropagateDescendants, VerrifyQueue(robot),
     /// ReduceInconsistency.
     ///
-    /// When the event orphans the robot's node, its path is found first
-    /// (`focus.rs`) and ReduceInconsistency is left to the next call that
-    /// runs it (growth, the robot's move, [`settle`](Self::settle)): on a
-    /// settled tree the path read right after is the one the repair would
-    /// settle on.
+    /// When the event orphans the robot's node, its path is found first,
+    /// or proved not to exist (`focus.rs`), and ReduceInconsistency is left
+    /// to the next call that runs it (growth, the robot's move,
+    /// [`settle`](Self::settle)): on a settled tree the path read right
+    /// after is the one the repair would settle on, or shorter.
     fn apply_events(&mut self, removed: &[Entry], added: &[Entry], old_inflation: f64) {
         self.pull_deferred();
         self.focus.last = None;
@@ -309,10 +309,10 @@ impl Rrtx {
     /// half the repair's work.
     ///
     /// The robot's path is searched for once the orphans are known and
-    /// before they are reset (`focus.rs`); returns whether it found the
-    /// path (applied), leaving the rest to the next processing of the
-    /// queue — as it does when `only_added` obstacles left the robot's
-    /// branch whole.
+    /// before they are reset (`focus.rs`); returns whether it answered
+    /// (the path applied, or proved that there is none), leaving the rest
+    /// to the next processing of the queue — as it does when `only_added`
+    /// obstacles left the robot's branch whole.
     pub(crate) fn propagate_descendants(&mut self, only_added: bool) -> bool {
         if self.orphans.is_empty() {
             return false;
@@ -354,11 +354,14 @@ impl Rrtx {
         for &v in &orphans {
             self.graph.get_mut(v).children.clear();
         }
-        let found = matches!(search, Some(FocusOutcome::Found | FocusOutcome::Uncut));
-        if found {
-            // The robot's path is known: the other orphans, reset (no
-            // parent, infinite cost) and still marked, pull when the queue
-            // is next processed.
+        let answered = matches!(
+            search,
+            Some(FocusOutcome::Found | FocusOutcome::Uncut | FocusOutcome::NoPath)
+        );
+        if answered {
+            // The robot's path (or that it has none) is known: the other
+            // orphans, reset (no parent, infinite cost) and still marked,
+            // pull when the queue is next processed.
             if search == Some(FocusOutcome::Found) {
                 self.apply_focused_path();
             }
@@ -368,7 +371,7 @@ impl Rrtx {
         }
         orphans.clear();
         self.orphans = orphans;
-        found
+        answered
     }
 
     /// Each reset orphan takes the best parent among its non-orphan

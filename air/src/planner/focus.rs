@@ -6,25 +6,37 @@
 //! robot: in a maze whose goal corridor carries most of the tree that is
 //! nearly all of it (17 000 of 20 000 nodes for a drop near the goal), and
 //! the robot gets its path only at the end. The robot needs only its own
-//! path, so this module searches for it first: A* over the same graph (the
-//! out-neighbour edges UpdateLMC offers, blocked ones excluded) from the
-//! robot's node, ending at the first node that is not an orphan (its cost
-//! to the goal is known and still exact, since an added obstacle only
-//! lengthens paths). The heuristic of an orphan is its cost before the
-//! event, a lower bound on its cost after it (the graph only lost edges) and
-//! consistent (it satisfied the Bellman equation of the larger graph), so
-//! the path found is the graph's shortest, the one RRTˣ would settle on.
-//! A drop that lengthens the robot's path by a detour Δ makes the search
-//! expand only the nodes whose old cost plus distance from the robot is
-//! within Δ of the old path.
+//! path, so this module searches for it first: A* from the robot's node
+//! over every neighbour entry of the graph, blocked ones excluded, ending
+//! at the first node that is not an orphan (its cost to the goal is known
+//! and still exact, since an added obstacle only lengthens paths). The
+//! heuristic of an orphan is its cost before the event.
+//!
+//! Every entry, not only N+: a rewire gives u the parent v over any entry
+//! of N−(v), but the paper's repair reaches an orphan only over the N+ that
+//! CullNeighbors has thinned, so it can miss a shorter path, or any: on the
+//! lab's corridor its tree is up to 2 % longer in 7 of 51 drops at 5 000
+//! nodes, and at 20 000 one drop that has a path gets none. Searching N+
+//! alone was tried first and gave a longer path than the repair in the
+//! first drop (`planner_events.rs` checks both). Over every entry the old
+//! costs are no longer strictly a lower bound (they were the optimum of
+//! the thinner graph), so the path is the shortest only in practice; the
+//! flight process weighs the settled path against it.
+//!
+//! When nothing the robot's node reaches has a path, the search goes on
+//! from every other node the robot could take as its target (near it, edge
+//! free: what [`Rrtx::refresh_robot`] picks from after a repair), each
+//! started at its distance from the robot; a path found that way comes with
+//! its new target. Exhausting that too proves the robot has no path, which
+//! the repair could only have shown after re-propagating every orphan.
 //!
 //! The path's nodes then take their costs and parents from the search and
 //! are queued; the other orphans are reset (no parent, infinite cost) and
 //! their pull (PropagateDescendants' last part) and ReduceInconsistency wait
 //! for the next call that processes the queue, grows the tree, moves the
 //! robot or applies an event (`PlannerWork` reads the path first, then
-//! settles). A search that exceeds its budget of expansions (no path, or a
-//! long detour) is dropped and the event repairs as the paper does.
+//! settles). A search that exceeds its budget of expansions is dropped and
+//! the event repairs as the paper does.
 //!
 //! On a tree that was not settled before the event the old costs may be
 //! stale, and after a move the space it freed is not yet propagated, so
@@ -74,14 +86,15 @@ pub struct FocusReport {
 /// How a focused search ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FocusOutcome {
-    /// The robot's path, taken by the repair.
+    /// The robot's path, taken by the repair (from a new target when the
+    /// robot's node has none).
     Found,
-    /// Every node the robot's node can reach was expanded and none has a
-    /// path: re-propagation cannot give that node one. The event still
-    /// repairs as the paper does, since another node near the robot may
-    /// have a path once its orphans have pulled (answering "no path" at
-    /// once left 6 of the lab's 51 bench drops without the path the full
-    /// repair finds).
+    /// No node the robot could target (its own, or one near it with a free
+    /// edge) reaches a node with a path: re-propagation cannot give the
+    /// robot one, so it holds without a path and the whole repair waits
+    /// like a focused one. (Searching from the robot's node alone and
+    /// answering "no path" left 6 of the lab's 51 bench drops at 5 000
+    /// nodes without the path the full repair finds from another target.)
     NoPath,
     /// Past the budget: the event repaired as the paper does.
     GaveUp,
@@ -133,6 +146,27 @@ impl FocusScratch {
         }
         self.epoch
     }
+
+    /// Open `v` at cost `g` from the robot, reached from `prev` (`NONE`:
+    /// a start), with `f` = g + heuristic.
+    fn open_at(&mut self, v: u32, prev: u32, g: f64, f: f64, epoch: u32) {
+        let i = v as usize;
+        self.seen[i] = epoch;
+        self.from_robot[i] = g;
+        self.prev[i] = prev;
+        self.open.push(Open { f, g, id: v });
+    }
+}
+
+/// How one call of [`Rrtx::expand`] ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Expanded {
+    /// At `last`, a non-orphan with a path; `total` is the robot's cost.
+    Reached { last: u32, total: f64 },
+    /// Nothing left to expand: no node reached has a path.
+    Exhausted,
+    /// Past the cap.
+    Capped,
 }
 
 impl Rrtx {
@@ -145,6 +179,16 @@ impl Rrtx {
     /// The search, run with the orphan marks up and the orphans' old costs
     /// still in place, when the robot's node is an orphan: fills
     /// `focus.path` when it finds the path. `None`: no search ran.
+    ///
+    /// It answers what the full repair and [`refresh_robot`] would: first
+    /// from the robot's node, which keeps its place if it gets a path (and
+    /// its edge is free); when nothing it reaches has one, from every node
+    /// the robot could take as its new target (near it, edge free), each
+    /// started at its distance from the robot, so the path found is the
+    /// one that minimises |robot − u| + cost(u), as the new target's choice
+    /// does. Exhausting both proves the robot has no path.
+    ///
+    /// [`refresh_robot`]: Rrtx::refresh_robot
     pub(crate) fn focused_search(&mut self) -> Option<FocusOutcome> {
         let start = self.robot;
         // Past the orphans' count the search can only be going through
@@ -157,47 +201,74 @@ impl Rrtx {
         }
         let mut s = std::mem::take(&mut self.focus);
         let epoch = s.begin(self.graph.len());
-        let costs = &self.graph.costs;
-        let nodes = &self.graph.nodes;
-        // The search ends at a non-orphan with a path (its cost is exact);
-        // it goes through orphans (their old cost as heuristic) and through
-        // nodes without a path (0, still a lower bound), so that running
-        // out of nodes proves the robot's node has none.
-        let ends = |v: u32| {
-            let c = &costs[v as usize];
-            !c.orphan && c.lmc < INF
-        };
-        let h = |v: u32| {
-            let c = &costs[v as usize];
-            let known = if c.orphan { c.g.min(c.lmc) } else { c.lmc };
-            if known < INF {
-                known
-            } else {
-                0.0
+        if self.is_robot_edge_free(&self.graph.get(start).p_world) {
+            s.open_at(start, NONE, 0.0, self.heuristic(start), epoch);
+        }
+        let mut end = self.expand(&mut s, cap, epoch);
+        if end == Expanded::Exhausted {
+            let mut region = std::mem::take(&mut self.region);
+            self.within(&self.robot_world, self.target_radius(), &mut region);
+            for &u in &region {
+                let p_u = self.graph.get(u).p_world;
+                if s.seen[u as usize] != epoch && self.is_robot_edge_free(&p_u) {
+                    let g = (p_u - self.robot_world).norm();
+                    s.open_at(u, NONE, g, g + self.heuristic(u), epoch);
+                }
             }
+            self.region = region;
+            end = self.expand(&mut s, cap, epoch);
+        }
+        let outcome = match end {
+            Expanded::Reached { last, total } => {
+                let mut v = last;
+                while v != NONE {
+                    s.path.push((v, total - s.from_robot[v as usize]));
+                    v = s.prev[v as usize];
+                }
+                s.path.reverse();
+                FocusOutcome::Found
+            }
+            Expanded::Exhausted => FocusOutcome::NoPath,
+            Expanded::Capped => FocusOutcome::GaveUp,
         };
-        s.seen[start as usize] = epoch;
-        s.from_robot[start as usize] = 0.0;
-        s.prev[start as usize] = NONE;
-        s.open.push(Open { f: h(start), g: 0.0, id: start });
-        let mut end = None;
-        let mut outcome = FocusOutcome::NoPath;
+        s.last = Some(FocusReport { expansions: s.expansions, outcome });
+        self.focus = s;
+        Some(outcome)
+    }
+
+    /// The search's heuristic: an orphan's cost before the event (over N+
+    /// a lower bound after it, as the graph only lost edges), a
+    /// non-orphan's cost, 0 for a node without a path (a lower bound, so
+    /// running out of nodes proves none has one).
+    fn heuristic(&self, v: u32) -> f64 {
+        let c = self.graph.cost(v);
+        let known = if c.orphan { c.g.min(c.lmc) } else { c.lmc };
+        if known < INF {
+            known
+        } else {
+            0.0
+        }
+    }
+
+    /// A* from what `s.open` holds until it pops a non-orphan with a path
+    /// (its cost is exact: an added obstacle only lengthens paths), runs
+    /// out of nodes, or passes `cap` expansions (counted over calls).
+    fn expand(&self, s: &mut FocusScratch, cap: usize, epoch: u32) -> Expanded {
+        let costs = &self.graph.costs;
         while let Some(Open { g, id, .. }) = s.open.pop() {
             if g > s.from_robot[id as usize] {
                 continue; // a stale entry
             }
-            if ends(id) {
-                end = Some((id, g + costs[id as usize].lmc));
-                outcome = FocusOutcome::Found;
-                break;
+            let c = &costs[id as usize];
+            if !c.orphan && c.lmc < INF {
+                return Expanded::Reached { last: id, total: g + c.lmc };
             }
             s.expansions += 1;
             if s.expansions > cap {
-                outcome = FocusOutcome::GaveUp;
-                break;
+                return Expanded::Capped;
             }
-            for e in &nodes[id as usize].nbrs {
-                if !e.is_out() || e.d == INF {
+            for e in &self.graph.get(id).nbrs {
+                if e.d == INF {
                     continue;
                 }
                 let u = e.id as usize;
@@ -205,24 +276,10 @@ impl Rrtx {
                 if s.seen[u] == epoch && to_u >= s.from_robot[u] {
                     continue;
                 }
-                let hu = h(e.id);
-                s.seen[u] = epoch;
-                s.from_robot[u] = to_u;
-                s.prev[u] = id;
-                s.open.push(Open { f: to_u + hu, g: to_u, id: e.id });
+                s.open_at(e.id, id, to_u, to_u + self.heuristic(e.id), epoch);
             }
         }
-        if let Some((last, total)) = end {
-            let mut v = last;
-            while v != NONE {
-                s.path.push((v, total - s.from_robot[v as usize]));
-                v = s.prev[v as usize];
-            }
-            s.path.reverse();
-        }
-        s.last = Some(FocusReport { expansions: s.expansions, outcome });
-        self.focus = s;
-        Some(outcome)
+        Expanded::Exhausted
     }
 
     /// After PropagateDescendants reset the orphans: the path's orphans take
@@ -232,6 +289,9 @@ impl Rrtx {
     /// as every orphan does.
     pub(crate) fn apply_focused_path(&mut self) {
         let path = std::mem::take(&mut self.focus.path);
+        if let Some(&(target, _)) = path.first() {
+            self.robot = target;
+        }
         for w in path.windows(2).rev() {
             let ((v, cost), (parent, _)) = (w[0], w[1]);
             if cost < self.graph.cost(v).lmc {

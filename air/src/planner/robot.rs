@@ -72,6 +72,11 @@ impl Rrtx {
         }
     }
 
+    /// How far from the robot a new target may be.
+    pub(crate) fn target_radius(&self) -> f64 {
+        2.0 * self.cfg.delta.max(self.r)
+    }
+
     /// Find a new target: the node near the robot minimising
     /// |robot − u| + lmc(u) over free robot edges. Without one, keep a target
     /// the robot can still reach (its cost returns when the map reopens), or
@@ -81,7 +86,7 @@ impl Rrtx {
         let inside_margin = !self.obstacles.point_free(&self.robot_world, inflation);
         let p = self.robot_world;
         let mut region = std::mem::take(&mut self.region);
-        self.within(&p, 2.0 * self.cfg.delta.max(self.r), &mut region);
+        self.within(&p, self.target_radius(), &mut region);
         let mut cands: Vec<(f64, u32)> = region
             .iter()
             .filter_map(|&u| {
