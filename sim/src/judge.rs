@@ -53,6 +53,19 @@ pub struct ContactEvent {
     pub speed_mps: f64,
 }
 
+/// Where the vehicle came closest to a true obstacle while airborne.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClosestPass {
+    /// Sim time (s).
+    pub time_s: f64,
+    /// Vehicle position then (body centre, world).
+    pub p_world: [f64; 3],
+    /// The obstacle's id.
+    pub what: String,
+    /// Vehicle speed then (m/s).
+    pub speed_mps: f64,
+}
+
 /// Counts, events and clearances of one run.
 #[derive(Clone, Debug)]
 pub struct CollisionJudge {
@@ -66,6 +79,10 @@ pub struct CollisionJudge {
     boundary_violations: u64,
     min_obstacle_clearance_m: f64,
     min_boundary_clearance_m: f64,
+    /// The closest pass so far; its id's buffer is kept, so stepping does
+    /// not allocate (`physics_no_alloc`).
+    closest: ClosestPass,
+    has_closest: bool,
 }
 
 impl CollisionJudge {
@@ -81,6 +98,13 @@ impl CollisionJudge {
             boundary_violations: 0,
             min_obstacle_clearance_m: f64::INFINITY,
             min_boundary_clearance_m: f64::INFINITY,
+            closest: ClosestPass {
+                time_s: 0.0,
+                p_world: [0.0; 3],
+                what: String::with_capacity(64),
+                speed_mps: 0.0,
+            },
+            has_closest: false,
         }
     }
 
@@ -116,10 +140,12 @@ impl CollisionJudge {
         airborne: bool,
         field: &ObstacleField,
     ) {
-        let mut min_obs = f64::INFINITY;
+        let (mut min_obs, mut nearest) = (f64::INFINITY, 0);
         for (i, c) in field.colliders().iter().enumerate() {
             let d = c.point_distance(p_world) - self.radius_m;
-            min_obs = min_obs.min(d);
+            if d < min_obs {
+                (min_obs, nearest) = (d, i);
+            }
             if d <= CONTACT_TOLERANCE_M {
                 if !self.in_obstacle[i] {
                     self.in_obstacle[i] = true;
@@ -151,6 +177,13 @@ impl CollisionJudge {
             }
         }
         if airborne {
+            if min_obs < self.min_obstacle_clearance_m {
+                let c = &mut self.closest;
+                (c.time_s, c.p_world, c.speed_mps) = (t_s, (*p_world).into(), v_world.norm());
+                c.what.clear();
+                c.what.push_str(&field.obstacles()[nearest].id);
+                self.has_closest = true;
+            }
             self.min_obstacle_clearance_m = self.min_obstacle_clearance_m.min(min_obs);
             self.min_boundary_clearance_m = self.min_boundary_clearance_m.min(min_bnd);
         }
@@ -203,6 +236,11 @@ impl CollisionJudge {
     pub fn min_obstacle_clearance_m(&self) -> f64 {
         self.min_obstacle_clearance_m
     }
+
+    /// Where the least airborne obstacle clearance was measured.
+    pub fn closest_pass(&self) -> Option<&ClosestPass> {
+        self.has_closest.then_some(&self.closest)
+    }
     /// Least airborne clearance to a wall or the ceiling (∞ if never airborne).
     pub fn min_boundary_clearance_m(&self) -> f64 {
         self.min_boundary_clearance_m
@@ -244,6 +282,12 @@ mod tests {
         assert_eq!(j.contacts()[0].what, "box");
         assert!((j.contacts()[0].p_world[0] - 2.7).abs() < 0.006);
         assert!((j.min_obstacle_clearance_m() + 0.2).abs() < 0.01);
+        // Where the centre first went inside the face (clearance −radius
+        // from there on), just before the turn at t = 0.2 s.
+        let closest = j.closest_pass().expect("airborne near the box");
+        assert_eq!(closest.what, "box");
+        assert!((2.49..=2.5).contains(&closest.p_world[0]), "{closest:?}");
+        assert!((0.18..=0.2).contains(&closest.time_s), "{closest:?}");
         // A second approach is a second event.
         j.observe(t, &Vec3::new(2.6, 2.0, 0.5), &v, true, &f);
         assert_eq!(j.collisions(), 2);

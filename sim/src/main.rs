@@ -317,6 +317,8 @@ fn run(args: Args) -> Result<()> {
     json["lockstep_resends"] = lockstep_resends.into();
     json["lockstep_timeouts"] = lockstep_timeouts.into();
     json["lockstep_wait_s"] = lockstep_wait.as_secs_f64().into();
+    // Where the least clearance was: for reading a near miss.
+    json["closest_pass"] = serde_json::to_value(sim.judge().closest_pass())?;
     // Sim seconds per wall second from the first answered state to the
     // last (lockstep only): the flight, not the wait for the stop.
     json["lockstep_speed"] = clock_started
