@@ -807,7 +807,8 @@ mod tests {
         assert_eq!(deviation(&mut core, 2, w0.into()).deviation_m, None);
         let t = deviation(&mut core, 3, [1.0, 0.07, 3.0]);
         assert!((t.deviation_m.unwrap() - 0.07).abs() < 1e-12, "{t:?}");
-        assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.07)));
+        // The margin covers it and the headroom.
+        assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.08)));
         // w1 reached 0.06 m short of it (within the 7 cm its 90° turn
         // allows): the next edge starts at w1, and the 0.06 m are the reach
         // tolerance, not a deviation.
@@ -820,7 +821,8 @@ mod tests {
         assert!((t.deviation_m.unwrap() - 0.2).abs() < 1e-12, "{t:?}");
         let max = MapParams::default().max_margin_m;
         assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(max)));
-        assert!((core.tracker().speed_scale() - max / 0.2).abs() < 1e-12);
+        let headroom = MapParams::default().margin_headroom_m;
+        assert!((core.tracker().speed_scale() - max / (0.2 + headroom)).abs() < 1e-12);
     }
 
     #[test]

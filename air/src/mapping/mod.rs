@@ -305,13 +305,14 @@ impl ObstacleMap {
     }
 
     /// The vehicle flew `deviation_m` off the planned edge it tracks: the
-    /// margin follows the largest deviation seen (up to
-    /// [`Self::margin_limit_m`]). Any deviation past the margin raises it,
-    /// to the deviation rounded up to the next multiple of the step: a
-    /// deviation just past the margin is covered too (it was not, while the
-    /// margin moved only on a full step: 5.5 cm past a 5 cm margin passed a
-    /// box at 4.5 cm), and the planner still hears of it at most once per
-    /// step.
+    /// margin follows the largest deviation seen plus the headroom (up to
+    /// [`Self::margin_limit_m`]). A deviation that comes within the
+    /// headroom of the margin raises it, to the deviation plus the
+    /// headroom rounded up to the next multiple of the step: a deviation
+    /// just past the margin used to be covered only from then on (5.5 cm
+    /// past a 5 cm margin passed a box at 4.5 cm; 5.3–5.9 cm, with the
+    /// margin grown only past them, 4.1–4.7 cm), and the planner still
+    /// hears of it at most once per step.
     pub fn observe_deviation(&mut self, deviation_m: f64) -> Option<MapEvent> {
         if !deviation_m.is_finite() {
             return None;
@@ -391,28 +392,30 @@ impl ObstacleMap {
         self.params.max_margin_m.min(self.by_goal_m).min(by_path).max(self.params.initial_margin_m)
     }
 
-    /// The largest deviation seen, rounded up to the margin's step, within
-    /// the initial margin and the limit.
+    /// The largest deviation seen plus the headroom, rounded up to the
+    /// margin's step, within the initial margin and the limit.
     fn wanted_margin_m(&self) -> f64 {
         let step = self.params.margin_step_m;
-        let rounded = if step > 0.0 {
-            (self.max_deviation_m / step - 1e-9).ceil() * step
-        } else {
-            self.max_deviation_m
-        };
+        let wanted = self.max_deviation_m + self.params.margin_headroom_m;
+        let rounded = if step > 0.0 { (wanted / step - 1e-9).ceil() * step } else { wanted };
         rounded.min(self.margin_limit_m()).max(self.params.initial_margin_m)
     }
 
-    /// The fraction of the configured speed to fly at: 1 while the margin
-    /// covers the largest measured deviation; past the margin's limit the
-    /// deviation (which grows with speed) is brought back under it by
-    /// flying slower, down to `min_speed_scale`.
+    /// The fraction of the configured speed to fly at: 1 while the margin's
+    /// limit covers the largest measured deviation and the headroom; past
+    /// it the deviation (taken as growing with speed) is brought the
+    /// headroom under the limit by flying slower, down to
+    /// `min_speed_scale`. (Counting a deviation flown slowed as what it
+    /// would be at full speed, so that a slow-down that fell short slows
+    /// further, was tried: deviations that do not shrink with speed then
+    /// ratcheted the forest's flight down until it timed out.)
     pub fn speed_scale(&self) -> f64 {
         let limit = self.margin_limit_m();
-        if self.max_deviation_m <= limit {
+        let needed = self.max_deviation_m + self.params.margin_headroom_m;
+        if needed <= limit {
             1.0
         } else {
-            (limit / self.max_deviation_m).max(self.params.min_speed_scale)
+            (limit / needed).max(self.params.min_speed_scale)
         }
     }
 

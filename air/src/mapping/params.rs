@@ -24,6 +24,14 @@ pub struct MapParams {
     pub max_margin_m: f64,
     /// The slow-down never goes below this fraction of the configured speed.
     pub min_speed_scale: f64,
+    /// The margin covers the largest measured deviation plus this (m), and
+    /// the slow-down brings the deviation this far under the margin's
+    /// limit: the margin grows before the vehicle reaches it, not after.
+    /// (With 0, 7 of 204 MAVLink flights of lab-crossing and
+    /// lab-crossing-return came within 4.1–4.7 cm of an obstacle; the two
+    /// whose judge named it passed a box after a 5.6–5.9 cm deviation, the
+    /// margin at 5 cm.)
+    pub margin_headroom_m: f64,
     /// The margin's granularity (m): a deviation past the margin raises it
     /// to the next multiple of this, so the planner hears of it at most
     /// once per step.
@@ -40,6 +48,7 @@ impl Default for MapParams {
             initial_margin_m: 0.05,
             max_margin_m: 0.1,
             min_speed_scale: 0.3,
+            margin_headroom_m: 0.01,
             margin_step_m: 0.01,
             move_threshold_m: 0.05,
             tracked_timeout_s: 2.0,
@@ -52,6 +61,7 @@ impl MapParams {
         let non_negative = [
             ("initial_margin_m", self.initial_margin_m),
             ("max_margin_m", self.max_margin_m),
+            ("margin_headroom_m", self.margin_headroom_m),
             ("margin_step_m", self.margin_step_m),
             ("move_threshold_m", self.move_threshold_m),
         ];

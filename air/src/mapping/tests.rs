@@ -134,21 +134,22 @@ fn a_late_tracked_message_is_planned_where_the_obstacle_is_now() {
 #[test]
 fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     let mut m = map();
-    let max = MapParams::default().max_margin_m;
-    assert_eq!(m.observe_deviation(0.04), None, "within the initial margin");
-    assert_eq!(m.observe_deviation(0.05), None, "at the margin");
-    // Just past the margin: covered, to the next step.
-    assert_eq!(m.observe_deviation(0.0501), Some(MapEvent::SetMargin(0.06)));
-    assert_eq!(m.observe_deviation(0.065), Some(MapEvent::SetMargin(0.07)));
+    let p = MapParams::default();
+    let (max, headroom) = (p.max_margin_m, p.margin_headroom_m);
+    assert_eq!(m.observe_deviation(0.03), None, "within the initial margin");
+    assert_eq!(m.observe_deviation(0.05 - headroom), None, "the headroom under the margin");
+    // Into the headroom: the margin grows ahead of the deviation.
+    assert_eq!(m.observe_deviation(0.0401), Some(MapEvent::SetMargin(0.06)));
+    assert_eq!(m.observe_deviation(0.055), Some(MapEvent::SetMargin(0.07)));
     assert!((m.inflation_m() - 0.32).abs() < 1e-12);
-    assert_eq!(m.observe_deviation(0.07), None, "covered: no event");
+    assert_eq!(m.observe_deviation(0.06), None, "covered: no event");
     assert_eq!(m.speed_scale(), 1.0);
     // Up to the maximum the margin covers it, and the speed is kept ...
-    assert_eq!(m.observe_deviation(max), Some(MapEvent::SetMargin(max)));
+    assert_eq!(m.observe_deviation(max - headroom), Some(MapEvent::SetMargin(max)));
     assert_eq!(m.speed_scale(), 1.0);
     // ... past it the margin stays and the vehicle flies slower, in
-    // proportion, down to the floor of the slow-down.
-    assert_eq!(m.observe_deviation(1.25 * max), None);
+    // proportion, to bring the deviation the headroom under the margin.
+    assert_eq!(m.observe_deviation(1.25 * max - headroom), None);
     assert!((m.margin_m() - max).abs() < 1e-12);
     assert!((m.speed_scale() - 0.8).abs() < 1e-12, "{}", m.speed_scale());
     assert_eq!(m.observe_deviation(100.0), None);
@@ -172,15 +173,18 @@ fn the_margin_never_walls_the_goal_off() {
     m.set_goal(Some(under_ceiling));
     assert!((m.margin_limit_m() - initial).abs() < 1e-5, "{}", m.margin_limit_m());
     // A 6 cm deviation on the way: no growth, the goal stays free, and
-    // the vehicle slows to bring the deviation under the margin.
+    // the vehicle slows to bring the deviation the headroom under the
+    // margin.
+    let headroom = MapParams::default().margin_headroom_m;
     assert_eq!(m.observe_deviation(0.06), None);
     assert!(m.check_point(&under_ceiling).is_ok());
-    assert!((m.speed_scale() - m.margin_limit_m() / 0.06).abs() < 1e-9, "{}", m.speed_scale());
+    let slowed = m.margin_limit_m() / (0.06 + headroom);
+    assert!((m.speed_scale() - slowed).abs() < 1e-9, "{}", m.speed_scale());
     // A goal with room: the margin covers the deviation at once.
     let open = Vec3::new(1.0, 1.0, 1.5);
     m.set_goal(Some(open));
-    assert!((m.margin_m() - 0.06).abs() < 1e-12 && m.speed_scale() == 1.0);
-    assert!(m.check_point(&under_ceiling).is_err(), "6 cm walls the first goal off");
+    assert!((m.margin_m() - 0.07).abs() < 1e-12, "{}", m.margin_m());
+    assert!(m.check_point(&under_ceiling).is_err(), "7 cm walls the first goal off");
     // ... which is accepted again, the margin lowered for the flight there.
     assert!(m.check_goal(&under_ceiling).is_ok());
     m.set_goal(Some(under_ceiling));
@@ -203,12 +207,12 @@ fn the_margin_never_walls_the_goal_off() {
     // The planner lost its path when the margin grew: back to the margin
     // that had one, for that goal only, and slower.
     assert!(!m.limit_margin(&under_ceiling, 0.05), "not the goal");
-    assert!((m.margin_m() - 0.06).abs() < 1e-12);
+    assert!((m.margin_m() - 0.07).abs() < 1e-12);
     assert!(m.limit_margin(&open, 0.05));
     assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale() < 1.0);
     // A goto refused puts back the goal and that limit together.
     let before = m.set_goal(Some(Vec3::new(2.0, 2.0, 1.5)));
-    assert!((m.margin_m() - 0.06).abs() < 1e-12, "a new goal starts over");
+    assert!((m.margin_m() - 0.07).abs() < 1e-12, "a new goal starts over");
     m.restore_goal(before);
     assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale() < 1.0);
 }
