@@ -27,8 +27,10 @@
 //! from every other node the robot could take as its target (near it, edge
 //! free: what [`Rrtx::refresh_robot`] picks from after a repair), each
 //! started at its distance from the robot; a path found that way comes with
-//! its new target. Exhausting that too proves the robot has no path, which
-//! the repair could only have shown after re-propagating every orphan.
+//! its new target. Exhausting that too proves the robot has no path. (On a
+//! drop that seals the robot's side off the proof costs more than the
+//! repair it spares, whose pull finds almost no orphan next to the goal's
+//! side and stops: BENCHMARKS.md.)
 //!
 //! The path's nodes then take their costs and parents from the search and
 //! are queued; the other orphans are reset (no parent, infinite cost) and
