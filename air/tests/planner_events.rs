@@ -429,7 +429,9 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
     // The lab's winding corridor: most drops on its path seal the robot
     // off (the search must prove it), the others force detours. The same
     // tree twice, one repairing as the paper does; 51 drops spread along
-    // the path and beside it, each removed again before the next.
+    // the path and beside it, each removed again before the next. (After
+    // the first drops the focused tree may keep the shorter parents it
+    // found, so later drops compare the two planners on the same events.)
     let lab = ScenarioProblem::load("lab-21-boxes.toml");
     let radius = lab.scenario.vehicle_radius();
     let cfg = PlannerConfig::for_arena(&lab.arena);
@@ -461,6 +463,7 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
             FocusOutcome::Found => found += 1,
             FocusOutcome::NoPath => {
                 proved += 1;
+                assert_eq!(f, None, "drop {i}: proved pathless, but a path is read");
                 assert_eq!(q, None, "drop {i}: proved pathless, but the paper's repair has a path");
             }
             other => panic!("drop {i}: {other:?}"),

@@ -403,9 +403,9 @@ impl ObstacleMap {
 
     /// The fraction of the configured speed to fly at: 1 while the margin's
     /// limit covers the largest measured deviation and the headroom; past
-    /// it the deviation (taken as growing with speed) is brought the
-    /// headroom under the limit by flying slower, down to
-    /// `min_speed_scale`. (Counting a deviation flown slowed as what it
+    /// it limit / (deviation + headroom), down to `min_speed_scale`, which
+    /// brings a deviation proportional to the speed under the limit with
+    /// limit × headroom / (deviation + headroom) to spare. (Counting a deviation flown slowed as what it
     /// would be at full speed, so that a slow-down that fell short slows
     /// further, was tried: deviations that do not shrink with speed then
     /// ratcheted the forest's flight down until it timed out.)

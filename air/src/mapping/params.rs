@@ -25,16 +25,18 @@ pub struct MapParams {
     /// The slow-down never goes below this fraction of the configured speed.
     pub min_speed_scale: f64,
     /// The margin covers the largest measured deviation plus this (m), and
-    /// the slow-down brings the deviation this far under the margin's
-    /// limit: the margin grows before the vehicle reaches it, not after.
+    /// the slow-down aims at the deviation plus this: the margin grows
+    /// before the vehicle reaches it, not after, and a slowed vehicle keeps
+    /// some room under the margin's limit (limit × headroom / (deviation +
+    /// headroom), taking the deviation as proportional to the speed).
     /// (With 0, 7 of 204 MAVLink flights of lab-crossing and
     /// lab-crossing-return came within 4.1–4.7 cm of an obstacle; the two
     /// whose judge named it passed a box after a 5.6–5.9 cm deviation, the
     /// margin at 5 cm.)
     pub margin_headroom_m: f64,
-    /// The margin's granularity (m): a deviation past the margin raises it
-    /// to the next multiple of this, so the planner hears of it at most
-    /// once per step.
+    /// The margin's granularity (m): a deviation within the headroom of the
+    /// margin raises it to the next multiple of this, so the planner hears
+    /// of it at most once per step.
     pub margin_step_m: f64,
     /// A tracked obstacle is re-sent when it moved more than this (m).
     pub move_threshold_m: f64,

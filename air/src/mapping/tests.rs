@@ -148,7 +148,7 @@ fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     assert_eq!(m.observe_deviation(max - headroom), Some(MapEvent::SetMargin(max)));
     assert_eq!(m.speed_scale(), 1.0);
     // ... past it the margin stays and the vehicle flies slower, in
-    // proportion, to bring the deviation the headroom under the margin.
+    // proportion to the deviation plus the headroom.
     assert_eq!(m.observe_deviation(1.25 * max - headroom), None);
     assert!((m.margin_m() - max).abs() < 1e-12);
     assert!((m.speed_scale() - 0.8).abs() < 1e-12, "{}", m.speed_scale());
@@ -173,8 +173,7 @@ fn the_margin_never_walls_the_goal_off() {
     m.set_goal(Some(under_ceiling));
     assert!((m.margin_limit_m() - initial).abs() < 1e-5, "{}", m.margin_limit_m());
     // A 6 cm deviation on the way: no growth, the goal stays free, and
-    // the vehicle slows to bring the deviation the headroom under the
-    // margin.
+    // the vehicle slows in proportion to the deviation plus the headroom.
     let headroom = MapParams::default().margin_headroom_m;
     assert_eq!(m.observe_deviation(0.06), None);
     assert!(m.check_point(&under_ceiling).is_ok());

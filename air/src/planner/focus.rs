@@ -94,9 +94,12 @@ pub enum FocusOutcome {
     /// No node the robot could target (its own, or one near it with a free
     /// edge) reaches a node with a path: re-propagation cannot give the
     /// robot one, so it holds without a path and the whole repair waits
-    /// like a focused one. (Searching from the robot's node alone and
-    /// answering "no path" left 6 of the lab's 51 bench drops at 5 000
-    /// nodes without the path the full repair finds from another target.)
+    /// like a focused one — unless its own edge is blocked too: then
+    /// `refresh_robot` takes another node (or adds one at the robot) and
+    /// runs the queue, as after the paper's repair. (Searching from the
+    /// robot's node alone and answering "no path" left 6 of the lab's 51
+    /// bench drops at 5 000 nodes without the path the full repair finds
+    /// from another target.)
     NoPath,
     /// Past the budget: the event repaired as the paper does.
     GaveUp,
@@ -111,13 +114,15 @@ pub enum FocusOutcome {
 #[derive(Default)]
 pub(crate) struct FocusScratch {
     open: BinaryHeap<Open>,
-    /// Cost from the robot's node, valid where `seen` holds the epoch.
+    /// Cost from the start: 0 at the robot's node, the distance from the
+    /// robot at the other targets; valid where `seen` holds the epoch.
     from_robot: Vec<f64>,
     prev: Vec<u32>,
     seen: Vec<u32>,
     epoch: u32,
-    /// The path found, robot's node first, with each node's new cost to
-    /// the goal; the last entry is the non-orphan it ends at.
+    /// The path found, the robot's target first (its node, or the new
+    /// target), with each node's new cost to the goal; the last entry is
+    /// the non-orphan it ends at.
     pub(crate) path: Vec<(u32, f64)>,
     /// Expansions of the last search.
     pub(crate) expansions: usize,
@@ -163,7 +168,8 @@ impl FocusScratch {
 /// How one call of [`Rrtx::expand`] ended.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Expanded {
-    /// At `last`, a non-orphan with a path; `total` is the robot's cost.
+    /// At `last`, a non-orphan with a path; `total` is the cost from the
+    /// start (see `from_robot`) to the goal.
     Reached { last: u32, total: f64 },
     /// Nothing left to expand: no node reached has a path.
     Exhausted,
@@ -238,10 +244,11 @@ impl Rrtx {
         Some(outcome)
     }
 
-    /// The search's heuristic: an orphan's cost before the event (over N+
-    /// a lower bound after it, as the graph only lost edges), a
-    /// non-orphan's cost, 0 for a node without a path (a lower bound, so
-    /// running out of nodes proves none has one).
+    /// The search's heuristic: an orphan's cost before the event (the
+    /// optimum of the thinner N+ graph, so over every entry a lower bound
+    /// in practice only; after a move not even that), a non-orphan's cost,
+    /// 0 for a node without a path. Running out of nodes proves there is no
+    /// path whatever the heuristic.
     fn heuristic(&self, v: u32) -> f64 {
         let c = self.graph.cost(v);
         let known = if c.orphan { c.g.min(c.lmc) } else { c.lmc };
