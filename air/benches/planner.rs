@@ -23,10 +23,13 @@
 //! `RRTQX_BENCH_FOCUS_EXPANSIONS=N` its `focus_expansions` (the focused
 //! repair's budget, 0 = the paper's repair alone).
 
+#[path = "../tests/common/polyline.rs"]
+mod polyline;
 #[path = "../tests/common/reference.rs"]
 mod reference;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use polyline::{across, along};
 use reference::reference_cost;
 use rrtqx_air::planner::{
     FocusOutcome, FocusReport, PlannerConfig, Rrtx, StepProgress, UntilNodes,
@@ -111,41 +114,11 @@ fn grown(s: &Scene, seed: u64, nodes: usize) -> Rrtx {
     p
 }
 
-/// The point at arc length `s_m` along a polyline, and the direction of
-/// the segment it lies on.
-fn along(w: &[Vec3], s_m: f64) -> (Vec3, Vec3) {
-    let mut left = s_m;
-    for seg in w.windows(2) {
-        let l = (seg[1] - seg[0]).norm();
-        if l > 0.0 && left <= l {
-            return (seg[0] + (seg[1] - seg[0]) * (left / l), (seg[1] - seg[0]) / l);
-        }
-        left -= l;
-    }
-    let n = w.len();
-    (w[n - 1], (w[n - 1] - w[n - 2]).normalize())
-}
-
-/// A horizontal unit vector across `dir` (the x axis for a vertical one).
-fn across(dir: &Vec3) -> Vec3 {
-    let h = Vec3::new(-dir.y, dir.x, 0.0);
-    if h.norm() < 1e-6 {
-        Vec3::x()
-    } else {
-        h.normalize()
-    }
-}
-
-/// Drop number `i` of `n`: spread along the current path, kept
-/// `radius + 0.3 m` from both ends, every third on the path and the others
-/// beside it (0.7 radii to either side), so no two land on the same spot.
+/// Drop number `i` of `n` on or beside the current path
+/// ([`polyline::drop_spot`]).
 fn drop_spot(p: &Rrtx, radius: f64, i: usize, n: usize) -> Vec3 {
     let path = p.path().expect("a path");
-    let end = radius + 0.3;
-    let span = (path.cost - 2.0 * end).max(0.0);
-    let (c, dir) = along(&path.waypoints, end + span * (i as f64 + 0.5) / n as f64);
-    let side = [0.0, 0.7, -0.7][i % 3] * radius;
-    c + across(&dir) * side
+    polyline::drop_spot(&path.waypoints, path.cost, radius, i, n)
 }
 
 /// One map event timed as the flight process handles it: the event and

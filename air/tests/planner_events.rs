@@ -4,6 +4,7 @@
 
 mod common;
 
+use common::polyline::drop_spot;
 use common::{brute_segment_free, check_invariants, check_path, ScenarioProblem};
 use rrtqx_air::planner::{
     FocusOutcome, Iterations, PlanError, PlannerConfig, Rrtx, StepProgress, UntilNodes,
@@ -407,23 +408,6 @@ fn a_plug_in_the_door_is_proved_pathless_by_the_focused_search_and_the_repair_ag
     check_invariants(&p, &arena, &obs).unwrap();
 }
 
-/// The point at arc length `s_m` along a polyline, and a horizontal unit
-/// vector across the segment it lies on.
-fn along_and_across(w: &[Vec3], s_m: f64) -> (Vec3, Vec3) {
-    let mut left = s_m;
-    let mut at = (w[w.len() - 1], w[w.len() - 1] - w[w.len() - 2]);
-    for seg in w.windows(2) {
-        let l = (seg[1] - seg[0]).norm();
-        if l > 0.0 && left <= l {
-            at = (seg[0] + (seg[1] - seg[0]) * (left / l), seg[1] - seg[0]);
-            break;
-        }
-        left -= l;
-    }
-    let h = Vec3::new(-at.1.y, at.1.x, 0.0);
-    (at.0, if h.norm() < 1e-9 { Vec3::x() } else { h.normalize() })
-}
-
 #[test]
 fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() {
     // The lab's winding corridor: most drops on its path seal the robot
@@ -446,10 +430,7 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
     let mut obstacles = lab.scenario.obstacles.clone();
     let (mut found, mut proved, mut shorter) = (0, 0, 0);
     for i in 0..51 {
-        let end = 0.25 + 0.3;
-        let s = end + (path.cost - 2.0 * end) * (i as f64 + 0.5) / 51.0;
-        let (on, side) = along_and_across(&path.waypoints, s);
-        let spot = on + side * [0.0, 0.175, -0.175][i % 3];
+        let spot = drop_spot(&path.waypoints, path.cost, 0.25, i, 51);
         let drop = Obstacle::new("drop", Shape::Sphere { radius: 0.25 }, spot);
         obstacles.push(drop.clone());
         focused.add_obstacle(drop.clone()).unwrap();

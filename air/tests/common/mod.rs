@@ -3,6 +3,7 @@
 //! sampling) and the invariant checks of RRTˣ's graph.
 #![allow(dead_code)]
 
+pub mod polyline;
 pub mod reference;
 
 use rrtqx_air::planner::Rrtx;
