@@ -285,11 +285,14 @@ impl FlightCore {
     }
 
     /// The map learns the deviation `tick` measured (the kinodynamic margin
-    /// follows it) and the tracker flies at the speed the map allows.
-    /// Returns the margin's event for the planner, if it grew.
+    /// follows it) and the tracker flies at the speed the map allows where
+    /// the vehicle is. Returns the margin's event for the planner, if it
+    /// grew.
     pub fn follow_deviation(&mut self, tick: &Tick, map: &mut ObstacleMap) -> Option<MapEvent> {
-        let grown = map.observe_deviation(tick.deviation_m?);
-        self.tracker.set_speed_scale(map.speed_scale());
+        let grown = tick.deviation_m.and_then(|d| map.observe_deviation(d));
+        if let Some((p_world, _, _)) = tick.flown_edge {
+            self.tracker.set_speed_scale(map.speed_scale_at(&p_world));
+        }
         grown
     }
 

@@ -180,6 +180,34 @@ fn raising_the_margin_keeps_the_path_clear_of_the_grown_map() {
     assert!(p.path().is_some());
 }
 
+/// A goal 0.30 m under the hall's ceiling, exactly radius 0.2, floor 0.05
+/// and the initial 5 cm: with the margin grown to 10 cm the goal stays
+/// reachable (nothing is inflated past it) and the ceiling keeps 0.30 m,
+/// while the walls and the arena's sides keep the full 0.35 m: the way
+/// from START round the south wall's end to the goal behind it hugs that
+/// end at the inflation.
+#[test]
+fn a_grown_margin_keeps_a_goal_under_the_ceiling_and_the_full_margin_elsewhere() {
+    let (arena, obs) = hall();
+    let goal = Vec3::new(11.0, 1.0, 2.7);
+    let cfg = PlannerConfig { delta: 1.0, ..PlannerConfig::default() };
+    let mut p = Rrtx::new(cfg, arena, &obs, 0.2, START.into(), goal, 3).unwrap();
+    p.set_margin(0.10).unwrap();
+    p.step(UntilNodes { nodes: 2000, max_iterations: 100_000 });
+    assert!(p.has_path(), "the goal walled off by the grown margin");
+    check_path(&p, 0.2, &arena, &obs, &goal).unwrap();
+    p.settle();
+    check_invariants(&p, &arena, &obs).unwrap();
+    // The walls and the sides at 0.35 m (the ceiling lifted out of reach,
+    // check_path held it to the goal's 0.30 m).
+    let no_ceiling = Arena { max: [12.0, 6.0, 10.0], ..arena };
+    let w = p.path().unwrap().waypoints;
+    for s in w[1..].windows(2) {
+        assert!(brute_segment_free(&no_ceiling, &obs, &s[0], &s[1], 0.35), "{s:?}");
+    }
+    assert!(w.iter().skip(1).any(|q| q.z > 3.0 - 0.35), "the path never went above 2.65 m");
+}
+
 #[test]
 fn the_robot_follows_the_path_and_finds_a_new_target_when_cut_off() {
     let (mut p, arena, mut obs) = grown(5, 2500);

@@ -542,7 +542,7 @@ mod tests {
         assert!(back.iter().any(|p| p.z > 2.0), "through the slot: {back:?}");
         let m = map.lock().unwrap().margin_m();
         assert!((m - 0.05).abs() < 1e-12, "{m}");
-        assert!(map.lock().unwrap().speed_scale() < 1.0);
+        assert!(map.lock().unwrap().speed_scale_at(&start) < 1.0);
         assert_eq!(work.tree.as_ref().unwrap().rrtx.margin(), m, "the tree flies the map's margin");
         // A margin changed without an event (here the goal's limit lifted,
         // as when a refused goto puts back the goal before) reaches the

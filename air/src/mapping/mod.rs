@@ -3,9 +3,10 @@
 //! and the inflation: vehicle radius + the planner's clearance floor + a
 //! kinodynamic margin that follows the largest measured deviation of the
 //! flown path from its planned edge (RRT-Q^X's augmentation) up to a
-//! maximum, past which the vehicle is slowed instead. The maximum is lower
-//! while the goal would otherwise fall inside the inflated map (a goal
-//! checked with a 5 cm margin under a ceiling is walled off by a 6 cm one).
+//! maximum, past which the vehicle is slowed instead. Nothing is inflated
+//! past the goal (`planner/goal_cap.rs`, the planner's own rule): a goal
+//! checked with a 5 cm margin under a ceiling keeps 5 cm from the ceiling
+//! only, and the vehicle is slowed near the ceiling, not on the whole leg.
 //!
 //! Pure: every change comes in as a call with its time and goes out as a
 //! list of [`MapEvent`]s for the planner.
@@ -14,6 +15,7 @@ mod params;
 
 pub use params::MapParams;
 
+use crate::planner::goal_cap::{face_clearances, faces_clear, max_inflation_for_goal, FaceCaps};
 use crate::planner::obstacles::escape_requirement;
 use crate::planner::PlannerConfig;
 use rrtqx_common::geometry::{Arena, Collider, Obstacle, Vec3};
@@ -46,10 +48,12 @@ struct Entry {
     /// The obstacle as last handed to the planner (a tracked one is re-sent
     /// only when it moved enough).
     planned: Obstacle,
+    /// The most `planned` is inflated by for the goal (∞ without one).
+    max_inflation_m: f64,
 }
 
-/// What limits the margin for a goal: the goal, and the margin its path
-/// allowed once a larger one took the path away.
+/// What limits the margin for a goal: the goal (through the caps), and the
+/// margin its path allowed once a larger one took the path away.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GoalLimit {
     goal_world: Option<Vec3>,
@@ -68,12 +72,10 @@ pub struct ObstacleMap {
     sweep_horizon_s: f64,
     margin_m: f64,
     max_deviation_m: f64,
-    /// The goal the planner plans to: the margin must not wall it off.
+    /// The goal the planner plans to: nothing is inflated past it.
     goal_world: Option<Vec3>,
-    /// The largest margin that keeps that goal free of the arena faces and
-    /// the static and operator obstacles (∞ without a goal): computed when
-    /// the goal or those obstacles change, not at every deviation sample.
-    by_goal_m: f64,
+    /// The most each arena face is inflated by for that goal.
+    faces: FaceCaps,
     /// For this goal, the margin the planner last had a path with, once a
     /// larger one took the path away ([`ObstacleMap::limit_margin`]).
     goal_margin_limit_m: Option<f64>,
@@ -100,7 +102,7 @@ impl ObstacleMap {
             sweep_horizon_s: planner.sweep_horizon_s,
             max_deviation_m: 0.0,
             goal_world: None,
-            by_goal_m: f64::INFINITY,
+            faces: FaceCaps::NONE,
             goal_margin_limit_m: None,
             entries: BTreeMap::new(),
         };
@@ -140,16 +142,44 @@ impl ObstacleMap {
     }
 
     fn insert(&mut self, o: Obstacle, source: Source, t: f64) -> MapEvent {
-        self.entries.insert(
-            o.id.clone(),
-            Entry { obstacle: o.clone(), source, last_seen_s: t, planned: o.clone() },
-        );
+        let mut e = Entry {
+            obstacle: o.clone(),
+            source,
+            last_seen_s: t,
+            planned: o.clone(),
+            max_inflation_m: f64::INFINITY,
+        };
+        e.max_inflation_m = self.max_inflation_of(&e.planned);
+        self.entries.insert(o.id.clone(), e);
         MapEvent::Upsert(o)
     }
 
-    /// Is `p_world` inside the arena and clear of every inflated obstacle?
+    /// The cap the goal sets on `planned`'s inflation (the planner's rule).
+    fn max_inflation_of(&self, planned: &Obstacle) -> f64 {
+        self.goal_world.map_or(f64::INFINITY, |g| {
+            let collider = planned.swept_collider(self.sweep_horizon_s);
+            max_inflation_for_goal(planned, &collider, &g, self.floor_m())
+        })
+    }
+
+    /// Each entry's planned collider and what `inflation` comes to for it.
+    fn capped(&self, inflation: f64) -> impl Iterator<Item = (Collider, f64)> + '_ {
+        self.entries
+            .values()
+            .map(move |e| (self.planned_collider(e), inflation.min(e.max_inflation_m)))
+    }
+
+    /// Is `p_world` inside the arena and clear of every inflated obstacle
+    /// (as the planner inflates them for the goal)?
     pub fn check_point(&self, p_world: &Vec3) -> Result<(), PointProblem> {
-        self.check_point_with(p_world, self.inflation_m())
+        let inflation = self.inflation_m();
+        if !self.faces.contains(&self.arena, p_world, inflation) {
+            return Err(PointProblem::OutsideArena);
+        }
+        match self.obstacle_within(p_world, inflation) {
+            Some(id) => Err(PointProblem::InObstacle(id.to_string())),
+            None => Ok(()),
+        }
     }
 
     /// Is `p_world` a valid goal? It must be clear with the initial margin
@@ -157,23 +187,21 @@ impl ObstacleMap {
     /// [`Self::set_goal`] lowers it for the flight there, and the vehicle
     /// flies slower instead.
     pub fn check_goal(&self, p_world: &Vec3) -> Result<(), PointProblem> {
-        self.check_point_with(p_world, self.goal_inflation_m())
+        let inflation = self.goal_inflation_m();
+        if !self.arena.contains(p_world, inflation) {
+            return Err(PointProblem::OutsideArena);
+        }
+        let inside = |e: &&Entry| self.planned_collider(e).point_distance(p_world) <= inflation;
+        match self.entries.values().find(inside) {
+            Some(e) => Err(PointProblem::InObstacle(e.obstacle.id.clone())),
+            None => Ok(()),
+        }
     }
 
     /// The inflation a goal is checked with: vehicle radius + clearance
     /// floor + the initial margin.
     pub fn goal_inflation_m(&self) -> f64 {
         self.floor_m() + self.params.initial_margin_m
-    }
-
-    fn check_point_with(&self, p_world: &Vec3, inflation: f64) -> Result<(), PointProblem> {
-        if !self.arena.contains(p_world, inflation) {
-            return Err(PointProblem::OutsideArena);
-        }
-        match self.obstacle_within(p_world, inflation) {
-            Some(id) => Err(PointProblem::InObstacle(id.to_string())),
-            None => Ok(()),
-        }
     }
 
     /// The id of an obstacle whose inflated shape holds `p_world`.
@@ -184,16 +212,17 @@ impl ObstacleMap {
     fn obstacle_within(&self, p_world: &Vec3, inflation: f64) -> Option<&str> {
         self.entries
             .values()
-            .find(|e| self.planned_collider(e).point_distance(p_world) <= inflation)
+            .find(|e| {
+                let inflation = inflation.min(e.max_inflation_m);
+                self.planned_collider(e).point_distance(p_world) <= inflation
+            })
             .map(|e| e.obstacle.id.as_str())
     }
 
     /// An operator edit. Static and tracked obstacles are not the operator's
     /// to change: editing one is refused with the reason.
     pub fn apply_edit(&mut self, edit: &MapEdit, t: f64) -> Result<Vec<MapEvent>, String> {
-        let events = self.edit(edit, t);
-        self.refresh_goal_limit();
-        events
+        self.edit(edit, t)
     }
 
     fn edit(&mut self, edit: &MapEdit, t: f64) -> Result<Vec<MapEvent>, String> {
@@ -276,6 +305,11 @@ impl ObstacleMap {
                     if moved > self.params.move_threshold_m || speed_change > 0.1 {
                         e.planned = o.clone();
                         events.push(MapEvent::Upsert(o.clone()));
+                        let id = o.id.clone();
+                        let cap = self.max_inflation_of(o);
+                        if let Some(e) = self.entries.get_mut(&id) {
+                            e.max_inflation_m = cap;
+                        }
                     }
                 }
                 None => events.push(self.insert(o.clone(), Source::Tracked, t)),
@@ -342,23 +376,20 @@ impl ObstacleMap {
     pub fn restore_goal(&mut self, limit: GoalLimit) {
         self.goal_world = limit.goal_world;
         self.goal_margin_limit_m = limit.by_path_m;
-        self.refresh_goal_limit();
+        self.refresh_goal_caps();
         self.margin_m = self.wanted_margin_m();
     }
 
-    fn refresh_goal_limit(&mut self) {
-        self.by_goal_m = self.goal_world.map_or(f64::INFINITY, |g| {
-            let clearance = self
-                .entries
-                .values()
-                .filter(|e| e.source != Source::Tracked)
-                .map(|e| self.planned_collider(e).point_distance(&g))
-                .fold(self.arena.clearance(&g), f64::min);
-            // A micrometre short of the goal's clearance (the initial
-            // margin in `margin_limit_m` still wins, for a goal checked
-            // right at it).
-            clearance - self.floor_m() - 1e-6
-        });
+    /// The caps of the goal on the arena faces and every obstacle.
+    fn refresh_goal_caps(&mut self) {
+        self.faces = self
+            .goal_world
+            .map_or(FaceCaps::NONE, |g| FaceCaps::for_goal(&self.arena, &g, self.floor_m()));
+        let caps: Vec<f64> =
+            self.entries.values().map(|e| self.max_inflation_of(&e.planned)).collect();
+        for (e, cap) in self.entries.values_mut().zip(caps) {
+            e.max_inflation_m = cap;
+        }
     }
 
     /// The planner lost its path to `goal_world` when the margin grew past
@@ -383,13 +414,12 @@ impl ObstacleMap {
     }
 
     /// The largest margin to fly with: `max_margin_m`, or less where a
-    /// larger one would put the goal inside the inflated arena faces or
-    /// static and operator obstacles (tracked ones move on) or took the
-    /// path to it away ([`Self::limit_margin`]); never below the initial
-    /// margin, which the goal was checked with.
+    /// larger one took the path to the goal away ([`Self::limit_margin`]);
+    /// never below the initial margin. (What is near the goal keeps less:
+    /// the caps, and [`Self::speed_scale_at`].)
     pub fn margin_limit_m(&self) -> f64 {
         let by_path = self.goal_margin_limit_m.unwrap_or(f64::INFINITY);
-        self.params.max_margin_m.min(self.by_goal_m).min(by_path).max(self.params.initial_margin_m)
+        self.params.max_margin_m.min(by_path).max(self.params.initial_margin_m)
     }
 
     /// The largest deviation seen plus the headroom, rounded up to the
@@ -401,21 +431,40 @@ impl ObstacleMap {
         rounded.min(self.margin_limit_m()).max(self.params.initial_margin_m)
     }
 
-    /// The fraction of the configured speed to fly at: 1 while the margin's
-    /// limit covers the largest measured deviation and the headroom; past
-    /// it limit / (deviation + headroom), down to `min_speed_scale`, which
-    /// brings a deviation proportional to the speed under the limit with
-    /// limit × headroom / (deviation + headroom) to spare. (Counting a deviation flown slowed as what it
-    /// would be at full speed, so that a slow-down that fell short slows
-    /// further, was tried: deviations that do not shrink with speed then
-    /// ratcheted the forest's flight down until it timed out.)
-    pub fn speed_scale(&self) -> f64 {
-        let limit = self.margin_limit_m();
+    /// The fraction of the configured speed to fly at from `p_world`: 1
+    /// while the margin kept there covers the largest measured deviation
+    /// and the headroom; past it margin / (deviation + headroom), down to
+    /// `min_speed_scale`, which brings a deviation proportional to the
+    /// speed under the margin with margin × headroom / (deviation +
+    /// headroom) to spare. The margin kept is the margin's limit, and
+    /// within `slow_zone_m` of where a deviation could reach an arena face
+    /// or obstacle the goal caps lower, that capped margin. (Counting a
+    /// deviation flown slowed as what it would be at full speed, so that a
+    /// slow-down that fell short slows further, was tried: deviations that
+    /// do not shrink with speed then ratcheted the forest's flight down
+    /// until it timed out.)
+    pub fn speed_scale_at(&self, p_world: &Vec3) -> f64 {
         let needed = self.max_deviation_m + self.params.margin_headroom_m;
-        if needed <= limit {
+        let floor = self.floor_m();
+        let mut kept = self.margin_limit_m();
+        let mut near = |capped_inflation: f64, distance: f64| {
+            let capped = capped_inflation - floor;
+            if capped < needed && distance < floor + capped + needed + self.params.slow_zone_m {
+                kept = kept.min(capped);
+            }
+        };
+        let (faces, clearances) =
+            (self.faces.inflations(f64::INFINITY), face_clearances(&self.arena, p_world));
+        for (cap, clearance) in faces.iter().flatten().zip(clearances.iter().flatten()) {
+            near(*cap, *clearance);
+        }
+        for e in self.entries.values().filter(|e| e.max_inflation_m - floor < needed) {
+            near(e.max_inflation_m, self.planned_collider(e).point_distance(p_world));
+        }
+        if needed <= kept {
             1.0
         } else {
-            (limit / needed).max(self.params.min_speed_scale)
+            (kept.max(0.0) / needed).max(self.params.min_speed_scale)
         }
     }
 
@@ -452,13 +501,12 @@ impl ObstacleMap {
     /// and the arena faces.
     pub fn escape_free(&self, from_world: &Vec3, to_world: &Vec3) -> bool {
         let (inflation, floor) = (self.inflation_m(), self.floor_m());
-        let rule = |c: f64| escape_requirement(c, inflation, floor);
-        let arena_req = rule(self.arena.clearance(from_world).max(0.0));
-        self.arena.contains(from_world, arena_req)
-            && self.arena.contains(to_world, arena_req)
-            && self.entries.values().all(|e| {
-                let c = self.planned_collider(e);
-                c.segment_distance(from_world, to_world) >= rule(c.point_distance(from_world))
+        let faces = self.faces.escape_requirements(&self.arena, from_world, inflation, floor);
+        faces_clear(&self.arena, from_world, &faces)
+            && faces_clear(&self.arena, to_world, &faces)
+            && self.capped(inflation).all(|(c, inflation)| {
+                let required = escape_requirement(c.point_distance(from_world), inflation, floor);
+                c.segment_distance(from_world, to_world) >= required
             })
     }
 
@@ -466,10 +514,8 @@ impl ObstacleMap {
     /// with `extra` metres more than the inflation to every obstacle?
     pub fn column_free(&self, p_world: &Vec3, ground_z: f64, extra: f64) -> bool {
         let foot = Vec3::new(p_world.x, p_world.y, ground_z);
-        let clearance = self.inflation_m() + extra;
-        self.entries
-            .values()
-            .all(|e| self.planned_collider(e).segment_distance(p_world, &foot) > clearance)
+        self.capped(self.inflation_m())
+            .all(|(c, inflation)| c.segment_distance(p_world, &foot) > inflation + extra)
     }
 
     /// The free point nearest `p_world` (on a grid of about 0.5 m over the
@@ -500,13 +546,13 @@ impl ObstacleMap {
         }
         candidates
             .sort_by(|a, b| (a - p_world).norm_squared().total_cmp(&(b - p_world).norm_squared()));
-        let colliders: Vec<_> = self.entries.values().map(|e| self.planned_collider(e)).collect();
-        let clear = inflation + extra;
+        let colliders: Vec<_> = self.capped(inflation).collect();
         candidates.into_iter().find(|c| {
             let foot = Vec3::new(c.x, c.y, ground_z);
-            colliders
-                .iter()
-                .all(|o| o.point_distance(c) > clear && o.segment_distance(c, &foot) > clear)
+            colliders.iter().all(|(o, inflation)| {
+                let clear = inflation + extra;
+                o.point_distance(c) > clear && o.segment_distance(c, &foot) > clear
+            })
         })
     }
 }

@@ -14,14 +14,21 @@ pub struct MapParams {
     /// under its 1.3 m ceiling allows.
     pub initial_margin_m: f64,
     /// The margin follows the largest measured deviation up to this (m): in
-    /// a narrow corridor a larger one would wall the goal off. It stops
-    /// lower where a larger one would put the goal itself inside the
-    /// inflated map ([`ObstacleMap::margin_limit_m`]). Past it the vehicle
-    /// is slowed instead ([`ObstacleMap::speed_scale`]).
+    /// a narrow corridor a larger one would wall the goal off
+    /// ([`ObstacleMap::margin_limit_m`]). Past it the vehicle is slowed
+    /// instead ([`ObstacleMap::speed_scale_at`]). Whatever is nearer the
+    /// goal than the inflation keeps only the goal's clearance from it
+    /// (`planner/goal_cap.rs`), and the vehicle is slowed near it.
     ///
-    /// [`ObstacleMap::speed_scale`]: super::ObstacleMap::speed_scale
+    /// [`ObstacleMap::speed_scale_at`]: super::ObstacleMap::speed_scale_at
     /// [`ObstacleMap::margin_limit_m`]: super::ObstacleMap::margin_limit_m
     pub max_margin_m: f64,
+    /// Near what the goal caps below the deviation plus the headroom (an
+    /// arena face or an obstacle the goal is close to), the vehicle is
+    /// slowed as past the margin's limit: from the floor + that capped
+    /// margin + the deviation and headroom + this lead (m) away, room to
+    /// brake before it could deviate into it.
+    pub slow_zone_m: f64,
     /// The slow-down never goes below this fraction of the configured speed.
     pub min_speed_scale: f64,
     /// The margin covers the largest measured deviation plus this (m), and
@@ -50,6 +57,7 @@ impl Default for MapParams {
             initial_margin_m: 0.05,
             max_margin_m: 0.1,
             min_speed_scale: 0.3,
+            slow_zone_m: 0.25,
             margin_headroom_m: 0.01,
             margin_step_m: 0.01,
             move_threshold_m: 0.05,
@@ -63,6 +71,7 @@ impl MapParams {
         let non_negative = [
             ("initial_margin_m", self.initial_margin_m),
             ("max_margin_m", self.max_margin_m),
+            ("slow_zone_m", self.slow_zone_m),
             ("margin_headroom_m", self.margin_headroom_m),
             ("margin_step_m", self.margin_step_m),
             ("move_threshold_m", self.move_threshold_m),

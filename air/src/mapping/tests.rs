@@ -143,77 +143,99 @@ fn margin_follows_measured_deviation_then_the_vehicle_slows() {
     assert_eq!(m.observe_deviation(0.055), Some(MapEvent::SetMargin(0.07)));
     assert!((m.inflation_m() - 0.32).abs() < 1e-12);
     assert_eq!(m.observe_deviation(0.06), None, "covered: no event");
-    assert_eq!(m.speed_scale(), 1.0);
+    assert_eq!(m.speed_scale_at(&Vec3::new(2.0, 2.0, 1.5)), 1.0);
     // Up to the maximum the margin covers it, and the speed is kept ...
     assert_eq!(m.observe_deviation(max - headroom), Some(MapEvent::SetMargin(max)));
-    assert_eq!(m.speed_scale(), 1.0);
+    assert_eq!(m.speed_scale_at(&Vec3::new(2.0, 2.0, 1.5)), 1.0);
     // ... past it the margin stays and the vehicle flies slower, in
     // proportion to the deviation plus the headroom.
     assert_eq!(m.observe_deviation(1.25 * max - headroom), None);
     assert!((m.margin_m() - max).abs() < 1e-12);
-    assert!((m.speed_scale() - 0.8).abs() < 1e-12, "{}", m.speed_scale());
+    assert!(
+        (m.speed_scale_at(&Vec3::new(2.0, 2.0, 1.5)) - 0.8).abs() < 1e-12,
+        "{}",
+        m.speed_scale_at(&Vec3::new(2.0, 2.0, 1.5))
+    );
     assert_eq!(m.observe_deviation(100.0), None);
-    assert_eq!(m.speed_scale(), MapParams::default().min_speed_scale);
+    assert_eq!(m.speed_scale_at(&Vec3::new(2.0, 2.0, 1.5)), MapParams::default().min_speed_scale);
     assert_eq!(m.observe_deviation(f64::NAN), None);
     assert!((m.max_deviation_m() - 100.0).abs() < 1e-12);
 }
 
 /// Seen flying the lab: a goal 0.30 m under the ceiling, accepted with the
 /// 5 cm margin, was walled off for good when the margin grew to 6 cm on the
-/// way there (the tree at its node cap, "blocked" to the end). The margin
-/// now stops where the goal would leave the free space, and the vehicle
-/// flies slower instead; the next goal, with room, lets it follow the
-/// deviation again, and a later goal under the ceiling is still accepted.
+/// way there (the tree at its node cap, "blocked" to the end). Then the
+/// margin stopped where the goal would leave the free space, for the whole
+/// leg, and a vehicle that deviated more passed a box 4.6 cm off. Now the
+/// goal caps only what is near it: the ceiling keeps the goal's 0.30 m,
+/// every box the grown margin, and the vehicle slows near the ceiling only.
 #[test]
-fn the_margin_never_walls_the_goal_off() {
+fn nothing_is_inflated_past_the_goal_and_the_vehicle_slows_near_what_the_goal_caps() {
     let mut m = map();
-    let (initial, max) = (MapParams::default().initial_margin_m, MapParams::default().max_margin_m);
+    let p = MapParams::default();
+    let (floor, max, headroom) = (m.floor_m(), p.max_margin_m, p.margin_headroom_m);
     let under_ceiling = Vec3::new(1.0, 1.0, 3.0 - 0.30);
     assert!(m.check_goal(&under_ceiling).is_ok());
     m.set_goal(Some(under_ceiling));
-    assert!((m.margin_limit_m() - initial).abs() < 1e-5, "{}", m.margin_limit_m());
-    // A 6 cm deviation on the way: no growth, the goal stays free, and
-    // the vehicle slows in proportion to the deviation plus the headroom.
-    let headroom = MapParams::default().margin_headroom_m;
-    assert_eq!(m.observe_deviation(0.06), None);
+    assert!((m.margin_limit_m() - max).abs() < 1e-12, "the goal no longer limits it");
+    // A 6 cm deviation on the way: the margin covers it, the goal stays
+    // free, the ceiling keeps 0.30 m and the walls and the sphere 0.32.
+    assert_eq!(m.observe_deviation(0.06), Some(MapEvent::SetMargin(0.07)));
+    assert!((m.inflation_m() - 0.32).abs() < 1e-12);
     assert!(m.check_point(&under_ceiling).is_ok());
-    let slowed = m.margin_limit_m() / (0.06 + headroom);
-    assert!((m.speed_scale() - slowed).abs() < 1e-9, "{}", m.speed_scale());
-    // A goal with room: the margin covers the deviation at once.
+    assert!(m.check_point(&Vec3::new(8.0, 8.0, 2.695)).is_ok(), "the ceiling: 0.30");
+    assert!(m.check_point(&Vec3::new(0.31, 8.0, 1.5)).is_err(), "a wall: 0.32");
+    assert!(m.check_point(&Vec3::new(5.0, 5.0 - 1.0 - 0.31, 1.0)).is_err(), "the sphere: 0.32");
+    // Near the ceiling the vehicle slows to the 5 cm it keeps there over
+    // the deviation and the headroom; low in the room it flies at speed.
+    let slowed = 0.05 / (0.06 + headroom);
+    let near_ceiling = 3.0 - (floor + 0.05 + 0.06 + headroom + p.slow_zone_m) + 0.01;
+    let at = m.speed_scale_at(&Vec3::new(8.0, 8.0, near_ceiling));
+    assert!((at - slowed).abs() < 1e-4, "{at} {slowed}");
+    assert_eq!(m.speed_scale_at(&Vec3::new(8.0, 8.0, near_ceiling - 0.02)), 1.0);
+    assert_eq!(m.speed_scale_at(&Vec3::new(8.0, 8.0, 1.0)), 1.0);
+    // A goal with room: the ceiling gets the full margin again ...
     let open = Vec3::new(1.0, 1.0, 1.5);
     m.set_goal(Some(open));
     assert!((m.margin_m() - 0.07).abs() < 1e-12, "{}", m.margin_m());
     assert!(m.check_point(&under_ceiling).is_err(), "7 cm walls the first goal off");
-    // ... which is accepted again, the margin lowered for the flight there.
+    // ... and the first goal is accepted again, the ceiling capped for it.
     assert!(m.check_goal(&under_ceiling).is_ok());
     m.set_goal(Some(under_ceiling));
     assert!(m.check_point(&under_ceiling).is_ok());
-    // Obstacles limit it as the arena faces do; tracked ones do not.
+    // Obstacles are capped as the arena faces are: a goal 0.32 from the
+    // sphere, the margin grown to 9 cm (0.34): the sphere keeps 0.32.
     let beside = Vec3::new(5.0, 5.0 + 1.0 + 0.32, 1.0);
     m.set_goal(Some(beside));
-    assert!((m.margin_limit_m() - 0.07).abs() < 1e-5, "{}", m.margin_limit_m());
-    m.on_tracked(&tracked(0.0, &walker([1.0, 1.0, 1.5], [0.1, 0.0, 0.0])), 0.0);
-    m.set_goal(Some(open));
-    assert!((m.margin_limit_m() - max).abs() < 1e-12);
-    // An operator's obstacle placed beside the goal limits it as well.
-    let crate_edit = MapEdit::Upsert(sphere("crate", [1.0, 1.0 + 0.5 + 0.32, 1.5], 0.5));
+    assert_eq!(m.observe_deviation(0.08), Some(MapEvent::SetMargin(0.09)));
+    assert!(m.check_point(&beside).is_ok());
+    assert!(m.check_point(&Vec3::new(5.0, 5.0 - 1.0 - 0.325, 1.0)).is_ok(), "the sphere: 0.32");
+    assert!(m.check_point(&Vec3::new(0.33, 8.0, 1.5)).is_err(), "a wall: 0.34");
+    let by_sphere = Vec3::new(5.0, 5.0 - 1.0 - 0.35, 1.0);
+    assert!((m.speed_scale_at(&by_sphere) - 0.07 / (0.08 + headroom)).abs() < 1e-4);
+    assert_eq!(m.speed_scale_at(&Vec3::new(9.0, 9.0, 1.5)), 1.0);
+    // A moving obstacle is never capped: it moves on.
+    let near_goal = [5.0, 5.0 + 1.0 + 0.32 + 0.62, 1.0];
+    m.on_tracked(&tracked(0.0, &walker(near_goal, [0.1, 0.0, 0.0])), 0.0);
+    assert_eq!(m.check_point(&beside), Err(PointProblem::InObstacle("walker".into())));
+    // An operator's obstacle placed beside the goal is capped as well.
+    let crate_edit = MapEdit::Upsert(sphere("crate", [5.0 + 0.5 + 0.33, 6.32, 1.0], 0.5));
     m.apply_edit(&crate_edit, 0.0).unwrap();
-    assert!((m.margin_limit_m() - 0.07).abs() < 1e-5, "{}", m.margin_limit_m());
-    m.apply_edit(&MapEdit::Remove { id: "crate".into() }, 0.0).unwrap();
-    assert!((m.margin_limit_m() - max).abs() < 1e-12);
+    assert_eq!(m.check_point(&Vec3::new(5.0 + 0.5 + 0.33 + 0.5 + 0.33, 6.0, 1.0)), Ok(()));
     // A goal nearer than the initial margin allows is refused.
     assert!(m.check_goal(&Vec3::new(1.0, 1.0, 3.0 - 0.29)).is_err());
     // The planner lost its path when the margin grew: back to the margin
-    // that had one, for that goal only, and slower.
+    // that had one, for that goal only, and slower everywhere.
     assert!(!m.limit_margin(&under_ceiling, 0.05), "not the goal");
-    assert!((m.margin_m() - 0.07).abs() < 1e-12);
-    assert!(m.limit_margin(&open, 0.05));
-    assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale() < 1.0);
+    assert!((m.margin_m() - 0.09).abs() < 1e-12);
+    assert!(m.limit_margin(&beside, 0.05));
+    let anywhere = Vec3::new(9.0, 9.0, 1.5);
+    assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale_at(&anywhere) < 1.0);
     // A goto refused puts back the goal and that limit together.
     let before = m.set_goal(Some(Vec3::new(2.0, 2.0, 1.5)));
-    assert!((m.margin_m() - 0.07).abs() < 1e-12, "a new goal starts over");
+    assert!((m.margin_m() - 0.09).abs() < 1e-12, "a new goal starts over");
     m.restore_goal(before);
-    assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale() < 1.0);
+    assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale_at(&anywhere) < 1.0);
 }
 
 #[test]

@@ -37,7 +37,7 @@ impl Rrtx {
             // Most of the region is beyond the bounding sphere: no exact test.
             let reach = e.bounding_radius + inflation;
             let far = (n.p_world - e.bounding_center_world).norm_squared() >= reach * reach;
-            if n.dead || far || e.collider.point_distance(&n.p_world) >= inflation {
+            if n.dead || far || e.collider.point_distance(&n.p_world) >= e.inflation(inflation) {
                 continue;
             }
             let p = arr(&n.p_world);

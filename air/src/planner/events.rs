@@ -259,14 +259,13 @@ impl Rrtx {
 
     /// Queue samples inside the region `e` (inflated) used to occupy.
     fn inject_samples(&mut self, e: &Entry, inflation: f64) {
-        let a = *self.obstacles.arena();
-        let m = self.inflation();
+        let (free_lo, free_hi) = self.obstacles.free_box(self.inflation());
         let lo = e.lo_world - Vec3::repeat(inflation);
         let hi = e.hi_world + Vec3::repeat(inflation);
         for _ in 0..self.cfg.inject_samples {
             let mut p = Vec3::zeros();
             for i in 0..3 {
-                let (l, h) = (lo[i].max(a.min[i] + m), hi[i].min(a.max[i] - m));
+                let (l, h) = (lo[i].max(free_lo[i]), hi[i].min(free_hi[i]));
                 p[i] = if h > l {
                     use rand::RngExt;
                     self.rng.random_range(l..h)

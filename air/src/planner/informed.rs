@@ -101,11 +101,10 @@ impl Rrtx {
     pub(crate) fn informed_sample(&mut self) -> Option<Vec3> {
         let goal_world = self.graph.get(self.goal).p_world;
         let spheroid = Spheroid::new(&self.robot_world, &goal_world, self.cost()?)?;
-        let a = *self.obstacles.arena();
-        let m = Vec3::repeat(self.inflation());
+        let (free_lo, free_hi) = self.obstacles.free_box(self.inflation());
         let (s_lo, s_hi) = spheroid.bounds();
-        let lo = s_lo.sup(&(Vec3::from(a.min) + m));
-        let hi = s_hi.inf(&(Vec3::from(a.max) - m));
+        let lo = s_lo.sup(&free_lo);
+        let hi = s_hi.inf(&free_hi);
         if (0..3).any(|i| hi[i] <= lo[i]) {
             return None;
         }

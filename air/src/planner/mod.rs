@@ -4,6 +4,7 @@
 //!
 //! - [`config`]: tuning and budgets;
 //! - [`obstacles`]: the inflated obstacle map (parry BVH + exact tests);
+//! - [`goal_cap`]: nothing inflated past the goal;
 //! - [`graph`]: nodes, tree and neighbour sets;
 //! - [`queue`]: the `(min(g, lmc), g)` inconsistency queue;
 //! - [`rrtx`]: the growth loop, UpdateLMC, Rewire, ReduceInconsistency;
@@ -25,6 +26,7 @@ mod dead;
 pub mod error;
 mod events;
 mod focus;
+pub mod goal_cap;
 pub mod graph;
 mod informed;
 pub mod obstacles;

@@ -7,7 +7,11 @@
 //! the inflation, so changing the margin never rebuilds it. A moving
 //! obstacle is planned against as the volume it sweeps over the planner's
 //! horizon at its measured velocity.
+//!
+//! With a goal set ([`ObstacleStore::set_goal`]) no obstacle and no arena
+//! face is inflated past the goal (`goal_cap.rs`).
 
+use super::goal_cap::{faces_clear, max_inflation_for_goal, FaceCaps};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::Vector;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
@@ -26,6 +30,9 @@ pub struct Entry {
     /// A sphere around the (swept) volume.
     pub bounding_center_world: Vec3,
     pub bounding_radius: f64,
+    /// The most this obstacle is inflated by: the goal's clearance from it
+    /// (∞ without a goal; see [`max_inflation_for_goal`]).
+    pub max_inflation: f64,
 }
 
 impl Entry {
@@ -40,8 +47,15 @@ impl Entry {
             bounding_radius: obstacle.shape.bounding_radius() + 0.5 * s.norm(),
             collider,
             obstacle,
+            max_inflation: f64::INFINITY,
         }
     }
+
+    /// What `inflation` comes to for this obstacle.
+    pub fn inflation(&self, inflation: f64) -> f64 {
+        inflation.min(self.max_inflation)
+    }
+
     fn aabb(&self) -> Aabb {
         to_aabb(&self.lo_world, &self.hi_world)
     }
@@ -59,6 +73,10 @@ fn to_aabb(min_world: &Vec3, max_world: &Vec3) -> Aabb {
 pub struct ObstacleStore {
     arena: Arena,
     sweep_horizon_s: f64,
+    /// The goal and the clearance floor the inflation is capped by.
+    goal: Option<(Vec3, f64)>,
+    /// The most each arena face is inflated by.
+    faces: FaceCaps,
     slots: Vec<Option<Entry>>,
     free_slots: Vec<u32>,
     by_id: HashMap<String, u32>,
@@ -71,6 +89,8 @@ impl ObstacleStore {
         ObstacleStore {
             arena,
             sweep_horizon_s,
+            goal: None,
+            faces: FaceCaps::NONE,
             slots: Vec::new(),
             free_slots: Vec::new(),
             by_id: HashMap::new(),
@@ -94,6 +114,22 @@ impl ObstacleStore {
         &self.arena
     }
 
+    /// Cap every inflation at the goal's clearance (never below `floor`):
+    /// see the module doc.
+    pub fn set_goal(&mut self, goal_world: Vec3, floor: f64) {
+        self.goal = Some((goal_world, floor));
+        self.faces = FaceCaps::for_goal(&self.arena, &goal_world, floor);
+        for e in self.slots.iter_mut().flatten() {
+            e.max_inflation = max_inflation(&self.goal, e);
+        }
+    }
+
+    /// The box of points at least `inflation` (capped per face) from the
+    /// arena faces: where samples are drawn.
+    pub fn free_box(&self, inflation: f64) -> (Vec3, Vec3) {
+        self.faces.free_box(&self.arena, inflation)
+    }
+
     pub fn len(&self) -> usize {
         self.by_id.len()
     }
@@ -112,7 +148,8 @@ impl ObstacleStore {
 
     /// Insert (the id must be new); returns its slot.
     pub fn insert(&mut self, obstacle: Obstacle) -> u32 {
-        let entry = Entry::new(obstacle, self.sweep_horizon_s);
+        let mut entry = Entry::new(obstacle, self.sweep_horizon_s);
+        entry.max_inflation = max_inflation(&self.goal, &entry);
         let aabb = entry.aabb();
         let slot = match self.free_slots.pop() {
             Some(s) => {
@@ -139,9 +176,10 @@ impl ObstacleStore {
         self.slots[slot as usize].take()
     }
 
-    /// Is `p_world` inside the arena shrunk by `inflation`?
+    /// Is `p_world` inside the arena shrunk by `inflation` (capped at the
+    /// goal's clearance)?
     pub fn in_arena(&self, p_world: &Vec3, inflation: f64) -> bool {
-        self.arena.contains(p_world, inflation)
+        self.faces.contains(&self.arena, p_world, inflation)
     }
 
     /// The first obstacle within `inflation` of `p_world`, if any.
@@ -151,7 +189,7 @@ impl ObstacleStore {
         let slots = &self.slots;
         let hit = self.bvh.intersect_aabb(&q).find_map(|s| {
             let e = slots[s as usize].as_ref()?;
-            (e.collider.point_distance(p_world) < inflation).then_some(e)
+            (e.collider.point_distance(p_world) < e.inflation(inflation)).then_some(e)
         });
         hit
     }
@@ -164,7 +202,8 @@ impl ObstacleStore {
     /// Is the segment clear of every inflated obstacle and (both endpoints in
     /// the shrunk arena, which is convex) of the arena faces?
     pub fn segment_free(&self, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
-        self.segment_clear(a_world, b_world, inflation, inflation, |_| inflation)
+        let faces = self.faces.inflations(inflation);
+        self.segment_clear(a_world, b_world, inflation, &faces, |_| inflation)
     }
 
     /// Is leaving `from_world` — which may already be inside the inflated
@@ -180,24 +219,25 @@ impl ObstacleStore {
         inflation: f64,
         floor: f64,
     ) -> bool {
-        let rule = |c: f64| escape_requirement(c, inflation, floor);
-        let arena_req = rule(self.arena.clearance(from_world).max(0.0));
-        self.segment_clear(from_world, to_world, inflation, arena_req, |e| {
-            rule(e.collider.point_distance(from_world))
+        let faces = self.faces.escape_requirements(&self.arena, from_world, inflation, floor);
+        self.segment_clear(from_world, to_world, inflation, &faces, |e| {
+            escape_requirement(e.collider.point_distance(from_world), e.inflation(inflation), floor)
         })
     }
 
-    /// The segment keeps `arena_req` from the arena faces and `req(e)` (at
-    /// most `inflation`, which bounds the broad phase) from each obstacle.
+    /// The segment keeps `faces[axis][side]` from each arena face and
+    /// `req(e)` (at most `inflation`, which bounds the broad phase) from
+    /// each obstacle.
     fn segment_clear(
         &self,
         a_world: &Vec3,
         b_world: &Vec3,
         inflation: f64,
-        arena_req: f64,
+        faces: &[[f64; 2]; 3],
         req: impl Fn(&Entry) -> f64,
     ) -> bool {
-        if !(self.in_arena(a_world, arena_req) && self.in_arena(b_world, arena_req)) {
+        let arena = &self.arena;
+        if !(faces_clear(arena, a_world, faces) && faces_clear(arena, b_world, faces)) {
             return false;
         }
         let r = Vec3::repeat(inflation);
@@ -228,8 +268,18 @@ pub fn escape_requirement(clearance: f64, inflation: f64, floor: f64) -> f64 {
     }
 }
 
-/// Does the segment pass within `inflation` of this obstacle (exact)?
+/// The cap on an obstacle's inflation that `goal` (and its floor) sets: none
+/// for one that moves (it moves on; see [`max_inflation_for_goal`]).
+fn max_inflation(goal: &Option<(Vec3, f64)>, e: &Entry) -> f64 {
+    goal.map_or(f64::INFINITY, |(g, floor)| {
+        max_inflation_for_goal(&e.obstacle, &e.collider, &g, floor)
+    })
+}
+
+/// Does the segment pass within `inflation` (capped for this obstacle) of
+/// it (exact)?
 pub fn segment_hits(e: &Entry, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
+    let inflation = e.inflation(inflation);
     // Cheap reject on the AABB loosened by the inflation.
     let lo = e.lo_world - Vec3::repeat(inflation);
     let hi = e.hi_world + Vec3::repeat(inflation);
@@ -260,6 +310,45 @@ mod tests {
         s.remove("s");
         assert!(s.segment_free(&a, &b, 0.5));
         assert!(s.is_empty());
+    }
+}
+
+#[cfg(test)]
+mod goal_cap_tests {
+    use super::*;
+    use rrtqx_common::geometry::Shape;
+
+    fn ball(id: &str, center: [f64; 3]) -> Obstacle {
+        Obstacle::new(id, Shape::Sphere { radius: 0.5 }, Vec3::from(center))
+    }
+
+    /// A goal 0.30 m under a 3 m ceiling, floor 0.25, inflation 0.32: the
+    /// ceiling is held to 0.30 everywhere, a ball far from the goal to the
+    /// full 0.32, one 0.28 from the goal to 0.28, one 0.20 from it (the
+    /// goal is then not free at all) to the floor.
+    #[test]
+    fn a_goal_caps_the_inflation_of_what_is_near_it_only() {
+        let arena = Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] };
+        let goal = Vec3::new(5.0, 5.0, 2.7);
+        let (floor, inflation) = (0.25, 0.32);
+        let mut s = ObstacleStore::with_obstacles(arena, 0.5, &[ball("far", [2.0, 2.0, 1.5])]);
+        s.set_goal(goal, floor);
+        assert!(s.point_free(&goal, inflation), "the goal stays free");
+        assert!(s.in_arena(&Vec3::new(1.0, 1.0, 2.695), inflation), "the ceiling is held to 0.30");
+        assert!(!s.in_arena(&Vec3::new(1.0, 1.0, 2.705), inflation));
+        assert!(!s.in_arena(&Vec3::new(0.31, 1.0, 1.0), inflation), "a wall keeps 0.32");
+        assert!(!s.point_free(&Vec3::new(2.0, 2.0, 1.5 + 0.5 + 0.31), inflation), "far: 0.32");
+        // Inserted after the goal was set: capped as well.
+        s.insert(ball("near", [5.0, 5.0 - 0.5 - 0.28, 2.7]));
+        let by_near = |d: f64| Vec3::new(5.0, 5.0 - 0.28 + d, 2.7);
+        assert!(s.point_free(&goal, inflation));
+        assert!(s.point_hit(&by_near(0.279), inflation).is_some());
+        assert!(s.point_hit(&by_near(0.2805), inflation).is_none(), "near: 0.28");
+        s.insert(ball("touching", [5.0 + 0.5 + 0.2, 5.0, 2.7]));
+        assert!(!s.point_free(&goal, inflation), "never below the floor");
+        let a = Vec3::new(5.0, 4.0, 2.6);
+        assert!(!s.segment_free(&a, &Vec3::new(5.0 + 0.2 + 0.24, 4.0, 2.6), inflation));
+        assert!(segment_hits(s.get("far").unwrap(), &a, &Vec3::new(2.0, 2.0, 2.31), inflation));
     }
 }
 

@@ -126,7 +126,7 @@ impl Rrtx {
                 return Err(PlanError::DuplicateObstacle(o.id.clone()));
             }
         }
-        let store = ObstacleStore::with_obstacles(arena, config.sweep_horizon_s, obstacles);
+        let mut store = ObstacleStore::with_obstacles(arena, config.sweep_horizon_s, obstacles);
         let inflation = vehicle_radius;
         for (what, p) in [("start", start_world), ("goal", goal_world)] {
             if !store.in_arena(&p, inflation) {
@@ -136,6 +136,7 @@ impl Rrtx {
                 return Err(PlanError::InObstacle { what, p: arr(&p), id: e.obstacle.id.clone() });
             }
         }
+        store.set_goal(goal_world, vehicle_radius + config.min_clearance_m);
         let gamma = config.gamma.unwrap_or_else(|| {
             let shrunk: f64 =
                 (0..3).map(|i| (arena.max[i] - arena.min[i] - 2.0 * inflation).max(0.0)).product();
@@ -357,11 +358,10 @@ impl Rrtx {
     }
 
     pub(crate) fn uniform_sample(&mut self) -> Vec3 {
-        let a = *self.obstacles.arena();
-        let m = self.inflation();
+        let (lo, hi) = self.obstacles.free_box(self.inflation());
         let mut p = Vec3::zeros();
         for i in 0..3 {
-            let (lo, hi) = (a.min[i] + m, a.max[i] - m);
+            let (lo, hi) = (lo[i], hi[i]);
             p[i] = if hi > lo { self.rng.random_range(lo..hi) } else { 0.5 * (lo + hi) };
         }
         p

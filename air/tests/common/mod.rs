@@ -44,6 +44,28 @@ pub fn brute_segment_free(
     brute_clear(arena, obstacles, a, b, |_| inflation, |_| inflation)
 }
 
+/// Like [`brute_segment_free`] for a planner planning to `goal`: nothing is
+/// held to more than the goal's own clearance from it (so the goal stays
+/// reachable), nor to less than `floor`.
+pub fn brute_segment_free_to_goal(
+    arena: &Arena,
+    obstacles: &[Obstacle],
+    (a, b): (&Vec3, &Vec3),
+    goal: &Vec3,
+    inflation: f64,
+    floor: f64,
+) -> bool {
+    let capped = |goal_clearance: f64| inflation.min(goal_clearance.max(floor));
+    brute_clear(
+        arena,
+        obstacles,
+        a,
+        b,
+        |ar| capped(ar.clearance(goal)),
+        |o| capped(distance(o, goal)),
+    )
+}
+
 /// The clearance floor beyond the vehicle radius that no planned edge may
 /// break (the documented default of `planner.rrtx.min_clearance_m`), stated
 /// here on its own rather than read from the planner.
@@ -87,7 +109,8 @@ fn brute_clear(
 
 /// Check the whole path of a planner for a vehicle of `radius` with the
 /// brute-force checker: the robot's edge by [`brute_robot_edge_safe`], every
-/// other edge clear of the planner's inflated map and never closer than
+/// other edge clear of the planner's inflated map (nothing held to more
+/// than the goal's own clearance from it) and never closer than
 /// `radius` + [`MIN_CLEARANCE_M`].
 pub fn check_path(
     planner: &Rrtx,
@@ -113,7 +136,7 @@ pub fn check_path(
     }
     let inflation = planner.inflation().max(floor);
     for s in w[1..].windows(2) {
-        if !brute_segment_free(arena, obstacles, &s[0], &s[1], inflation) {
+        if !brute_segment_free_to_goal(arena, obstacles, (&s[0], &s[1]), goal, inflation, floor) {
             return Err(format!("segment {:?} -> {:?} collides", s[0], s[1]));
         }
     }
@@ -200,7 +223,16 @@ pub fn check_invariants(
                 return Err(format!("lmc({v}) = {} but via parent {p}: {via}", nv.lmc));
             }
             let (a, b) = (nv.p_world, planner.node(p).p_world);
-            if !brute_segment_free(arena, obstacles, &a, &b, planner.inflation()) {
+            let goal_world = planner.node(goal).p_world;
+            let (inflation, floor) = (planner.inflation(), planner.floor());
+            if !brute_segment_free_to_goal(
+                arena,
+                obstacles,
+                (&a, &b),
+                &goal_world,
+                inflation,
+                floor,
+            ) {
                 return Err(format!("tree edge {v}->{p} collides"));
             }
         } else if best.is_finite() {
