@@ -384,8 +384,8 @@ impl<S: PlannerSink> Control<S> {
             let battery = core.battery_failsafe(&map);
             let mut goal_before = GoalLimit::default();
             if let Some(RequestOutcome::Plan { goal, .. }) = &battery {
-                // The landing spot's tree is built with the margin its limit
-                // allows; a growth under the old goal's limit is void.
+                // The landing spot's tree is built with the map's margin and
+                // the spot's caps; a growth under the old goal's limit is void.
                 goal_before = map.set_goal(Some(*goal));
                 grown = None;
             }
@@ -402,7 +402,7 @@ impl<S: PlannerSink> Control<S> {
                 self.failsafe_goal = Some((goal, rx, goal_before));
             }
         }
-        self.poll_failsafe_goal();
+        self.poll_failsafe_goal(now_s);
         if let Some(ev) = grown {
             tracing::info!(?ev, "kinodynamic margin grew");
             self.send_events(vec![ev]);
@@ -485,16 +485,21 @@ impl<S: PlannerSink> Control<S> {
     }
 
     /// The path to the failsafe's landing spot, once the planner answered.
-    fn poll_failsafe_goal(&mut self) {
+    fn poll_failsafe_goal(&mut self, now_s: f64) {
         let Some((goal, rx, goal_before)) = &self.failsafe_goal else { return };
         let path = match rx.try_recv() {
             Ok(path) => path,
             Err(TryRecvError::Empty) => return,
             Err(TryRecvError::Disconnected) => Err("the planner is gone".into()),
         };
+        let planned = path.is_ok();
         let reply = lock(&self.core).commit_goto(*goal, path);
         if reply != NavReply::Accepted {
             lock(&self.map).restore_goal(*goal_before);
+            if planned {
+                // The planner holds the refused goal's tree: drop it.
+                self.planner.send(PlannerMsg::Stop, now_s);
+            }
         }
         tracing::info!(?reply, "low battery: path to the landing spot");
         self.failsafe_goal = None;

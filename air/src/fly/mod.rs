@@ -314,7 +314,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
                 let reply = match outcome {
                     RequestOutcome::Reply(r) => r,
                     RequestOutcome::Plan { start, goal } => {
-                        // The tree to it is built with the margin this goal allows.
+                        // The tree to it is built with the map's margin and
+                        // this goal's caps (nothing inflated past it).
                         let goal_before = {
                             let mut m = lock(&map);
                             let before = m.set_goal(Some(goal));
@@ -334,9 +335,15 @@ pub fn run(args: FlyArgs) -> Result<()> {
                                 .unwrap_or_else(|_| Err("the planner did not answer".into())),
                             Err(_) => Err("the planner thread is gone".into()),
                         };
+                        let planned = path.is_ok();
                         let reply = lock(&core).commit_goto(goal, path);
                         if reply != NavReply::Accepted {
                             lock(&map).restore_goal(goal_before);
+                            if planned {
+                                // The planner holds the refused goal's tree
+                                // (and its caps): drop it.
+                                let _ = lock(&tx).send(PlannerMsg::Stop);
+                            }
                         }
                         reply
                     }

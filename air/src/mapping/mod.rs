@@ -52,8 +52,8 @@ struct Entry {
     max_inflation_m: f64,
 }
 
-/// What limits the margin for a goal: the goal (through the caps), and the
-/// margin its path allowed once a larger one took the path away.
+/// What [`ObstacleMap::set_goal`] replaces: the goal (whose caps apply) and
+/// the margin its path allowed once a larger one took the path away.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GoalLimit {
     goal_world: Option<Vec3>,
@@ -162,40 +162,26 @@ impl ObstacleMap {
         })
     }
 
-    /// Each entry's planned collider and what `inflation` comes to for it.
-    fn capped(&self, inflation: f64) -> impl Iterator<Item = (Collider, f64)> + '_ {
-        self.entries
-            .values()
-            .map(move |e| (self.planned_collider(e), inflation.min(e.max_inflation_m)))
+    /// Each entry's planned collider and what `inflation` comes to for it,
+    /// `capped` for the goal or not.
+    fn inflated(&self, inflation: f64, capped: bool) -> impl Iterator<Item = (Collider, f64)> + '_ {
+        self.entries.values().map(move |e| {
+            let cap = if capped { e.max_inflation_m } else { f64::INFINITY };
+            (self.planned_collider(e), inflation.min(cap))
+        })
     }
 
     /// Is `p_world` inside the arena and clear of every inflated obstacle
     /// (as the planner inflates them for the goal)?
     pub fn check_point(&self, p_world: &Vec3) -> Result<(), PointProblem> {
-        let inflation = self.inflation_m();
-        if !self.faces.contains(&self.arena, p_world, inflation) {
-            return Err(PointProblem::OutsideArena);
-        }
-        match self.obstacle_within(p_world, inflation) {
-            Some(id) => Err(PointProblem::InObstacle(id.to_string())),
-            None => Ok(()),
-        }
+        self.check_point_with(p_world, self.inflation_m(), true)
     }
 
     /// Is `p_world` a valid goal? It must be clear with the initial margin
-    /// ([`Self::goal_inflation_m`]): when the present margin is larger,
-    /// [`Self::set_goal`] lowers it for the flight there, and the vehicle
-    /// flies slower instead.
+    /// ([`Self::goal_inflation_m`]), uncapped: what is near it then keeps
+    /// at least that once [`Self::set_goal`] caps it for the flight there.
     pub fn check_goal(&self, p_world: &Vec3) -> Result<(), PointProblem> {
-        let inflation = self.goal_inflation_m();
-        if !self.arena.contains(p_world, inflation) {
-            return Err(PointProblem::OutsideArena);
-        }
-        let inside = |e: &&Entry| self.planned_collider(e).point_distance(p_world) <= inflation;
-        match self.entries.values().find(inside) {
-            Some(e) => Err(PointProblem::InObstacle(e.obstacle.id.clone())),
-            None => Ok(()),
-        }
+        self.check_point_with(p_world, self.goal_inflation_m(), false)
     }
 
     /// The inflation a goal is checked with: vehicle radius + clearance
@@ -204,16 +190,35 @@ impl ObstacleMap {
         self.floor_m() + self.params.initial_margin_m
     }
 
-    /// The id of an obstacle whose inflated shape holds `p_world`.
-    pub fn inflated_obstacle_at(&self, p_world: &Vec3) -> Option<&str> {
-        self.obstacle_within(p_world, self.inflation_m())
+    /// `inflation` from the arena faces and every obstacle, `capped` for
+    /// the goal or not.
+    fn check_point_with(
+        &self,
+        p_world: &Vec3,
+        inflation: f64,
+        capped: bool,
+    ) -> Result<(), PointProblem> {
+        let faces = if capped { self.faces } else { FaceCaps::NONE };
+        if !faces.contains(&self.arena, p_world, inflation) {
+            return Err(PointProblem::OutsideArena);
+        }
+        match self.obstacle_within(p_world, inflation, capped) {
+            Some(id) => Err(PointProblem::InObstacle(id.to_string())),
+            None => Ok(()),
+        }
     }
 
-    fn obstacle_within(&self, p_world: &Vec3, inflation: f64) -> Option<&str> {
+    /// The id of an obstacle whose inflated shape (capped for the goal)
+    /// holds `p_world`.
+    pub fn inflated_obstacle_at(&self, p_world: &Vec3) -> Option<&str> {
+        self.obstacle_within(p_world, self.inflation_m(), true)
+    }
+
+    fn obstacle_within(&self, p_world: &Vec3, inflation: f64, capped: bool) -> Option<&str> {
         self.entries
             .values()
             .find(|e| {
-                let inflation = inflation.min(e.max_inflation_m);
+                let inflation = if capped { inflation.min(e.max_inflation_m) } else { inflation };
                 self.planned_collider(e).point_distance(p_world) <= inflation
             })
             .map(|e| e.obstacle.id.as_str())
@@ -360,10 +365,11 @@ impl ObstacleMap {
     }
 
     /// The planner is to plan to `goal_world` (its tree is built with the
-    /// margin as it is then): the margin follows the measured deviation up
-    /// to the limit this goal allows, lowered or raised at once. Returns
-    /// what limited the margin before, for [`Self::restore_goal`] when the
-    /// goto is refused. The planner work brings its tree to the map's
+    /// margin as it is then): this goal's caps replace the last one's, and
+    /// a limit the last goal's path set ([`Self::limit_margin`]) is lifted,
+    /// so the margin follows the measured deviation up to `max_margin_m`
+    /// at once. Returns the goal and limit before, for
+    /// [`Self::restore_goal`] when the goto is refused. The planner work brings its tree to the map's
     /// margin at its next slice, so no event is needed.
     pub fn set_goal(&mut self, goal_world: Option<Vec3>) -> GoalLimit {
         let before = GoalLimit { goal_world: self.goal_world, by_path_m: self.goal_margin_limit_m };
@@ -504,17 +510,18 @@ impl ObstacleMap {
         let faces = self.faces.escape_requirements(&self.arena, from_world, inflation, floor);
         faces_clear(&self.arena, from_world, &faces)
             && faces_clear(&self.arena, to_world, &faces)
-            && self.capped(inflation).all(|(c, inflation)| {
+            && self.inflated(inflation, true).all(|(c, inflation)| {
                 let required = escape_requirement(c.point_distance(from_world), inflation, floor);
                 c.segment_distance(from_world, to_world) >= required
             })
     }
 
     /// Can the vehicle descend from `p_world` straight down to `ground_z`
-    /// with `extra` metres more than the inflation to every obstacle?
+    /// with `extra` metres more than the inflation (capped for the goal it
+    /// is at) to every obstacle?
     pub fn column_free(&self, p_world: &Vec3, ground_z: f64, extra: f64) -> bool {
         let foot = Vec3::new(p_world.x, p_world.y, ground_z);
-        self.capped(self.inflation_m())
+        self.inflated(self.inflation_m(), true)
             .all(|(c, inflation)| c.segment_distance(p_world, &foot) > inflation + extra)
     }
 
@@ -546,7 +553,8 @@ impl ObstacleMap {
         }
         candidates
             .sort_by(|a, b| (a - p_world).norm_squared().total_cmp(&(b - p_world).norm_squared()));
-        let colliders: Vec<_> = self.capped(inflation).collect();
+        // Uncapped: the spot is the next goal, not this one.
+        let colliders: Vec<_> = self.inflated(inflation, false).collect();
         candidates.into_iter().find(|c| {
             let foot = Vec3::new(c.x, c.y, ground_z);
             colliders.iter().all(|(o, inflation)| {

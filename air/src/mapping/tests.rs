@@ -221,7 +221,8 @@ fn nothing_is_inflated_past_the_goal_and_the_vehicle_slows_near_what_the_goal_ca
     // An operator's obstacle placed beside the goal is capped as well.
     let crate_edit = MapEdit::Upsert(sphere("crate", [5.0 + 0.5 + 0.33, 6.32, 1.0], 0.5));
     m.apply_edit(&crate_edit, 0.0).unwrap();
-    assert_eq!(m.check_point(&Vec3::new(5.0 + 0.5 + 0.33 + 0.5 + 0.33, 6.0, 1.0)), Ok(()));
+    // 0.335 m from it: clear of its 0.33 m cap, inside the 0.34 uncapped.
+    assert_eq!(m.check_point(&Vec3::new(5.0 + 0.5 + 0.33 + 0.5 + 0.335, 6.32, 1.0)), Ok(()));
     // A goal nearer than the initial margin allows is refused.
     assert!(m.check_goal(&Vec3::new(1.0, 1.0, 3.0 - 0.29)).is_err());
     // The planner lost its path when the margin grew: back to the margin
@@ -236,6 +237,29 @@ fn nothing_is_inflated_past_the_goal_and_the_vehicle_slows_near_what_the_goal_ca
     assert!((m.margin_m() - 0.09).abs() < 1e-12, "a new goal starts over");
     m.restore_goal(before);
     assert!((m.margin_m() - 0.05).abs() < 1e-12 && m.speed_scale_at(&anywhere) < 1.0);
+}
+
+/// A tracked obstacle that stands still is capped like a static one, and
+/// its cap follows it when it is re-sent; one that moves is never capped.
+#[test]
+fn a_tracked_obstacle_is_capped_while_it_stands_still_and_the_cap_follows_it() {
+    let mut m = map();
+    let goal = Vec3::new(8.0, 8.0, 1.5);
+    m.set_goal(Some(goal));
+    assert_eq!(m.observe_deviation(0.08), Some(MapEvent::SetMargin(0.09)));
+    let parked = |x: f64| Obstacle { velocity: [0.0; 3], ..walker([x, 8.0, 1.5], [0.0; 3]) };
+    // 0.33 m from the goal: held to 0.33, not the 0.34 inflation.
+    m.on_tracked(&tracked(0.0, &parked(8.0 - 0.3 - 0.33)), 0.0);
+    let beyond = |x: f64, d: f64| Vec3::new(x - 0.3 - d, 8.0, 1.5);
+    assert!(m.check_point(&goal).is_ok());
+    assert!(m.check_point(&beyond(8.0 - 0.3 - 0.33, 0.335)).is_ok());
+    // Re-sent 0.5 m further off: the cap is gone with the goal's nearness.
+    m.on_tracked(&tracked(0.1, &parked(7.37 - 0.5)), 0.1);
+    assert!(m.check_point(&beyond(7.37 - 0.5, 0.335)).is_err());
+    // Moving, it is held to the full inflation wherever it is.
+    let moving = walker([8.0 - 0.3 - 0.33, 8.0, 1.5], [0.0, 0.01, 0.0]);
+    m.on_tracked(&tracked(0.2, &moving), 0.2);
+    assert!(m.check_point(&goal).is_err(), "the goal inside the moving one's 0.34");
 }
 
 #[test]

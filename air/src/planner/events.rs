@@ -175,8 +175,9 @@ impl Rrtx {
     /// nodes whose parent edge broke (VerrifyOrphan).
     fn block_near(&mut self, e: &Entry, inflation: f64) {
         let region = self.region_around(e, inflation);
-        let hits =
-            self.region_edges(&region, |a, b, d| d < INF && segment_hits(e, a, b, inflation));
+        let hits = self.region_edges(&region, |a, b, d| {
+            d < INF && segment_hits(e, a, b, e.inflation(inflation))
+        });
         for (v, slot) in hits {
             let u = self.graph.set_edge_cost_at(v, slot, INF);
             self.orphan_if_parent_edge(v, u);
@@ -222,8 +223,9 @@ impl Rrtx {
     fn unblock_near(&mut self, e: &Entry, inflation: f64, changed: &mut Vec<u32>) {
         let region = self.region_around(e, inflation);
         let now = self.inflation();
-        let hits =
-            self.region_edges(&region, |a, b, d| d == INF && segment_hits(e, a, b, inflation));
+        let hits = self.region_edges(&region, |a, b, d| {
+            d == INF && segment_hits(e, a, b, e.inflation(inflation))
+        });
         self.region = region;
         for (v, slot) in hits {
             let u = self.graph.get(v).nbrs[slot].id;

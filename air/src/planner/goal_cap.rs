@@ -94,10 +94,12 @@ pub fn face_clearances(arena: &Arena, p_world: &Vec3) -> [[f64; 2]; 3] {
     std::array::from_fn(|i| [p_world[i] - arena.min[i], arena.max[i] - p_world[i]])
 }
 
-/// Is `p_world` at least `required[axis][side]` from each face?
+/// Is `p_world` at least `required[axis][side]` from each face? (Rounded
+/// as [`Arena::contains`], which it is with one requirement for all.)
 pub fn faces_clear(arena: &Arena, p_world: &Vec3, required: &[[f64; 2]; 3]) -> bool {
-    let c = face_clearances(arena, p_world);
-    (0..3).all(|i| c[i][0] >= required[i][0] && c[i][1] >= required[i][1])
+    (0..3).all(|i| {
+        p_world[i] >= arena.min[i] + required[i][0] && p_world[i] <= arena.max[i] - required[i][1]
+    })
 }
 
 #[cfg(test)]

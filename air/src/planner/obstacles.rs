@@ -202,8 +202,22 @@ impl ObstacleStore {
     /// Is the segment clear of every inflated obstacle and (both endpoints in
     /// the shrunk arena, which is convex) of the arena faces?
     pub fn segment_free(&self, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
-        let faces = self.faces.inflations(inflation);
-        self.segment_clear(a_world, b_world, inflation, &faces, |_| inflation)
+        self.segment_free_with_slack(a_world, b_world, inflation, 0.0)
+    }
+
+    /// Is the segment `slack` clearer than [`Self::segment_free`] asks,
+    /// from everything (the slack on top of each capped inflation)?
+    pub fn segment_free_with_slack(
+        &self,
+        a_world: &Vec3,
+        b_world: &Vec3,
+        inflation: f64,
+        slack: f64,
+    ) -> bool {
+        let faces = self.faces.inflations(inflation).map(|side| side.map(|m| m + slack));
+        self.segment_clear(a_world, b_world, inflation + slack, &faces, |e| {
+            e.inflation(inflation) + slack
+        })
     }
 
     /// Is leaving `from_world` — which may already be inside the inflated
@@ -254,7 +268,8 @@ impl ObstacleStore {
 /// `clearance` from: a vehicle that deviated into the kinodynamic margin
 /// (or that an obstacle moved towards) may fly out of it.
 ///
-/// - `clearance ≥ inflation`: the full inflation, as every other edge;
+/// - `clearance ≥ inflation`: the full inflation, as every other edge
+///   (the caller passes it capped for the goal);
 /// - `floor ≤ clearance < inflation`: 90 % of the present clearance (it may
 ///   not cut closer in), but never less than `floor`;
 /// - `clearance < floor` (only a deviation or a moving obstacle gets it
@@ -276,10 +291,9 @@ fn max_inflation(goal: &Option<(Vec3, f64)>, e: &Entry) -> f64 {
     })
 }
 
-/// Does the segment pass within `inflation` (capped for this obstacle) of
-/// it (exact)?
+/// Does the segment pass within `inflation` of this obstacle (exact; the
+/// caller caps the inflation for the goal, [`Entry::inflation`])?
 pub fn segment_hits(e: &Entry, a_world: &Vec3, b_world: &Vec3, inflation: f64) -> bool {
-    let inflation = e.inflation(inflation);
     // Cheap reject on the AABB loosened by the inflation.
     let lo = e.lo_world - Vec3::repeat(inflation);
     let hi = e.hi_world + Vec3::repeat(inflation);
@@ -342,13 +356,32 @@ mod goal_cap_tests {
         s.insert(ball("near", [5.0, 5.0 - 0.5 - 0.28, 2.7]));
         let by_near = |d: f64| Vec3::new(5.0, 5.0 - 0.28 + d, 2.7);
         assert!(s.point_free(&goal, inflation));
+        // The string pull's slack goes on top of the cap, not under it.
+        let low = Vec3::new(0.0, 0.0, -0.1);
+        let across = |d: f64| (by_near(d) + low - Vec3::x(), by_near(d) + low + Vec3::x());
+        let (a, b) = across(0.29); // 0.296 from it (0.1 lower)
+        assert!(s.segment_free(&a, &b, inflation));
+        assert!(!s.segment_free_with_slack(&a, &b, inflation, 0.02), "0.28 + 0.02 asked");
+        let (a, b) = across(0.305); // 0.311
+        assert!(s.segment_free_with_slack(&a, &b, inflation, 0.02));
+        let under = |z: f64| (Vec3::new(2.0, 8.0, z), Vec3::new(3.0, 8.0, z));
+        let (a, b) = under(3.0 - 0.31);
+        assert!(
+            s.segment_free(&a, &b, inflation)
+                && !s.segment_free_with_slack(&a, &b, inflation, 0.02)
+        );
         assert!(s.point_hit(&by_near(0.279), inflation).is_some());
         assert!(s.point_hit(&by_near(0.2805), inflation).is_none(), "near: 0.28");
         s.insert(ball("touching", [5.0 + 0.5 + 0.2, 5.0, 2.7]));
         assert!(!s.point_free(&goal, inflation), "never below the floor");
-        let a = Vec3::new(5.0, 4.0, 2.6);
-        assert!(!s.segment_free(&a, &Vec3::new(5.0 + 0.2 + 0.24, 4.0, 2.6), inflation));
-        assert!(segment_hits(s.get("far").unwrap(), &a, &Vec3::new(2.0, 2.0, 2.31), inflation));
+        // Beside "touching": 0.24 from it breaks the floor, 0.26 keeps it
+        // (uncapped, 0.32 would be asked).
+        let (lo, hi) = (|x: f64| Vec3::new(x, 5.0, 2.0), |x: f64| Vec3::new(x, 5.0, 2.6));
+        assert!(!s.segment_free(&lo(6.44), &hi(6.44), inflation));
+        assert!(s.segment_free(&lo(6.46), &hi(6.46), inflation));
+        let far = s.get("far").unwrap();
+        let (a, b) = (Vec3::new(2.0, 3.0, 2.31), Vec3::new(2.0, 2.0, 2.31));
+        assert!(segment_hits(far, &a, &b, far.inflation(inflation)), "far keeps 0.32");
     }
 }
 

@@ -89,8 +89,9 @@ impl Rrtx {
     fn pull_string(&self, w: &[Vec3]) -> Vec<Vec3> {
         let inflation = self.inflation();
         let free = |a: &Vec3, b: &Vec3| self.obstacles.segment_free(a, b, inflation);
-        let corner = inflation + self.cfg.pull_slack_m;
-        let corner_free = |a: &Vec3, b: &Vec3| self.obstacles.segment_free(a, b, corner);
+        let slack = self.cfg.pull_slack_m;
+        let corner_free =
+            |a: &Vec3, b: &Vec3| self.obstacles.segment_free_with_slack(a, b, inflation, slack);
         let mut out = vec![w[0]];
         let mut from = w[0];
         let mut j = 0;

@@ -44,7 +44,8 @@ impl Rrtx {
     /// vehicle is already inside the kinodynamic margin (it deviated, or the
     /// margin just grew) it may fly out — never closer to what it is near,
     /// never below the clearance floor — instead of holding "no path" for
-    /// ever. Every other edge keeps the full inflation.
+    /// ever. Every other edge keeps the full inflation (capped at the
+    /// goal's clearance, `goal_cap.rs`).
     ///
     /// [`ObstacleStore::escape_free`]: super::obstacles::ObstacleStore::escape_free
     pub fn is_robot_edge_free(&self, p_world: &Vec3) -> bool {

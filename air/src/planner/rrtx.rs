@@ -192,7 +192,8 @@ impl Rrtx {
     }
 
     /// Vehicle radius + clearance floor + kinodynamic margin: the clearance
-    /// every node and edge keeps from obstacles and arena faces.
+    /// every node and edge keeps from obstacles and arena faces, but for
+    /// what the goal is nearer than that (`goal_cap.rs`).
     pub fn inflation(&self) -> f64 {
         self.floor() + self.margin
     }

@@ -41,12 +41,13 @@ pub fn brute_segment_free(
     b: &Vec3,
     inflation: f64,
 ) -> bool {
-    brute_clear(arena, obstacles, a, b, |_| inflation, |_| inflation)
+    brute_clear(arena, obstacles, a, b, [[inflation; 2]; 3], |_| inflation)
 }
 
-/// Like [`brute_segment_free`] for a planner planning to `goal`: nothing is
-/// held to more than the goal's own clearance from it (so the goal stays
-/// reachable), nor to less than `floor`.
+/// Like [`brute_segment_free`] for a planner planning to `goal`: no arena
+/// face and no obstacle that stays put is held to more than the goal's own
+/// clearance from it (so the goal stays reachable), nor to less than
+/// `floor`; a moving one is held to the full `inflation`.
 pub fn brute_segment_free_to_goal(
     arena: &Arena,
     obstacles: &[Obstacle],
@@ -56,14 +57,11 @@ pub fn brute_segment_free_to_goal(
     floor: f64,
 ) -> bool {
     let capped = |goal_clearance: f64| inflation.min(goal_clearance.max(floor));
-    brute_clear(
-        arena,
-        obstacles,
-        a,
-        b,
-        |ar| capped(ar.clearance(goal)),
-        |o| capped(distance(o, goal)),
-    )
+    let faces: [[f64; 2]; 3] =
+        std::array::from_fn(|i| [capped(goal[i] - arena.min[i]), capped(arena.max[i] - goal[i])]);
+    let obstacle_req =
+        |o: &Obstacle| if o.is_moving() { inflation } else { capped(distance(o, goal)) };
+    brute_clear(arena, obstacles, a, b, faces, obstacle_req)
 }
 
 /// The clearance floor beyond the vehicle radius that no planned edge may
@@ -84,26 +82,27 @@ pub fn brute_robot_edge_safe(
 ) -> bool {
     let least = |c: f64| c.min(floor) - 1e-5;
     let arena_req = least(arena.clearance(a));
-    brute_clear(arena, obstacles, a, b, |_| arena_req, |o| least(distance(o, a)))
+    brute_clear(arena, obstacles, a, b, [[arena_req; 2]; 3], |o| least(distance(o, a)))
 }
 
-/// Dense sampling of the segment against per-face and per-obstacle
-/// clearance requirements.
+/// Dense sampling of the segment against per-face (axis, then low / high
+/// side) and per-obstacle clearance requirements.
 fn brute_clear(
     arena: &Arena,
     obstacles: &[Obstacle],
     a: &Vec3,
     b: &Vec3,
-    arena_req: impl Fn(&Arena) -> f64,
+    face_req: [[f64; 2]; 3],
     obstacle_req: impl Fn(&Obstacle) -> f64,
 ) -> bool {
     let reqs: Vec<f64> = obstacles.iter().map(&obstacle_req).collect();
-    let arena_req = arena_req(arena);
     let n = (((b - a).norm() / 0.01).ceil() as usize).max(1);
     (0..=n).all(|i| {
         let p = a + (b - a) * (i as f64 / n as f64);
-        arena.clearance(&p) >= arena_req - 1e-6
-            && obstacles.iter().zip(&reqs).all(|(o, r)| distance(o, &p) >= r - 1e-6)
+        (0..3).all(|k| {
+            p[k] - arena.min[k] >= face_req[k][0] - 1e-6
+                && arena.max[k] - p[k] >= face_req[k][1] - 1e-6
+        }) && obstacles.iter().zip(&reqs).all(|(o, r)| distance(o, &p) >= r - 1e-6)
     })
 }
 
