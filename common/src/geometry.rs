@@ -188,7 +188,7 @@ impl Obstacle {
 /// distance to it is the distance of the segment `p − sweep … p` to the
 /// shape, and a segment's is that of the parallelogram it sweeps backwards
 /// (two triangles).
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub struct Collider {
     pub shape: SharedShape,
     pub world_from_shape: Pose,

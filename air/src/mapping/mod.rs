@@ -48,6 +48,9 @@ struct Entry {
     /// The obstacle as last handed to the planner (a tracked one is re-sent
     /// only when it moved enough).
     planned: Obstacle,
+    /// The volume the planner plans against for `planned` (swept when it
+    /// moves), kept so that checks at every state build none.
+    collider: Collider,
     /// The most `planned` is inflated by for the goal (∞ without one).
     max_inflation_m: f64,
 }
@@ -135,39 +138,44 @@ impl ObstacleMap {
         self.entries.values().map(|e| e.planned.clone()).collect()
     }
 
-    /// The volume the planner plans against for this entry (swept when it
-    /// moves).
-    fn planned_collider(&self, e: &Entry) -> Collider {
-        e.planned.swept_collider(self.sweep_horizon_s)
-    }
-
     fn insert(&mut self, o: Obstacle, source: Source, t: f64) -> MapEvent {
-        let mut e = Entry {
+        let (collider, max_inflation_m) = self.planned_volume(&o);
+        let e = Entry {
             obstacle: o.clone(),
             source,
             last_seen_s: t,
             planned: o.clone(),
-            max_inflation_m: f64::INFINITY,
+            collider,
+            max_inflation_m,
         };
-        e.max_inflation_m = self.max_inflation_of(&e.planned);
         self.entries.insert(o.id.clone(), e);
         MapEvent::Upsert(o)
     }
 
-    /// The cap the goal sets on `planned`'s inflation (the planner's rule).
-    fn max_inflation_of(&self, planned: &Obstacle) -> f64 {
+    /// What the planner plans against for `planned` (swept when it moves)
+    /// and the cap the goal sets on its inflation (the planner's rule).
+    fn planned_volume(&self, planned: &Obstacle) -> (Collider, f64) {
+        let collider = planned.swept_collider(self.sweep_horizon_s);
+        let cap = self.max_inflation_of(planned, &collider);
+        (collider, cap)
+    }
+
+    fn max_inflation_of(&self, planned: &Obstacle, collider: &Collider) -> f64 {
         self.goal_world.map_or(f64::INFINITY, |g| {
-            let collider = planned.swept_collider(self.sweep_horizon_s);
-            max_inflation_for_goal(planned, &collider, &g, self.floor_m())
+            max_inflation_for_goal(planned, collider, &g, self.floor_m())
         })
     }
 
     /// Each entry's planned collider and what `inflation` comes to for it,
     /// `capped` for the goal or not.
-    fn inflated(&self, inflation: f64, capped: bool) -> impl Iterator<Item = (Collider, f64)> + '_ {
+    fn inflated(
+        &self,
+        inflation: f64,
+        capped: bool,
+    ) -> impl Iterator<Item = (&Collider, f64)> + '_ {
         self.entries.values().map(move |e| {
             let cap = if capped { e.max_inflation_m } else { f64::INFINITY };
-            (self.planned_collider(e), inflation.min(cap))
+            (&e.collider, inflation.min(cap))
         })
     }
 
@@ -219,7 +227,7 @@ impl ObstacleMap {
             .values()
             .find(|e| {
                 let inflation = if capped { inflation.min(e.max_inflation_m) } else { inflation };
-                self.planned_collider(e).point_distance(p_world) <= inflation
+                e.collider.point_distance(p_world) <= inflation
             })
             .map(|e| e.obstacle.id.as_str())
     }
@@ -308,12 +316,11 @@ impl ObstacleMap {
                     let speed_change = (o.velocity_world() - e.obstacle.velocity_world()).norm();
                     e.obstacle = o.clone();
                     if moved > self.params.move_threshold_m || speed_change > 0.1 {
-                        e.planned = o.clone();
                         events.push(MapEvent::Upsert(o.clone()));
-                        let id = o.id.clone();
-                        let cap = self.max_inflation_of(o);
-                        if let Some(e) = self.entries.get_mut(&id) {
-                            e.max_inflation_m = cap;
+                        let (collider, cap) = self.planned_volume(o);
+                        if let Some(e) = self.entries.get_mut(&o.id) {
+                            e.planned = o.clone();
+                            (e.collider, e.max_inflation_m) = (collider, cap);
                         }
                     }
                 }
@@ -392,7 +399,7 @@ impl ObstacleMap {
             .goal_world
             .map_or(FaceCaps::NONE, |g| FaceCaps::for_goal(&self.arena, &g, self.floor_m()));
         let caps: Vec<f64> =
-            self.entries.values().map(|e| self.max_inflation_of(&e.planned)).collect();
+            self.entries.values().map(|e| self.max_inflation_of(&e.planned, &e.collider)).collect();
         for (e, cap) in self.entries.values_mut().zip(caps) {
             e.max_inflation_m = cap;
         }
@@ -465,7 +472,7 @@ impl ObstacleMap {
             near(*cap, *clearance);
         }
         for e in self.entries.values().filter(|e| e.max_inflation_m - floor < needed) {
-            near(e.max_inflation_m, self.planned_collider(e).point_distance(p_world));
+            near(e.max_inflation_m, e.collider.point_distance(p_world));
         }
         if needed <= kept {
             1.0
