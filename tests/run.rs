@@ -165,8 +165,15 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     // read 42 161 B/s against 42 158.
     let out = std::env::temp_dir().join(format!("rrtqx-det-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let scenarios = ["scenarios/lab-box-drop.toml", "scenarios/lab-crossing.toml"]
-        .map(|s| repo_path(s).display().to_string());
+    // And a refused goto (the run ends on the refusal, and its flown path
+    // once counted the states that had reached ground by then: seed 1 read
+    // 0.92234 m in one sweep, 0.92307 m in the next).
+    let scenarios = [
+        "scenarios/lab-box-drop.toml",
+        "scenarios/lab-crossing.toml",
+        "scenarios/unreachable-goal.toml",
+    ]
+    .map(|s| repo_path(s).display().to_string());
     let late = ground_with_late_peers();
     let mut runs = Vec::new();
     for jobs in ["1", "2"] {
@@ -178,7 +185,7 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
         let (code, v, all) = ground_at(&exe, &args);
         assert_eq!(code, Some(0), "--jobs {jobs}: {all}");
         let results = v.as_array().unwrap_or_else(|| panic!("{all}")).clone();
-        assert_eq!(results.len(), 2, "{v}");
+        assert_eq!(results.len(), 3, "{v}");
         runs.push(results.into_iter().map(decided).collect::<Vec<_>>());
     }
     for (one, two) in runs[0].iter().zip(&runs[1]) {

@@ -14,6 +14,7 @@ mod air_config;
 mod commands;
 mod demo;
 mod flight;
+mod flown_path;
 mod keys;
 mod procs;
 mod record;

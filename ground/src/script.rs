@@ -17,6 +17,7 @@
 //! Unpaced, it polls the latest status every 20 ms of wall time.
 
 use crate::commands::ask;
+use crate::flown_path::FlownPath;
 use crate::traffic::Traffic;
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::link::{Link, LinkError, Publisher, Qos, Subscription};
@@ -35,7 +36,7 @@ use std::time::{Duration, Instant};
 pub struct Observed {
     pub status: Option<NavStatus>,
     pub state: Option<VehicleState>,
-    pub path_length_m: f64,
+    pub path: FlownPath,
     pub max_speed_mps: f64,
     /// `replan_ms` of every plan after the first of each goal: repairs in
     /// flight, as air measured them on the vehicle's clock.
@@ -72,12 +73,13 @@ impl Monitor {
         let o = observed.clone();
         let state = link.subscribe::<VehicleState, _>(&link.keys().vehicle_state(), move |s| {
             let mut o = lock(&o);
-            if let Some(prev) = &o.state {
-                if s.armed && !s.landed {
-                    let d = (Vec3::from(s.p_world) - Vec3::from(prev.p_world)).norm();
-                    o.path_length_m += d;
+            let step_m = match &o.state {
+                Some(prev) if s.armed && !s.landed => {
+                    (Vec3::from(s.p_world) - Vec3::from(prev.p_world)).norm()
                 }
-            }
+                _ => 0.0,
+            };
+            o.path.push(s.stamp_s, step_m);
             o.max_speed_mps = o.max_speed_mps.max(Vec3::from(s.v_world).norm());
             o.state = Some(s);
         })?;
@@ -124,14 +126,29 @@ impl Monitor {
         let (o, _) = self.status_bell.wait_timeout(o, timeout).unwrap_or_else(|p| p.into_inner());
         take(&o)
     }
+    /// Wait, at most `timeout`, for a vehicle state stamped `t_s` or later:
+    /// the states come from the vehicle, the statuses from air, so when a
+    /// status stamped `t_s` is read the states before it may still be on
+    /// their way, and the flown path read then would depend on the
+    /// machine's pace.
+    fn await_state_stamped(&self, t_s: f64, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if lock(&self.observed).state.as_ref().is_some_and(|s| s.stamp_s >= t_s) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
     /// A script starts at its first status, stamped `t0_s`: count traffic
     /// stamped after it (what start-up took, on a busy machine or a quiet
-    /// one, does not count), and the flown path and top speed from zero (a
-    /// soak flies many scripts on one monitor).
+    /// one, does not count), the flown path from it (`FlownPath`, read up
+    /// to the script's last status) and the top speed from zero (a soak
+    /// flies many scripts on one monitor).
     pub fn start_script(&self, t0_s: f64) {
         let mut o = lock(&self.observed);
         o.traffic.restart(t0_s);
-        o.path_length_m = 0.0;
+        o.path.keep_from(t0_s);
         o.max_speed_mps = 0.0;
     }
 }
@@ -443,13 +460,14 @@ pub fn run(
         }
     }
     let end = clock(status.as_ref()).unwrap_or(t0);
+    monitor.await_state_stamped(end, Duration::from_millis(500));
     let o = lock(&monitor.observed);
     RunResult {
         // A script of steps that all completed, none a goto or a land.
         outcome: outcome.unwrap_or_else(|| "reached".into()),
         sim_time_s: end - t0,
         flight_time_s: flight_start.map(|s| flight_end.unwrap_or(end) - s),
-        path_length_m: o.path_length_m,
+        path_length_m: o.path.between(t0, end),
         goal_error_m,
         rejections: verdicts.rejections,
         unexpected: verdicts.unexpected,
