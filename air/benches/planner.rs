@@ -18,7 +18,7 @@
 //!   (`Rrtx::memory_bytes() / node_count()`: capacities of the node store,
 //!   neighbour and child sets, queue and scratch, plus a kd-tree estimate).
 //!
-//! `RRTQX_BENCH_GAMMA_FACTOR=F` sets the planner's `gamma_factor` (the
+//! `RRTQX_BENCH_SCENE=NAME` keeps one scene. `RRTQX_BENCH_GAMMA_FACTOR=F` sets the planner's `gamma_factor` (the
 //! shrinking ball's multiplier on the paper's γ bound, default 1.1), and
 //! `RRTQX_BENCH_FOCUS_EXPANSIONS=N` its `focus_expansions` (the focused
 //! repair's budget, 0 = the paper's repair alone).
@@ -60,8 +60,14 @@ fn scene(name: &'static str, drop_radius: f64) -> Scene {
     Scene { name, scenario, start, goal, drop_radius }
 }
 
+/// The three scenes, or only the one `RRTQX_BENCH_SCENE` names.
 fn scenes() -> Vec<Scene> {
-    vec![scene("lab-21-boxes", 0.25), scene("forest-200", 1.0), scene("maze-3-level", 0.6)]
+    let only = std::env::var("RRTQX_BENCH_SCENE").ok();
+    [("lab-21-boxes", 0.25), ("forest-200", 1.0), ("maze-3-level", 0.6)]
+        .into_iter()
+        .filter(|(name, _)| only.as_deref().is_none_or(|o| o == *name))
+        .map(|(name, radius)| scene(name, radius))
+        .collect()
 }
 
 /// The flight's planner config for the arena, with `gamma_factor` from

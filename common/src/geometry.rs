@@ -54,6 +54,17 @@ pub fn point_segment_distance(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     (p - (a + ab * s)).norm()
 }
 
+/// Distance between the segments a–b and c–d (parry's closed form).
+pub fn segment_segment_distance(a: &Vec3, b: &Vec3, c: &Vec3, d: &Vec3) -> f64 {
+    let (first, second) = (Segment::new(vector(a), vector(b)), Segment::new(vector(c), vector(d)));
+    let (on_first, on_second) =
+        query::closest_points::closest_points_segment_segment_with_locations_nD(
+            (&first.a, &first.b),
+            (&second.a, &second.b),
+        );
+    (first.point_at(&on_first) - second.point_at(&on_second)).length()
+}
+
 /// An obstacle shape, centred on its obstacle's `center`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Shape {
@@ -187,7 +198,8 @@ impl Obstacle {
 /// Minkowski sum of the shape and that segment), still exact: a point's
 /// distance to it is the distance of the segment `p − sweep … p` to the
 /// shape, and a segment's is that of the parallelogram it sweeps backwards
-/// (two triangles).
+/// (two triangles). A swept sphere is a capsule, answered in closed form
+/// (segment–segment distance less the radius).
 #[derive(Clone, Debug)]
 pub struct Collider {
     pub shape: SharedShape,
@@ -222,8 +234,22 @@ impl Collider {
         self.sweep_world != Vec3::zeros()
     }
 
+    /// A swept sphere is a capsule: its axis from the centre along the
+    /// sweep, and its radius.
+    fn capsule(&self) -> Option<(Vec3, Vec3, f64)> {
+        match self.kind {
+            Shape::Sphere { radius } if self.is_swept() => {
+                Some((self.center_world, self.center_world + self.sweep_world, radius))
+            }
+            _ => None,
+        }
+    }
+
     /// Distance from `p_world` to the shape's surface (0 inside).
     pub fn point_distance(&self, p_world: &Vec3) -> f64 {
+        if let Some((c, d, radius)) = self.capsule() {
+            return (point_segment_distance(p_world, &c, &d) - radius).max(0.0);
+        }
         if self.is_swept() {
             return self.shape_segment_distance(&(p_world - self.sweep_world), p_world);
         }
@@ -235,6 +261,9 @@ impl Collider {
     pub fn segment_distance(&self, a_world: &Vec3, b_world: &Vec3) -> f64 {
         if !self.is_swept() {
             return self.shape_segment_distance(a_world, b_world);
+        }
+        if let Some((c, d, radius)) = self.capsule() {
+            return (segment_segment_distance(a_world, b_world, &c, &d) - radius).max(0.0);
         }
         let s = self.sweep_world;
         let (a, b, b_back, a_back) = (a_world, b_world, b_world - s, a_world - s);
@@ -259,6 +288,7 @@ impl Collider {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::strategy::Strategy;
 
     #[test]
     fn box_point_distance_is_exact() {
@@ -288,6 +318,31 @@ mod tests {
         assert!((d - 1.0).abs() < 1e-6, "{d}");
         let hit = c.segment_distance(&Vec3::new(-5.0, 0.5, 0.0), &Vec3::new(5.0, 0.5, 0.0));
         assert_eq!(hit, 0.0);
+    }
+
+    fn v3() -> impl Strategy<Value = Vec3> {
+        proptest::array::uniform3(-3.0..3.0f64).prop_map(Vec3::from)
+    }
+
+    proptest::proptest! {
+        /// The swept sphere's closed form (a capsule) against the general
+        /// swept query (the parallelogram the segment sweeps backwards, two
+        /// triangles, by parry's GJK), for points and segments.
+        #[test]
+        fn a_swept_sphere_s_closed_form_is_the_general_answer(
+            centre in v3(), sweep in v3(), radius in 0.05..1.0f64, a in v3(), b in v3(),
+        ) {
+            let c = Collider::new(&Shape::Sphere { radius }, &centre).swept(sweep);
+            let general = {
+                let (b_back, a_back) = (b - sweep, a - sweep);
+                let first = Triangle::new(vector(&a), vector(&b), vector(&b_back));
+                let second = Triangle::new(vector(&a), vector(&b_back), vector(&a_back));
+                c.distance_to(&first).min(c.distance_to(&second))
+            };
+            proptest::prop_assert!((c.segment_distance(&a, &b) - general).abs() < 1e-6);
+            let point = c.shape_segment_distance(&(a - sweep), &a);
+            proptest::prop_assert!((c.point_distance(&a) - point).abs() < 1e-6);
+        }
     }
 
     #[test]
