@@ -156,6 +156,11 @@ impl FlightCore {
         &self.tracker
     }
 
+    /// The tracker, to change (analysis: a fixed law flown as a reference).
+    pub fn tracker_mut(&mut self) -> &mut Tracker {
+        &mut self.tracker
+    }
+
     /// The tracker's last update (None when it is not flying).
     pub fn tracker_status(&self) -> Option<&TrackerStatus> {
         self.status.as_ref()

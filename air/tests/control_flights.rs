@@ -418,3 +418,56 @@ fn twelve_flights_trend() {
         let _ = std::fs::remove_file(&file);
     }
 }
+
+/// The outside reference for the learned law: the Riccati gain of the
+/// double-integrator model (computed here) at the actor's nodes, flown as a
+/// fixed law (learning and probing off) on the same scenario, truth and
+/// seeds as the five-flight series, beside the PD law. Also with the Riccati
+/// gain on τ ≤ ½ only (the PD law after) and at τ = 0 only, with each law's
+/// gain error. What a learner that converged would fly; the optimum of the
+/// model beats the PD law on the rigid body with its inner loop too.
+#[test]
+#[ignore]
+fn the_riccati_law_flown_as_a_fixed_law() {
+    let scenario = steps_scenario();
+    let truth = heavy();
+    let config = AirConfig::default();
+    let ks = kstar(&config);
+    let n = ks.len() - 1;
+    let lp = &config.control.learning;
+    let pd_gain = (lp.kp_init, lp.kd_init);
+    // (name, the last node τ with the Riccati gain)
+    let variants = [("every node", 1.0), ("τ ≤ ½, PD law after", 0.5), ("τ = 0 only", 0.0)];
+    for seed in [7, 3, 11] {
+        let pd = fly(&scenario, &truth, seed, &pd_config(), None);
+        for (name, last_tau) in variants {
+            let mut world = World::new(&scenario, &truth, seed, &config, None);
+            let learner = world.core.tracker_mut().learner_mut();
+            let mut wa = *learner.initial_actor_weights();
+            for (j, &tau) in rrtqx_air::control::bases::NODE_TAU.iter().enumerate() {
+                let (kp, kd) =
+                    if tau <= last_tau { ks[(tau * n as f64).round() as usize] } else { pd_gain };
+                for a in 0..3 {
+                    wa[j][(a, a)] = -kp;
+                    wa[j][(a + 3, a)] = -kd;
+                }
+            }
+            learner.set_weights(&learner.critic_weights(), &wa).unwrap();
+            learner.set_learning_enabled(false);
+            learner.set_probing_enabled(false);
+            let gain_err = gain_error(|tau| learner.actor_gain(tau), &ks);
+            world.fly_script(&scenario, 30.0).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let r = world.finish();
+            let ratio = r.goto_cost() / pd.report.goto_cost();
+            eprintln!(
+                "seed {seed}, the Riccati law at {name}: goto cost {:.1} (× PD {ratio:.3}), gain error {gain_err:.3} (PD {:.3}), collisions {}, largest deviation {:.3} m",
+                r.goto_cost(),
+                pd.gain_err,
+                r.collisions,
+                r.max_edge_deviation_m
+            );
+            assert!(r.landed && r.collisions == 0, "{name}: {r:?}");
+            assert!(ratio < 1.0, "{name}: the model's optimum costs {ratio:.3} × the PD law's");
+        }
+    }
+}
