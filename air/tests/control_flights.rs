@@ -336,23 +336,44 @@ fn learning_carries_over_waypoints_and_flights() {
 #[test]
 #[ignore = "five flights per seed (~15 s), run with --ignored --nocapture"]
 fn five_flights_with_the_learned_file_beat_the_pd_law() {
+    five_flight_series("", &AirConfig::default());
+}
+
+/// The same series with the critic by instrumental variables and the
+/// actor's step whitened (`least_squares.instrument`, `actor_whitening =
+/// 10`, `actor_certainty = 0.2`; not the default: BENCHMARKS.md), with the
+/// same assertions.
+#[test]
+#[ignore = "five flights per seed (~15 s), run with --ignored --nocapture"]
+fn five_flights_instrumental_variables_whitened_actor() {
+    let mut config = AirConfig::default();
+    let ls = &mut config.control.learning.least_squares;
+    ls.instrument = true;
+    ls.actor_whitening = 10.0;
+    ls.actor_certainty = 0.2;
+    five_flight_series("IV + whitened actor, ", &config);
+}
+
+/// Five flights per seed with `config`, the learned file carried: each
+/// lands without a collision or a fallback, and the fifth costs ≤ 0.85 ×
+/// the PD law's with a gain error below the PD law's.
+fn five_flight_series(label: &str, config: &AirConfig) {
     let scenario = steps_scenario();
     let truth = heavy();
-    let config = AirConfig::default();
     for seed in [7, 3, 11] {
         let pd = fly(&scenario, &truth, seed, &pd_config(), None);
         print(&format!("seed {seed} PD law"), &pd, None);
         let file = temp_file(&format!("series-{seed}.json"));
         let mut flights = Vec::new();
         for k in 1..=5 {
-            let f = fly(&scenario, &truth, seed, &config, Some(&file));
-            print(&format!("seed {seed} flight {k}"), &f, Some(&pd));
+            let f = fly(&scenario, &truth, seed, config, Some(&file));
+            print(&format!("{label}seed {seed} flight {k}"), &f, Some(&pd));
             assert!(f.report.landed && f.report.collisions == 0);
             assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
             flights.push(f);
         }
         let fifth = &flights[4];
-        print_profile(&format!("seed {seed} flight 5"), fifth, &config);
+        print_profile(&format!("{label}seed {seed} flight 5"), fifth, config);
         let ratio = fifth.report.goto_cost() / pd.report.goto_cost();
         assert!(ratio <= 0.85, "seed {seed}: fifth flight {ratio:.3} × the PD law's cost");
         assert!(

@@ -33,6 +33,14 @@
 //! wind up. Dense fixed-size algebra on a 25 × 25: about 2 000 flops per
 //! interval, no allocation.
 //!
+//! With `least_squares.instrument` the same measurement is solved by
+//! recursive instrumental variables ([`LsCritic::update_iv`]): least
+//! squares on the Bellman residual is biased when the regressor carries
+//! the noise of the interval's end (the errors-in-variables bias, towards
+//! a softer greedy gain in flight); the interval's start features
+//! instrument the value block instead. Off by default: on the noise-free
+//! double integrator it identifies less well (BENCHMARKS.md).
+//!
 //! [`LsCritic::readout`] is what the rest of the learner sees: the estimate
 //! at the nodes whose advantage block the data identify (its variance below
 //! a fraction of the prior), the weights of the last reset elsewhere. The
@@ -45,6 +53,11 @@ use super::params::LeastSquaresParams;
 use super::qlearning::{Gain, XBar, N_XFEAT};
 use super::svec::{smat, svec};
 use nalgebra::{Matrix6, SMatrix, SVector};
+
+/// With `least_squares.instrument`, the value block's instrument is the
+/// interval's start features per this time (s), so that it has the scale
+/// of the rate-form regressor (features per second).
+pub const INSTRUMENT_TIME_S: f64 = 1.0;
 
 /// Weights per node: a, b, c of S_j, then g_p, g_v of G_j.
 pub const PER_NODE: usize = 5;
@@ -164,6 +177,37 @@ impl LsCritic {
         out
     }
 
+    /// One measurement θᵀφ ≈ y by recursive instrumental variables, the
+    /// instrument `z` correlated with φ but not with the measurement's
+    /// error (Ljung, ch. 7.6): K = Pz / (1/w + φᵀPz), θ += K(y − θᵀφ),
+    /// P −= KφᵀP. P is then not symmetric; its diagonal still falls as the
+    /// data identify a weight. Forgetting as [`Self::update`]. Returns
+    /// false, changing nothing, when the result would not be finite.
+    pub fn update_iv(&mut self, phi: &Theta, z: &Theta, y: f64, weight: f64, dt: f64) -> bool {
+        let p_z = self.cov * z;
+        let den = 1.0 / weight + phi.dot(&p_z);
+        if !(den.is_finite() && den > 0.0) {
+            return false;
+        }
+        let gain = p_z / den;
+        let theta = self.theta + gain * (y - self.theta.dot(phi));
+        if !theta.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        self.theta = theta;
+        let phi_p = self.cov.tr_mul(phi);
+        self.cov -= gain * phi_p.transpose();
+        self.forget(dt);
+        true
+    }
+
+    /// P / λ while tr P is below the bound.
+    fn forget(&mut self, dt: f64) {
+        if self.params.forgetting_s > 0.0 && self.cov.trace() < self.params.trace_max {
+            self.cov *= (dt / self.params.forgetting_s).exp();
+        }
+    }
+
     /// trace of the covariance (the remaining uncertainty).
     pub fn trace(&self) -> f64 {
         self.cov.trace()
@@ -186,10 +230,7 @@ impl LsCritic {
         }
         self.theta = theta;
         self.cov -= gain * p_phi.transpose();
-        // forgetting, bounded: P / λ while tr P is below the bound
-        if self.params.forgetting_s > 0.0 && self.cov.trace() < self.params.trace_max {
-            self.cov *= (dt / self.params.forgetting_s).exp();
-        }
+        self.forget(dt);
         // keep the covariance symmetric against round-off
         let sym = (self.cov + self.cov.transpose()) * 0.5;
         self.cov = sym;
@@ -251,6 +292,49 @@ mod tests {
             if is_fixed(k) {
                 assert_eq!(c.theta()[k], truth[k]);
             }
+        }
+    }
+
+    /// Errors in the regressor (what a noisy interval end puts there) bias
+    /// least squares towards zero; an instrument correlated with the true
+    /// regressor but not with those errors removes the bias.
+    #[test]
+    fn instrumental_variables_remove_the_bias_of_a_noisy_regressor() {
+        let mut truth = Theta::zeros();
+        for k in 0..N_THETA {
+            truth[k] = 1.0 + (k % 4) as f64;
+        }
+        let start = Theta::from_fn(|k, _| if is_fixed(k) { truth[k] } else { 0.0 });
+        let (mut ls, mut iv) = (LsCritic::new(params(), start), LsCritic::new(params(), start));
+        let mut s = 0.123_f64;
+        let mut next = || {
+            s = (s * 9301.0 + 0.49297).fract();
+            s - 0.5
+        };
+        let mut refused = 0;
+        for _ in 0..6_000 {
+            let clean = Theta::from_fn(|_, _| next());
+            let noisy = clean + Theta::from_fn(|_, _| 0.5 * next());
+            let instrument = clean + Theta::from_fn(|_, _| 0.5 * next());
+            let y = truth.dot(&clean);
+            assert!(ls.update(&noisy, y, 1.0, 0.01));
+            // (an instrument the regressor's noise turns against it makes
+            // the denominator negative: refused, nothing changed)
+            refused += usize::from(!iv.update_iv(&noisy, &instrument, y, 1.0, 0.01));
+        }
+        assert!(refused < 60, "{refused} of 6 000 refused");
+        let free = |c: &LsCritic| {
+            (0..N_THETA)
+                .filter(|&k| !is_fixed(k))
+                .map(|k| (c.theta()[k] - truth[k]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let scale = truth.norm();
+        assert!(free(&ls) > 0.1 * scale, "least squares unbiased? {}", free(&ls) / scale);
+        assert!(free(&iv) < 0.05 * scale, "instrumental variables {}", free(&iv) / scale);
+        for k in (0..N_THETA).filter(|&k| is_fixed(k)) {
+            assert_eq!(iv.theta()[k], truth[k]);
         }
     }
 

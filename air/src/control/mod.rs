@@ -10,6 +10,8 @@
 //!   learning in flight (weights kept across waypoints).
 //! - [`ls_critic`]: the critic by recursive least squares (the default;
 //!   `critic_update = "gradient"` is the seed's (20)).
+//! - [`actor_whitening`]: the actor's step preconditioned by its regressor's
+//!   information (`least_squares.actor_whitening`, off by default).
 //! - [`excitation`]: the excitation monitor (λ_min of running regressor Grams).
 //! - [`safety`]: projection onto stabilising gains, the fallback supervisor.
 //! - [`guidance`]: the position error the law flies on (look-ahead on the
@@ -21,6 +23,7 @@
 //!   hover-throttle estimate.
 //! - [`tracker`]: the per-update pipeline and its status.
 
+pub mod actor_whitening;
 pub mod bases;
 pub mod disturbance;
 pub mod excitation;

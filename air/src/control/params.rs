@@ -79,11 +79,35 @@ pub struct LeastSquaresParams {
     /// the greedy gain only where the data identify it (certainty
     /// equivalence). 1 or more: always.
     pub actor_certainty: f64,
+    /// Recursive instrumental variables instead of least squares on the
+    /// Bellman residual: the value block's instrument is the interval's
+    /// start (−b_j(τ₀) f(x̄₀) per 1 s), which what happens inside the
+    /// interval does not touch; the advantage block is its own instrument.
+    /// Least squares on the residual is biased when the interval's end is
+    /// noisy (gusts, sensor noise): in flight its greedy gain drifts soft
+    /// once the actor follows it. Off by default (BENCHMARKS.md).
+    pub instrument: bool,
+    /// The actor's step (21) preconditioned per node by the inverse of its
+    /// regressor's information, (R_j/λ_max + I/w)⁻¹(1 + 1/w) with
+    /// w = `actor_whitening`: the direction the transients barely excite
+    /// (k_d against k_p: e_v ≈ −1.1 e_p) moves up to 1 + w times as fast as
+    /// (21), the dominant one as fast. 0 = (21) as written (the default).
+    pub actor_whitening: f64,
+    /// Time constant of that information R_j (s of learning).
+    pub actor_whitening_s: f64,
 }
 
 impl Default for LeastSquaresParams {
     fn default() -> Self {
-        Self { p0: 1.0e3, forgetting_s: 20.0, trace_max: 2.5e4, actor_certainty: 0.1 }
+        Self {
+            p0: 1.0e3,
+            forgetting_s: 20.0,
+            trace_max: 2.5e4,
+            actor_certainty: 0.1,
+            instrument: false,
+            actor_whitening: 0.0,
+            actor_whitening_s: 5.0,
+        }
     }
 }
 
@@ -549,6 +573,18 @@ impl LearningParams {
                 "least_squares.actor_certainty",
                 l.actor_certainty,
                 l.actor_certainty > 0.0,
+                "must be > 0",
+            )?;
+            check(
+                "least_squares.actor_whitening",
+                l.actor_whitening,
+                l.actor_whitening >= 0.0,
+                "must be ≥ 0",
+            )?;
+            check(
+                "least_squares.actor_whitening_s",
+                l.actor_whitening_s,
+                l.actor_whitening_s > 0.0,
                 "must be > 0",
             )?;
         }

@@ -49,9 +49,10 @@
 //! and the critic consistent with it, `Q̄₀ = [[P(T) + K₀ᵀRK₀, K₀ᵀR], [RK₀, R]]`
 //! at every node (Q_uu = R as (8) requires; Q̂_uu⁻¹Q̂_ux = K₀).
 
+use super::actor_whitening::ActorInformation;
 use super::bases::{hat_basis, N_NODES};
 use super::excitation::ExcitationMonitor;
-use super::ls_critic::{self, LsCritic, Theta, PER_NODE};
+use super::ls_critic::{self, LsCritic, Theta, INSTRUMENT_TIME_S, PER_NODE};
 use super::params::{CriticForm, CriticUpdate, LearningParams, ParamError};
 use super::safety::{project_gain, Supervisor, SupervisorEvent};
 use super::svec::{quad_feature, smat, svec};
@@ -249,6 +250,8 @@ pub struct QLearner {
     segment_started_horizon: bool,
     /// The least-squares critic (`critic_update = "least_squares"`).
     ls: Option<LsCritic>,
+    /// The actor's regressor information per node (`actor_whitening`).
+    actor_info: ActorInformation,
 }
 
 impl QLearner {
@@ -333,6 +336,7 @@ impl QLearner {
             horizon_in_hold: false,
             segment_started_horizon: false,
             ls,
+            actor_info: ActorInformation::default(),
             params: p,
         })
     }
@@ -1038,14 +1042,25 @@ impl QLearner {
             let e_a = gain * xbar - greedy * xbar;
             let na = 1.0 + xbar.norm_squared();
             let dxe = xbar * e_a.transpose() * (-alpha_a * dt / na);
-            let certainty = self.params.least_squares.actor_certainty;
+            let lsp = self.params.least_squares;
+            let whiten = self.ls.is_some() && lsp.actor_whitening > 0.0 && safety.isotropic;
+            if whiten {
+                self.actor_info.observe(xbar, b, dt / lsp.actor_whitening_s);
+            }
             for j in 0..N_NODES {
                 // with least squares: only where the critic's advantage
                 // block is identified (certainty equivalence)
-                let certain =
-                    self.ls.as_ref().is_none_or(|ls| ls.advantage_uncertainty(j) < certainty);
+                let certain = self
+                    .ls
+                    .as_ref()
+                    .is_none_or(|ls| ls.advantage_uncertainty(j) < lsp.actor_certainty);
                 if b[j] != 0.0 && certain {
-                    self.w.wa[j] += dxe * b[j];
+                    let step = if whiten {
+                        self.actor_info.whiten(j, &dxe, lsp.actor_whitening)
+                    } else {
+                        dxe
+                    };
+                    self.w.wa[j] += step * b[j];
                     let mut k = self.w.wa[j].transpose();
                     project_gain(&mut k, &safety);
                     self.w.wa[j] = k.transpose();
@@ -1125,7 +1140,20 @@ impl QLearner {
             self.diag.dead_zone_skips += 1;
             return;
         }
-        if ls.update(&phi, y, weight, dt) {
+        let updated = if self.params.least_squares.instrument {
+            // the value block's instrument: the interval's start alone
+            let mut z = phi;
+            let f0 = self.interval.iso0;
+            for j in 0..N_NODES {
+                for c in 0..3 {
+                    z[j * PER_NODE + c] = -self.interval.b0[j] * f0[c] / INSTRUMENT_TIME_S;
+                }
+            }
+            ls.update_iv(&phi, &z, y, weight, dt)
+        } else {
+            ls.update(&phi, y, weight, dt)
+        };
+        if updated {
             let theta = ls.readout(self.params.least_squares.actor_certainty);
             write_theta(&mut self.w, &theta);
             self.diag.intervals += 1;
