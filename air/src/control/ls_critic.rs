@@ -182,11 +182,17 @@ impl LsCritic {
     /// error (Ljung, ch. 7.6): K = Pz / (1/w + φᵀPz), θ += K(y − θᵀφ),
     /// P −= KφᵀP. P is then not symmetric; its diagonal still falls as the
     /// data identify a weight. Forgetting as [`Self::update`]. Returns
-    /// false, changing nothing, when the result would not be finite.
+    /// false, changing nothing, when φᵀPz < 0 or the result would not be
+    /// finite.
     pub fn update_iv(&mut self, phi: &Theta, z: &Theta, y: f64, weight: f64, dt: f64) -> bool {
         let p_z = self.cov * z;
-        let den = 1.0 / weight + phi.dot(&p_z);
-        if !(den.is_finite() && den > 0.0) {
+        // An instrument that disagrees with the regressor under P is
+        // refused: the gain would have no sign to trust (with both learning
+        // options on, the double integrator tripped its fallback without
+        // this).
+        let agreement = phi.dot(&p_z);
+        let den = 1.0 / weight + agreement;
+        if !(den.is_finite() && agreement >= 0.0) {
             return false;
         }
         let gain = p_z / den;
