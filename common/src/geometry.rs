@@ -265,6 +265,12 @@ impl Collider {
         if let Some((c, d, radius)) = self.capsule() {
             return (segment_segment_distance(a_world, b_world, &c, &d) - radius).max(0.0);
         }
+        self.parallelogram_distance(a_world, b_world)
+    }
+
+    /// Any swept shape's distance to a segment: that of the parallelogram
+    /// the segment sweeps backwards (two triangles, parry's GJK).
+    fn parallelogram_distance(&self, a_world: &Vec3, b_world: &Vec3) -> f64 {
         let s = self.sweep_world;
         let (a, b, b_back, a_back) = (a_world, b_world, b_world - s, a_world - s);
         let first = Triangle::new(vector(a), vector(b), vector(&b_back));
@@ -333,12 +339,7 @@ mod tests {
             centre in v3(), sweep in v3(), radius in 0.05..1.0f64, a in v3(), b in v3(),
         ) {
             let c = Collider::new(&Shape::Sphere { radius }, &centre).swept(sweep);
-            let general = {
-                let (b_back, a_back) = (b - sweep, a - sweep);
-                let first = Triangle::new(vector(&a), vector(&b), vector(&b_back));
-                let second = Triangle::new(vector(&a), vector(&b_back), vector(&a_back));
-                c.distance_to(&first).min(c.distance_to(&second))
-            };
+            let general = c.parallelogram_distance(&a, &b);
             proptest::prop_assert!((c.segment_distance(&a, &b) - general).abs() < 1e-6);
             let point = c.shape_segment_distance(&(a - sweep), &a);
             proptest::prop_assert!((c.point_distance(&a) - point).abs() < 1e-6);
