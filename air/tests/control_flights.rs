@@ -327,6 +327,35 @@ fn learning_carries_over_waypoints_and_flights() {
     let _ = std::fs::remove_file(&file);
 }
 
+/// Calm air, a clean sensor (no wind, gusts, sag, noise or latency; the
+/// 30 % mass error stays): the learner goes on learning after its first
+/// flight. The dead-zone once skipped every interval whose residual the
+/// critic already fitted, covariance and all; each flight starts its
+/// covariance afresh, so with clean data the critic never identified a node
+/// again, and in calm air not even in the first flight: every flight flew
+/// the PD law (1.07 × its cost, the probing's), whatever the file carried.
+#[test]
+fn calm_air_learns_flight_after_flight() {
+    let scenario = steps_scenario();
+    let truth = Truth { mass_factor: 1.3, calm: true, ..Truth::default() };
+    let config = AirConfig::default();
+    let pd = fly(&scenario, &truth, 7, &pd_config(), None);
+    let file = temp_file("calm.json");
+    let costs: Vec<f64> = (1..=3)
+        .map(|k| {
+            let f = fly(&scenario, &truth, 7, &config, Some(&file));
+            print(&format!("calm air, flight {k}"), &f, Some(&pd));
+            assert!(f.report.landed && f.report.collisions == 0, "{:?}", f.report);
+            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
+            f.report.goto_cost() / pd.report.goto_cost()
+        })
+        .collect();
+    assert!(costs[0] < 0.97, "the first flight learns: {costs:?}");
+    assert!(costs[2] < costs[1] && costs[1] < costs[0], "each flight improves: {costs:?}");
+    assert!(costs[2] < 0.8, "{costs:?}");
+    let _ = std::fs::remove_file(&file);
+}
+
 /// The proof: five flights of the steps scenario with the learned-weights
 /// file carried over, against the PD law on the same scenario and seed.
 /// Targets (issue 9): by the fifth flight tracking cost ≤ 0.85 × the PD
@@ -416,9 +445,8 @@ fn five_flights_gradient_critic() {
 /// with the file carried, in the scenario's wind with the mass error and in
 /// calm air. Asserts safety only (no collision, no fallback): in wind the
 /// cost stays at 0.77 × the PD law's from the fifth flight to the twelfth
-/// while k_d at τ = 0 creeps from 2.9 to 2.5 (Riccati 1.79); in calm air
-/// the first flight identifies τ = 0 and the later ones, softer, nothing
-/// more (0.80 × from the second flight on).
+/// while k_d at τ = 0 creeps from 2.8 to 2.3 (Riccati 1.79); in calm air
+/// it falls 0.92, 0.79, 0.76 and levels off at 0.76 ×.
 #[test]
 #[ignore = "24 flights, run with --ignored --nocapture"]
 fn twelve_flights_trend() {

@@ -195,7 +195,8 @@ pub struct Diagnostics {
     pub excitation_advantage: f64,
     /// The relative change of G over the last full horizon.
     pub advantage_change: f64,
-    /// Intervals that stepped the critic / skipped it in the dead-zone.
+    /// Intervals that stepped the critic / fell in the dead-zone (the
+    /// least-squares critic keeps their information, not their residual).
     pub intervals: u64,
     pub dead_zone_skips: u64,
     /// Intervals in which the value / advantage block of some node was
@@ -1100,7 +1101,8 @@ impl QLearner {
     /// (16) by recursive least squares on the isotropic critic
     /// ([`super::ls_critic`]); (17) holds exactly (the terminal value is
     /// P(T)). The interval learns only while the value or advantage block
-    /// of the node it ends on is exciting, and not in the dead-zone. The
+    /// of the node it ends on is exciting; in the dead-zone it brings its
+    /// information but does not move the estimate. The
     /// critic the rest of the learner reads (Q̂, the greedy gain, the
     /// learned file) is the estimate at the nodes the data identify and
     /// the weights of the last reset elsewhere.
@@ -1136,10 +1138,19 @@ impl QLearner {
         let weight = 1.0 / (1.0 + s2 * phi.norm_squared());
         let Some(ls) = self.ls.as_mut() else { return };
         let residual = ls.theta().dot(&phi) - y;
-        if residual.abs() * weight.sqrt() < dead_zone {
+        // Within the dead-zone the data agree with θ: the measurement is
+        // replaced by the estimate's own prediction, so θ stays (no drift)
+        // and the information counts. Skipping the interval starved a
+        // critic that already fits: each flight starts its covariance
+        // afresh, and with a clean sensor no flight after the first (in
+        // calm air not even the first) identified a node or learned.
+        let in_dead_zone = residual.abs() * weight.sqrt() < dead_zone;
+        let y = if in_dead_zone {
             self.diag.dead_zone_skips += 1;
-            return;
-        }
+            y + residual
+        } else {
+            y
+        };
         let updated = if self.params.least_squares.instrument {
             // the value block's instrument: the interval's start alone
             let mut z = phi;
@@ -1156,6 +1167,8 @@ impl QLearner {
         if updated {
             let theta = ls.readout(self.params.least_squares.actor_certainty);
             write_theta(&mut self.w, &theta);
+        }
+        if updated && !in_dead_zone {
             self.diag.intervals += 1;
             self.diag.value_steps += value as u64;
             self.diag.advantage_steps += advantage as u64;
