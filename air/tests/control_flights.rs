@@ -365,7 +365,7 @@ fn calm_air_learns_flight_after_flight() {
 #[test]
 #[ignore = "five flights per seed (~15 s), run with --ignored --nocapture"]
 fn five_flights_with_the_learned_file_beat_the_pd_law() {
-    five_flight_series("", &AirConfig::default());
+    five_flight_series("", &steps_scenario(), &AirConfig::default());
 }
 
 /// The same series with the critic by instrumental variables and the
@@ -375,27 +375,45 @@ fn five_flights_with_the_learned_file_beat_the_pd_law() {
 #[test]
 #[ignore = "five flights per seed (~15 s), run with --ignored --nocapture"]
 fn five_flights_instrumental_variables_whitened_actor() {
+    five_flight_series("IV + whitened actor, ", &steps_scenario(), &iv_whitened_config());
+}
+
+/// The learning options' config: the critic by instrumental variables, the
+/// actor's step whitened.
+fn iv_whitened_config() -> AirConfig {
     let mut config = AirConfig::default();
     let ls = &mut config.control.learning.least_squares;
     ls.instrument = true;
     ls.actor_whitening = 10.0;
     ls.actor_certainty = 0.2;
-    five_flight_series("IV + whitened actor, ", &config);
+    config
+}
+
+/// The same series with the sensor's noise off (wind, gusts, sag, latency
+/// and the mass error kept), the default and the options (figures:
+/// BENCHMARKS.md): what the noise does to the critic's greedy gain.
+#[test]
+#[ignore = "30 flights, run with --ignored --nocapture"]
+fn five_flights_without_sensor_noise() {
+    let mut scenario = steps_scenario();
+    scenario.file.sim.position_noise_m = 0.0;
+    scenario.file.sim.velocity_noise_mps = 0.0;
+    five_flight_series("noiseless, ", &scenario, &AirConfig::default());
+    five_flight_series("noiseless, IV + whitened actor, ", &scenario, &iv_whitened_config());
 }
 
 /// Five flights per seed with `config`, the learned file carried: each
 /// lands without a collision or a fallback, and the fifth costs ≤ 0.85 ×
 /// the PD law's with a gain error below the PD law's.
-fn five_flight_series(label: &str, config: &AirConfig) {
-    let scenario = steps_scenario();
+fn five_flight_series(label: &str, scenario: &Scenario, config: &AirConfig) {
     let truth = heavy();
     for seed in [7, 3, 11] {
-        let pd = fly(&scenario, &truth, seed, &pd_config(), None);
+        let pd = fly(scenario, &truth, seed, &pd_config(), None);
         print(&format!("seed {seed} PD law"), &pd, None);
         let file = temp_file(&format!("series-{seed}.json"));
         let mut flights = Vec::new();
         for k in 1..=5 {
-            let f = fly(&scenario, &truth, seed, config, Some(&file));
+            let f = fly(scenario, &truth, seed, config, Some(&file));
             print(&format!("{label}seed {seed} flight {k}"), &f, Some(&pd));
             assert!(f.report.landed && f.report.collisions == 0);
             assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
