@@ -410,7 +410,9 @@ fn five_flight_series(label: &str, scenario: &Scenario, config: &AirConfig) {
     for seed in [7, 3, 11] {
         let pd = fly(scenario, &truth, seed, &pd_config(), None);
         print(&format!("seed {seed} PD law"), &pd, None);
-        let file = temp_file(&format!("series-{seed}.json"));
+        // one file per series: the ignored series run in parallel threads
+        let slug: String = label.chars().filter(char::is_ascii_alphanumeric).collect();
+        let file = temp_file(&format!("series-{slug}-{seed}.json"));
         let mut flights = Vec::new();
         for k in 1..=5 {
             let f = fly(scenario, &truth, seed, config, Some(&file));
