@@ -38,8 +38,10 @@
 //! squares on the Bellman residual is biased when the regressor carries
 //! the noise of the interval's end (the errors-in-variables bias, towards
 //! a softer greedy gain in flight); the interval's start features
-//! instrument the value block instead. Off by default: on the noise-free
-//! double integrator it identifies less well (BENCHMARKS.md).
+//! instrument the value block instead. On by default since 2026-12-24 (with
+//! the whitened actor, plain least squares ends five flights at a gain
+//! error no better than the PD law's); on the noise-free double integrator
+//! it identifies less well than plain least squares (BENCHMARKS.md).
 //!
 //! [`LsCritic::readout`] is what the rest of the learner sees: the estimate
 //! at the nodes whose advantage block the data identify (its variance below

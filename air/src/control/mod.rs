@@ -11,7 +11,7 @@
 //! - [`ls_critic`]: the critic by recursive least squares (the default;
 //!   `critic_update = "gradient"` is the seed's (20)).
 //! - [`actor_whitening`]: the actor's step preconditioned by its regressor's
-//!   information (`least_squares.actor_whitening`, off by default).
+//!   information (`least_squares.actor_whitening`, 10 by default).
 //! - [`excitation`]: the excitation monitor (λ_min of running regressor Grams).
 //! - [`safety`]: projection onto stabilising gains, the fallback supervisor.
 //! - [`guidance`]: the position error the law flies on (look-ahead on the

@@ -77,7 +77,10 @@ pub struct LeastSquaresParams {
     /// The actor at a node learns only while the critic's advantage block
     /// there has a variance below this fraction of its prior: it follows
     /// the greedy gain only where the data identify it (certainty
-    /// equivalence). 1 or more: always.
+    /// equivalence). 1 or more: always. 0.3 by default (0.1 until the
+    /// τ = ½ node was probed: with it, that node's estimate is followed
+    /// once its variance is below 0.3 of its prior, which it reaches in
+    /// most flights; BENCHMARKS.md).
     pub actor_certainty: f64,
     /// Recursive instrumental variables instead of least squares on the
     /// Bellman residual: the value block's instrument is the interval's
@@ -85,13 +88,18 @@ pub struct LeastSquaresParams {
     /// interval does not touch; the advantage block is its own instrument.
     /// Least squares on the residual is biased when the interval's end is
     /// noisy (gusts, sensor noise): in flight its greedy gain drifts soft
-    /// once the actor follows it. Off by default (BENCHMARKS.md).
+    /// once the actor follows it (five flights of steps: plain least
+    /// squares, whose actor follows it, ends at a gain error of 0.64 with
+    /// the whitened actor, more than the PD law's 0.65; BENCHMARKS.md). On
+    /// by default since 2026-12-24.
     pub instrument: bool,
     /// The actor's step (21) preconditioned per node by the inverse of its
     /// regressor's information, (R_j/λ_max + I/w)⁻¹(1 + 1/w) with
     /// w = `actor_whitening`: the direction the transients barely excite
     /// (k_d against k_p: e_v ≈ −1.1 e_p) moves up to 1 + w times as fast as
-    /// (21), the dominant one as fast. 0 = (21) as written (the default).
+    /// (21), the dominant one as fast. 0 = (21) as written; 10 by default
+    /// since 2026-12-24 (without it k_d at τ = 0 stays near 2.8 against
+    /// the Riccati gain's 1.79).
     pub actor_whitening: f64,
     /// Time constant of that information R_j (s of learning).
     pub actor_whitening_s: f64,
@@ -103,9 +111,9 @@ impl Default for LeastSquaresParams {
             p0: 1.0e3,
             forgetting_s: 20.0,
             trace_max: 2.5e4,
-            actor_certainty: 0.1,
-            instrument: false,
-            actor_whitening: 0.0,
+            actor_certainty: 0.3,
+            instrument: true,
+            actor_whitening: 10.0,
             actor_whitening_s: 5.0,
         }
     }
@@ -259,25 +267,41 @@ pub struct LearningParams {
     /// re-drawn each horizon, decaying as e^(−(t − t_k)/probing_decay_s) and
     /// windowed to the first `probing_fraction` of each horizon. Only while
     /// learning (α_c or α_a > 0), on a segment (not in hold or land), above
-    /// `min_altitude_m`. 0.3 m/s² by default: with the isotropic gains and
-    /// the look-ahead on the edge it costs clearance, not contacts (every
-    /// shipped scenario, seeds 1–3, ≥ 1.6 cm; BENCHMARKS.md).
+    /// `min_altitude_m`, and only while the law flies the waypoint's own
+    /// error (not along a long edge's look-ahead, where nothing learns).
+    /// 0.3 m/s² by default: with the isotropic gains it costs clearance,
+    /// not contacts (BENCHMARKS.md has every shipped scenario's).
     pub probing_amplitude: f64,
-    /// Fraction of each horizon during which probing is applied.
+    /// Fraction of each horizon during which probing is applied: 0.6, so
+    /// that it reaches into the τ = ½ node's support (τ ∈ (0, ¾)).
     pub probing_fraction: f64,
+    /// Decay time of the probing (s): 6 by default, so that a third of the
+    /// horizon in the probing still has 0.23 m/s² where the τ = ½ node
+    /// learns (with 1.5 s, the default until 2026-12-24, 0.11 m/s² moved
+    /// the settled vehicle by millimetres and the node was never
+    /// identified).
     pub probing_decay_s: f64,
     pub probing_min_hz: f64,
     pub probing_max_hz: f64,
     /// Seed of the probing noise.
     pub probing_seed: u64,
+    /// Probing on demand (least-squares critic): the probing at τ is scaled
+    /// by (u_j / `least_squares.actor_certainty`)^p, capped at 1, with u_j
+    /// the critic's advantage variance (relative to its prior) at the node
+    /// that dominates τ and p this exponent: a node the data already
+    /// identify is probed less, one they do not is probed in full.
+    /// 0 = probe regardless.
+    pub probing_on_demand: f64,
     /// The IRL interval Δt of (15)–(16) (s): the Bellman residual is taken
     /// over this many seconds of samples (integrals by the trapezoid per
     /// sample), and (20)–(21) step once per interval. 0 = every sample, as
     /// Algorithm 1 (l. 9) has it. A longer interval divides the weight of
     /// the measurement noise in σ by its length. With the least-squares
-    /// critic (the default) 0.04 s flew best: 0.74–0.77 × the PD law's cost
-    /// after five flights of steps, against 0.79–0.81 × with every sample
-    /// (the critic's greedy gain nearer the Riccati gain). The gradient
+    /// critic (the default) 0.08 s since 2026-12-24 (with the instrument
+    /// and the whitened actor, five flights of steps on seed 7 end at a
+    /// gain error of 0.53 with 0.04 s, 0.29 with 0.08 s; with plain least
+    /// squares 0.04 s flew best, 0.74–0.77 × the PD law's cost, against
+    /// 0.79–0.81 × with every sample). The gradient
     /// learned less with it (0.04 s: 0.91 ×, 0.016 s: 0.88 ×, every
     /// sample: 0.81 ×): set 0 with `critic_update = "gradient"`.
     pub irl_interval_s: f64,
@@ -330,12 +354,13 @@ impl Default for LearningParams {
             advantage_basis_scale: 1.0,
             terminal_error: true,
             probing_amplitude: 0.3,
-            probing_fraction: 0.8,
-            probing_decay_s: 1.5,
+            probing_fraction: 0.6,
+            probing_decay_s: 6.0,
             probing_min_hz: 0.5,
             probing_max_hz: 2.0,
             probing_seed: 0x5eed,
-            irl_interval_s: 0.04,
+            probing_on_demand: 0.0,
+            irl_interval_s: 0.08,
             min_altitude_m: 0.6,
             max_dt_s: 0.1,
             weight_bound: 1.0e5,
@@ -518,6 +543,12 @@ impl LearningParams {
             "must be in (0, probing_max_hz]",
         )?;
         check("probing_max_hz", self.probing_max_hz, true, "must be finite")?;
+        check(
+            "probing_on_demand",
+            self.probing_on_demand,
+            self.probing_on_demand >= 0.0,
+            "must be >= 0",
+        )?;
         check(
             "irl_interval_s",
             self.irl_interval_s,

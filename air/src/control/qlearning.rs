@@ -627,7 +627,14 @@ impl QLearner {
         // ramps in and out over a tenth of the window: u never jumps
         let ramp = 0.1 * frac;
         let w = (tau / ramp).min(1.0).min((frac - tau) / ramp).max(0.0);
-        let env = a * w * (-t_rel / self.params.probing_decay_s).exp() / 3.0_f64.sqrt();
+        let mut env = a * w * (-t_rel / self.params.probing_decay_s).exp() / 3.0_f64.sqrt();
+        let demand = self.params.probing_on_demand;
+        if let (Some(ls), true) = (self.ls.as_ref(), demand > 0.0) {
+            // on demand: less where the critic already identifies the node
+            let j = dominant_node(&hat_basis(tau));
+            let certainty = self.params.least_squares.actor_certainty;
+            env *= (ls.advantage_uncertainty(j) / certainty).min(1.0).powf(demand);
+        }
         let mut d = Vector3::zeros();
         for axis in 0..3 {
             let mut s = 0.0;
@@ -1523,6 +1530,67 @@ mod tests {
         };
         assert!(drift(CriticUpdate::Gradient) > 0.1, "the gradient's actor moves");
         assert_eq!(drift(CriticUpdate::LeastSquares), 0.0, "nothing identified, nothing moves");
+    }
+
+    /// Four 1 m steps on the double integrator (ë = u), one per horizon,
+    /// flown and probed by `l`.
+    fn fly_four_steps(l: &mut QLearner) {
+        let step_to = XBar::from_column_slice(&[1.0, -0.6, 0.4, 0.0, 0.0, 0.0]);
+        let mut x = step_to;
+        let dt = 0.008;
+        for i in 0..1500 {
+            if i % 375 == 0 {
+                l.new_segment(i as f64 * dt);
+                x = step_to;
+            }
+            let u = l.step(i as f64 * dt, &x, StepGate::SEGMENT, |u| u).u;
+            for a in 0..3 {
+                x[a + 3] += u[a] * dt;
+                x[a] += x[a + 3] * dt;
+            }
+        }
+    }
+
+    /// Within the dead-zone an interval still brings its information: with
+    /// a dead-zone no residual leaves, flying probed steps on the double
+    /// integrator leaves every weight where it was and identifies the
+    /// τ = 0 node all the same. (Skipping such intervals, as the dead-zone
+    /// once did, left the covariance at its prior: each flight starts it
+    /// afresh, so a critic that already fitted its data never identified a
+    /// node again.)
+    #[test]
+    fn the_dead_zone_keeps_the_information_and_moves_nothing() {
+        let mut params = LearningParams::default();
+        params.safety.dead_zone = 1.0e12;
+        let mut l = QLearner::new(&params).unwrap();
+        let (critic0, actor0) = (l.critic_weights(), *l.actor_weights());
+        fly_four_steps(&mut l);
+        let ls = l.ls.as_ref().expect("the least-squares critic");
+        // (the prior is 1; skipping leaves it there)
+        assert!(ls.advantage_uncertainty(0) < 0.6, "{}", ls.advantage_uncertainty(0));
+        assert_eq!(l.critic_weights(), critic0);
+        assert_eq!(*l.actor_weights(), actor0);
+    }
+
+    /// Probing on demand scales the probe by the critic's uncertainty at
+    /// the node that dominates τ (relative to the certainty asked): the same
+    /// flight with and without it, the probe at τ = 0.05 of the next horizon.
+    #[test]
+    fn probing_on_demand_probes_an_identified_node_less() {
+        let flown = |demand: f64| {
+            let mut params = LearningParams { probing_on_demand: demand, ..Default::default() };
+            params.least_squares.actor_certainty = 1.0;
+            let mut l = QLearner::new(&params).unwrap();
+            fly_four_steps(&mut l);
+            let u0 = l.ls.as_ref().unwrap().advantage_uncertainty(0);
+            (l.probe(0.05, 0.15), u0)
+        };
+        let ((always, _), (on_demand, u0)) = (flown(0.0), flown(1.0));
+        assert!(u0 < 0.9 && always.norm() > 1e-3, "{u0} {always}");
+        assert!(
+            (on_demand - always * u0).norm() < 1e-9 * always.norm(),
+            "{on_demand} {always} {u0}"
+        );
     }
 
     #[test]

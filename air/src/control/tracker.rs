@@ -266,10 +266,18 @@ impl Tracker {
         xbar.fixed_rows_mut::<3>(3).copy_from(&(state.v_world - reference.v_world));
 
         let limits = self.params.limits;
-        let airborne = state.p_world.z > self.params.learning.min_altitude_m;
+        // The learner's model is the double integrator in x̄, which holds only
+        // while the law flies the waypoint's own error: on the look-ahead
+        // point of a long edge, or with the error capped, the aim moves with
+        // the vehicle (ė_p ≠ e_v), and such intervals bias the critic (with
+        // the whitened actor the lab's chained cost rose flight after flight,
+        // 1.15–2.1 × the PD law's by the fifth). Neither learning nor probing
+        // runs there.
+        let on_waypoint = (e_world - (state.p_world - reference.p_world)).norm() <= 1e-9;
+        let learnable = state.p_world.z > self.params.learning.min_altitude_m && on_waypoint;
         let gate = match self.mode {
-            TrackingMode::Segment => StepGate { learn: airborne, probe: airborne, hold: false },
-            TrackingMode::Hold => StepGate { learn: airborne, probe: false, hold: true },
+            TrackingMode::Segment => StepGate { learn: learnable, probe: learnable, hold: false },
+            TrackingMode::Hold => StepGate { learn: learnable, probe: false, hold: true },
             TrackingMode::Land => StepGate { learn: false, probe: false, hold: false },
         };
         let mut saturated = false;
@@ -489,6 +497,36 @@ mod tests {
         let (full, half) = (cruise(1.0), cruise(0.5));
         assert!(full > 0.3, "{full} m/s");
         assert!((half / full - 0.5).abs() < 0.1, "half scale: {half} vs {full} m/s");
+    }
+
+    /// The learner's double integrator holds on the waypoint's own error
+    /// only: along a 10 m edge, where the law aims at the look-ahead point,
+    /// nothing learns or probes; within the look-ahead of the waypoint both
+    /// run (point mass, the default learning).
+    #[test]
+    fn learning_and_probing_run_on_the_waypoints_own_error_only() {
+        let mut tr = Tracker::new(TrackerParams::default()).unwrap();
+        tr.set_reference(Vec3::new(10.0, 0.0, 1.0), 0.0);
+        tr.set_line_from(Some(Vec3::new(0.0, 0.0, 1.0)));
+        let look_ahead = tr.params().limits.max_position_error_m;
+        let (mut p, mut v) = (Vec3::new(0.0, 0.0, 1.0), Vec3::zeros());
+        let (mut far, mut near) = ((0, 0), (0, 0));
+        let dt = 0.008;
+        for i in 0..3_000 {
+            let state = StateEstimate {
+                p_world: p,
+                v_world: v,
+                q_world_from_body: UnitQuaternion::identity(),
+            };
+            let (_, st) = tr.update(i as f64 * dt, &state);
+            let active = usize::from(st.learning) + usize::from(st.probe_world != Vec3::zeros());
+            let counts = if 10.0 - p.x > look_ahead + 0.05 { &mut far } else { &mut near };
+            *counts = (counts.0 + 1, counts.1 + active);
+            v += (st.f_des_world - Vec3::z() * 9.81) * dt;
+            p += v * dt;
+        }
+        assert!(far.0 > 100 && far.1 == 0, "along the edge: {far:?}");
+        assert!(near.0 > 100 && near.1 > 100, "near the waypoint: {near:?}");
     }
 
     /// Algorithm 1: a new waypoint restarts the horizon clock only; the
