@@ -416,6 +416,27 @@ fn five_flights_over_nine_seeds() {
     }
 }
 
+/// The gain error of the weights in learned-weights files (`RRTQX_LEARNED`,
+/// comma-separated paths, e.g. the file a chain of `rrtqx-ground run`
+/// flights carried), against the Riccati gain, as the series measure it.
+#[test]
+#[ignore = "reads RRTQX_LEARNED; run with --ignored --nocapture"]
+fn gain_error_of_learned_files() {
+    use rrtqx_air::control::Tracker;
+    use rrtqx_air::learned::LearnedStore;
+    let config = AirConfig::default();
+    let files = std::env::var("RRTQX_LEARNED").expect("RRTQX_LEARNED=FILE[,FILE…]");
+    for path in files.split(',') {
+        let mut tracker = Tracker::new(config.control.clone()).unwrap();
+        let outcome = LearnedStore::new(path).load_into(&mut tracker).unwrap();
+        let learner = tracker.learner();
+        let ks = kstar(&config);
+        let gain_err = gain_error(|tau| learner.actor_gain(tau), &ks);
+        let (kp, kd) = kp_kd(&learner.actor_gain(0.0));
+        eprintln!("{path}: {outcome:?}, gain error {gain_err:.3}, at τ = 0 ({kp:.2}, {kd:.2})");
+    }
+}
+
 /// The same series with the default before 2026-12-24: least squares on the
 /// residual, the actor's step (21) as written, probing that decays in 1.5 s
 /// over 80 % of the horizon, 0.04 s intervals, certainty 0.1 (figures only:
