@@ -311,7 +311,9 @@ fn learning_carries_over_waypoints_and_flights() {
     let start_two = two.report.gain_at_segment_start[0];
     assert!((start_two.0 - one.gain0.0).abs() < 1e-9, "{start_two:?} vs {:?}", one.gain0);
     assert!(two.gain0.0 < one.gain0.0 - 0.1, "{:?} → {:?}", one.gain0, two.gain0);
-    assert!(two.gain_err < pd.gain_err - 0.02, "gain error {} (PD {})", two.gain_err, pd.gain_err);
+    // the gain target already by the second flight (0.286 against
+    // the PD law's 0.653; the default before 2026-12-24 stayed at 0.58)
+    assert!(two.gain_err <= 0.5 * pd.gain_err, "gain error {} (PD {})", two.gain_err, pd.gain_err);
     assert!(
         two.report.goto_cost() < one.report.goto_cost(),
         "{} → {}",
@@ -398,19 +400,13 @@ fn five_flights_over_nine_seeds() {
         let mut both = 0;
         for seed in [1, 2, 3, 4, 5, 6, 7, 8, 11] {
             let pd = fly(&scenario, &truth, seed, &pd_config(), None);
-            let file = temp_file(&format!("nine-{name}-{seed}.json"));
-            let mut fifth = None;
-            for _ in 1..=5 {
-                let f = fly(&scenario, &truth, seed, &config, Some(&file));
-                assert!(f.report.landed && f.report.collisions == 0);
-                assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
-                fifth = Some(f);
-            }
-            let f = fifth.unwrap();
+            let (file, label) =
+                (format!("nine-{name}-{seed}.json"), format!("{name}, seed {seed} "));
+            let flights =
+                chained_flights((&scenario, &truth, seed), &config, 5, &file, (&label, &pd));
+            let f = &flights[4];
             let (ratio, gain) = (f.report.goto_cost() / pd.report.goto_cost(), f.gain_err);
             both += usize::from(ratio <= 0.85 && gain <= 0.5 * pd.gain_err);
-            eprintln!("{name}, seed {seed}: fifth flight {ratio:.3} × the PD law's, gain error {gain:.3} (PD {:.3})", pd.gain_err);
-            let _ = std::fs::remove_file(&file);
         }
         eprintln!("{name}: both targets on {both} of 9 seeds");
     }
@@ -470,6 +466,30 @@ fn five_flights_without_sensor_noise() {
     five_flight_series("noiseless, plain least squares, ", &scenario, &plain_ls_config(), 1.0);
 }
 
+/// `n` flights with `config` on `truth` and `seed`, the learned file
+/// `name` carried from one to the next, each printed under `label` against
+/// `pd` and asserted to land with no collision and no fallback.
+fn chained_flights(
+    (scenario, truth, seed): (&Scenario, &Truth, u64),
+    config: &AirConfig,
+    n: usize,
+    name: &str,
+    (label, pd): (&str, &Flown),
+) -> Vec<Flown> {
+    let file = temp_file(name);
+    let flights = (1..=n)
+        .map(|k| {
+            let f = fly(scenario, truth, seed, config, Some(&file));
+            print(&format!("{label}flight {k}"), &f, Some(pd));
+            assert!(f.report.landed && f.report.collisions == 0, "{label}flight {k}");
+            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0), "{label}flight {k}");
+            f
+        })
+        .collect();
+    let _ = std::fs::remove_file(&file);
+    flights
+}
+
 /// Five flights per seed with `config`, the learned file carried: each
 /// lands without a collision or a fallback, and the fifth costs ≤ 0.85 ×
 /// the PD law's with a gain error below `max_gain_ratio` × the PD law's.
@@ -480,15 +500,9 @@ fn five_flight_series(label: &str, scenario: &Scenario, config: &AirConfig, max_
         print(&format!("seed {seed} PD law"), &pd, None);
         // one file per series: the ignored series run in parallel threads
         let slug: String = label.chars().filter(char::is_ascii_alphanumeric).collect();
-        let file = temp_file(&format!("series-{slug}-{seed}.json"));
-        let mut flights = Vec::new();
-        for k in 1..=5 {
-            let f = fly(scenario, &truth, seed, config, Some(&file));
-            print(&format!("{label}seed {seed} flight {k}"), &f, Some(&pd));
-            assert!(f.report.landed && f.report.collisions == 0);
-            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
-            flights.push(f);
-        }
+        let name = format!("series-{slug}-{seed}.json");
+        let at = format!("{label}seed {seed} ");
+        let flights = chained_flights((scenario, &truth, seed), config, 5, &name, (&at, &pd));
         let fifth = &flights[4];
         print_profile(&format!("{label}seed {seed} flight 5"), fifth, config);
         let ratio = fifth.report.goto_cost() / pd.report.goto_cost();
@@ -499,7 +513,6 @@ fn five_flight_series(label: &str, scenario: &Scenario, config: &AirConfig, max_
             fifth.gain_err,
             pd.gain_err
         );
-        let _ = std::fs::remove_file(&file);
     }
 }
 
@@ -518,14 +531,9 @@ fn five_flights_gradient_critic() {
     config.control.learning.irl_interval_s = 0.0;
     for seed in [7, 3, 11] {
         let pd = fly(&scenario, &truth, seed, &pd_config(), None);
-        let file = temp_file(&format!("gradient-series-{seed}.json"));
-        for k in 1..=5 {
-            let f = fly(&scenario, &truth, seed, &config, Some(&file));
-            print(&format!("seed {seed} gradient, flight {k}"), &f, Some(&pd));
-            assert!(f.report.landed && f.report.collisions == 0);
-            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
-        }
-        let _ = std::fs::remove_file(&file);
+        let (name, label) =
+            (format!("gradient-series-{seed}.json"), format!("seed {seed} gradient, "));
+        chained_flights((&scenario, &truth, seed), &config, 5, &name, (&label, &pd));
     }
 }
 
@@ -546,14 +554,8 @@ fn twelve_flights_trend() {
     {
         let pd = fly(&scenario, &truth, 7, &pd_config(), None);
         print(&format!("{name}: PD law"), &pd, None);
-        let file = temp_file("trend.json");
-        for k in 1..=12 {
-            let f = fly(&scenario, &truth, 7, &config, Some(&file));
-            print(&format!("{name}: flight {k}"), &f, Some(&pd));
-            assert!(f.report.landed && f.report.collisions == 0);
-            assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
-        }
-        let _ = std::fs::remove_file(&file);
+        let label = format!("{name}: ");
+        chained_flights((&scenario, &truth, 7), &config, 12, "trend.json", (&label, &pd));
     }
 }
 
