@@ -817,10 +817,10 @@ mod tests {
         assert!((t.deviation_m.unwrap() - 0.07).abs() < 1e-12, "{t:?}");
         // The margin covers it and the headroom.
         assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.08)));
-        // w1 reached 0.06 m short of it (within the 7 cm its 90° turn
-        // allows): the next edge starts at w1, and the 0.06 m are the reach
-        // tolerance, not a deviation.
-        let t = deviation(&mut core, 4, [1.94, 0.0, 3.0]);
+        // w1 reached 0.025 m short of it (within the 7 cm its 90° turn
+        // allows and 3 cm of the next edge): the next edge starts at w1,
+        // and the 0.025 m are the reach tolerance, not a deviation.
+        let t = deviation(&mut core, 4, [1.975, 0.0, 3.0]);
         assert_eq!(core.navigator().path().map(|(_, i)| i), Some(2));
         assert_eq!(t.deviation_m, None);
         // Far off the edge: the margin stops at its maximum and the vehicle

@@ -162,9 +162,17 @@ impl<S: PlannerSink> PlannerWork<S> {
             }
             PlannerMsg::Robot(p) => {
                 // Robot updates come every 40 ms and must not starve growth,
-                // repairs and the tree snapshots: work follows.
+                // repairs and the tree snapshots: work follows. A new target
+                // (the vehicle's own edge blocked from where it now is, or
+                // the target reached) goes to `decide` like a repair: before,
+                // a vehicle that drifted until the straight line to its
+                // target cut a box's corner flew that line on, to 4.2 cm.
                 if let Some(t) = self.tree.as_mut() {
+                    let target = t.rrtx.robot_node();
                     t.rrtx.update_robot(p);
+                    if t.rrtx.robot_node() != target {
+                        t.dirty.get_or_insert((now_s, Duration::ZERO));
+                    }
                 }
                 false
             }

@@ -253,7 +253,8 @@ impl Navigator {
             Some(path) if !path.is_empty() => {
                 let was_blocked = self.is_blocked();
                 // path[0] is where the vehicle was when the planner repaired:
-                // it is reached (0.1 m, 0.3 m/s) before the new route is
+                // it is reached (0.1 m, 0.3 m/s across the new route's first
+                // edge, `NavParams::reach_speed_mps`) before the new route is
                 // flown, so a repair arriving at speed never makes the
                 // vehicle cut from its old heading across a corner.
                 self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
@@ -416,7 +417,10 @@ impl Navigator {
                     // Skip every waypoint already reached (Algorithm 1, l. 18-20).
                     while *index < last
                         && (v.p_world - path[*index]).norm() < p.reach_tolerance_m(path, *index)
-                        && speed < p.waypoint_speed_tolerance_mps
+                        && p.reach_speed_mps(path, *index, &v.v_world)
+                            < p.waypoint_speed_tolerance_mps
+                        && p.lateral_offset_m(path, *index, &v.p_world)
+                            <= p.waypoint_lateral_tolerance_m
                     {
                         *index += 1;
                     }

@@ -18,6 +18,11 @@ pub struct NavParams {
     /// velocity). Each segment then starts near rest, so the tracker flies it
     /// nearly straight instead of cutting the corner towards an obstacle.
     pub waypoint_speed_tolerance_mps: f64,
+    /// ... and within this distance (m) of the next edge
+    /// ([`NavParams::lateral_offset_m`]): the next edge is flown from where
+    /// the vehicle is, and the margin is measured only past the waypoint
+    /// tolerance, so an offset there would cut in unmeasured.
+    pub waypoint_lateral_tolerance_m: f64,
     /// The goal counts as reached within this distance (m) and speed (m/s).
     pub goal_tolerance_m: f64,
     pub goal_speed_tolerance_mps: f64,
@@ -40,6 +45,7 @@ impl Default for NavParams {
             takeoff_speed_tolerance_mps: 0.3,
             waypoint_tolerance_m: 0.1,
             waypoint_speed_tolerance_mps: 0.3,
+            waypoint_lateral_tolerance_m: 0.03,
             goal_tolerance_m: rrtqx_common::scenario::GOAL_TOLERANCE_M,
             goal_speed_tolerance_mps: 0.1,
             land_push_m: 0.3,
@@ -80,6 +86,40 @@ impl NavParams {
         tolerance * cos_half.max(TIGHTEST_TURN_COS_HALF)
     }
 
+    /// How far `p_world` is off the line of the edge after `path[i]` (0 at
+    /// the path's end): the offset the next edge is flown with. Reached
+    /// 9 cm short of a 45° turn round a lab box, the vehicle flew the next
+    /// edge 6.6 cm off it, towards the box, and came to 4.2 cm from it
+    /// over MAVLink.
+    pub fn lateral_offset_m(&self, path: &[Vec3], i: usize, p_world: &Vec3) -> f64 {
+        let Some(next) = path.get(i + 1) else { return 0.0 };
+        let rel = p_world - path[i];
+        match (next - path[i]).try_normalize(1e-9) {
+            Some(along) => (rel - along * rel.dot(&along)).norm(),
+            None => rel.norm(),
+        }
+    }
+
+    /// The speed `v_world` counts against the waypoint speed tolerance at
+    /// `path[i]`: all of it, except at a path's start with an edge after
+    /// it, where a velocity along that edge is the vehicle already flying
+    /// it and only the rest counts (the part across the edge or back
+    /// along it). A repaired path starts where the vehicle was when the
+    /// planner repaired; one that arrives at speed and leads on the way
+    /// the vehicle flies is flown on, while one that turns away is still
+    /// reached and slowed at first, so the vehicle does not cut from its
+    /// old heading across a corner. (Slowing at every start made a vehicle
+    /// whose margin had just grown overshoot its start, inside the margin,
+    /// and loop back to it: 4.9 cm from a lab box.)
+    pub fn reach_speed_mps(&self, path: &[Vec3], i: usize, v_world: &Vec3) -> f64 {
+        let edge = match (i, path.get(1)) {
+            (0, Some(next)) => next - path[0],
+            _ => return v_world.norm(),
+        };
+        let Some(along) = edge.try_normalize(1e-9) else { return v_world.norm() };
+        (v_world - along * v_world.dot(&along).max(0.0)).norm()
+    }
+
     /// Every value finite and positive; names the first that is not.
     pub fn validate(&self) -> Result<(), String> {
         let fields = [
@@ -88,6 +128,7 @@ impl NavParams {
             ("takeoff_speed_tolerance_mps", self.takeoff_speed_tolerance_mps),
             ("waypoint_tolerance_m", self.waypoint_tolerance_m),
             ("waypoint_speed_tolerance_mps", self.waypoint_speed_tolerance_mps),
+            ("waypoint_lateral_tolerance_m", self.waypoint_lateral_tolerance_m),
             ("goal_tolerance_m", self.goal_tolerance_m),
             ("goal_speed_tolerance_mps", self.goal_speed_tolerance_mps),
             ("land_push_m", self.land_push_m),

@@ -74,8 +74,13 @@ fn algorithm_1_sequences_waypoints_and_loiters_at_the_goal() {
     let out = n.on_state(&at(4.0, Vec3::new(0.5, 0.0, 1.0), true, false));
     assert_eq!(out.reference, Some(path[1]));
     assert!(!out.reference_changed);
-    // Reached waypoint 1 (within 0.1 m): on to the goal.
-    let out = n.on_state(&at(5.0, Vec3::new(0.95, 0.02, 1.0), true, false));
+    // 5 cm short of a 90° turn: within its 7 cm, but 5 cm off the next
+    // edge.
+    let out = n.on_state(&at(4.5, Vec3::new(0.95, 0.02, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[1]));
+    // Reached waypoint 1 (within 0.1 m, 2 cm off the next edge): on to the
+    // goal.
+    let out = n.on_state(&at(5.0, Vec3::new(0.98, 0.02, 1.0), true, false));
     assert_eq!(out.reference, Some(path[2]));
     assert!(out.reference_changed);
     // At the goal but too fast: keep navigating.
@@ -117,6 +122,56 @@ fn a_waypoint_the_path_turns_back_at_is_reached_closer() {
     assert_eq!(out.reference, Some(path[1]));
     let out = n.on_state(&at(5.0, Vec3::new(0.96, 0.0, 1.0), true, false));
     assert_eq!(out.reference, Some(path[2]));
+}
+
+#[test]
+fn a_repaired_path_leading_on_the_way_the_vehicle_flies_is_flown_on() {
+    let w = |x: f64, y: f64| Vec3::new(x, y, 1.0);
+    let goal = w(3.0, 0.0);
+    let repaired = |next: Vec3, v_world: Vec3| {
+        let mut n = airborne_at(w(0.0, 0.0));
+        n.begin_navigation(goal, vec![w(0.0, 0.0), goal]);
+        n.on_path(Some(vec![w(1.0, 0.0), next, goal]), w(1.0, 0.0));
+        let mut moving = at(3.0, w(1.02, 0.0), true, false);
+        moving.v_world = v_world;
+        n.on_state(&moving).reference
+    };
+    let fast = Vec3::new(0.5, 0.0, 0.0);
+    // On at 0.5 m/s, 17° off the new edge: 0.14 m/s across it.
+    assert_eq!(repaired(w(2.0, 0.3), fast), Some(w(2.0, 0.3)), "flown on");
+    // The new edge turns 90° away: 0.5 m/s across it, slow down first.
+    assert_eq!(repaired(w(1.0, 1.0), fast), Some(w(1.0, 0.0)), "reached and slowed at");
+    // The new edge leads back: all 0.5 m/s count.
+    assert_eq!(repaired(w(0.0, 0.3), fast), Some(w(1.0, 0.0)), "reached and slowed at");
+    // Slow: reached whatever the edge.
+    assert_eq!(repaired(w(1.0, 1.0), 0.2 * fast), Some(w(1.0, 1.0)));
+    // An intermediate waypoint keeps the plain rule: 0.5 m/s along the
+    // next edge is too fast there.
+    let p = NavParams::default();
+    let path = [w(0.0, 0.0), w(1.0, 0.0), w(2.0, 0.0)];
+    assert_eq!(p.reach_speed_mps(&path, 1, &fast), 0.5);
+    assert!(p.reach_speed_mps(&path, 0, &fast) < 1e-12);
+}
+
+#[test]
+fn a_waypoint_is_reached_only_near_the_next_edge() {
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    // A 45° turn at (1, 0): the turn's tolerance is 9.2 cm.
+    let path = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(2.0, 1.0, 1.0)];
+    n.begin_navigation(path[2], path.clone());
+    n.on_state(&at(3.0, path[0], true, false));
+    // 9 cm short, slow: the next edge would start 6.4 cm off it.
+    let out = n.on_state(&at(4.0, Vec3::new(0.91, 0.0, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[1]), "6.4 cm off the next edge");
+    // 4 cm short: 2.8 cm off it.
+    let out = n.on_state(&at(5.0, Vec3::new(0.96, 0.0, 1.0), true, false));
+    assert_eq!(out.reference, Some(path[2]));
+    let p = NavParams::default();
+    let off = p.lateral_offset_m(&path, 1, &Vec3::new(0.91, 0.0, 1.0));
+    assert!((off - 0.09 / 2f64.sqrt()).abs() < 1e-12);
+    let straight = [path[0], path[1], Vec3::new(2.0, 0.0, 1.0)];
+    assert!(p.lateral_offset_m(&straight, 1, &Vec3::new(0.91, 0.0, 1.0)) < 1e-12, "on the line");
+    assert_eq!(p.lateral_offset_m(&path, 2, &Vec3::new(0.0, 0.0, 1.0)), 0.0, "the end");
 }
 
 #[test]

@@ -224,8 +224,9 @@ impl ObstacleStore {
     /// map — along the segment to `to_world` free? Each obstacle (and the
     /// arena) is held to [`escape_requirement`] of the clearance
     /// `from_world` has from it: the full `inflation` when it has that,
-    /// never less than `floor` when it has that, and never closer than now
-    /// when it is already inside the floor.
+    /// never into the lower half of the margin above `floor` when it is in
+    /// the upper half, and never closer than now when it is already in the
+    /// lower half or inside the floor.
     pub fn escape_free(
         &self,
         from_world: &Vec3,
@@ -270,17 +271,27 @@ impl ObstacleStore {
 ///
 /// - `clearance ≥ inflation`: the full inflation, as every other edge
 ///   (the caller passes it capped for the goal);
-/// - `floor ≤ clearance < inflation`: 90 % of the present clearance (it may
-///   not cut closer in), but never less than `floor`;
-/// - `clearance < floor` (only a deviation or a moving obstacle gets it
-///   there): never closer than now, less a micrometre. The distance to a
-///   convex obstacle along a segment is convex, so such an edge leads away.
+/// - in the upper half of the margin, `floor + ½(inflation − floor) ≤
+///   clearance < inflation`: 90 % of the present clearance, but never
+///   into the lower half;
+/// - in the lower half, and inside the floor (only a deviation or a moving
+///   obstacle gets it there): never closer than now, less a micrometre.
+///   The distance to a convex obstacle along a segment is convex, so such
+///   an edge leads away. An edge that kept only the floor, or half way
+///   down to it, is flown below it by the deviation that put the vehicle
+///   there: with the floor, the real-time lab flight came to 4.975 cm
+///   after its margin grew; with half way, to 4.3 cm after backing out of
+///   a box's corner.
+///
+/// The requirement is continuous and monotone below `inflation`.
 pub fn escape_requirement(clearance: f64, inflation: f64, floor: f64) -> f64 {
     if clearance >= inflation {
         inflation
     } else {
-        (0.9 * clearance).max(floor.min(clearance - 1e-6)).max(0.0)
+        let lower_half = floor + 0.5 * (inflation - floor).max(0.0);
+        (0.9 * clearance).max(clearance.min(lower_half)) - 1e-6
     }
+    .max(0.0)
 }
 
 /// The cap on an obstacle's inflation that `goal` (and its floor) sets: none
@@ -411,16 +422,20 @@ mod escape_tests {
     }
 
     #[test]
-    fn the_robot_edge_keeps_ninety_percent_but_never_less_than_the_floor() {
+    fn the_robot_edge_never_cuts_into_the_lower_half_of_the_margin() {
         // Outside the inflation: the full inflation.
         assert!(escape(0.5, 0.36));
         assert!(!escape(0.5, 0.34));
-        // Inside the margin at 0.3: 90 % is 0.27.
-        assert!(escape(0.3, 0.275));
-        assert!(!escape(0.3, 0.265));
-        // At 0.26, 90 % would be 0.234: the floor 0.25 holds instead.
-        assert!(escape(0.26, 0.255));
-        assert!(!escape(0.26, 0.24), "the floor must hold where 90 % is below it");
+        // In the upper half of the margin (0.3 to 0.35) at 0.34: 90 %,
+        // 0.306.
+        assert!(escape(0.34, 0.307));
+        assert!(!escape(0.34, 0.305));
+        // At 0.32, 90 % would be 0.288: the lower half starts at 0.3.
+        assert!(escape(0.32, 0.301));
+        assert!(!escape(0.32, 0.295), "into the lower half of the margin");
+        // In the lower half (0.25 to 0.3): never closer than now.
+        assert!(!escape(0.28, 0.265), "half way down to the floor is flown below it");
+        assert!(escape(0.28, 0.28 - 1e-7));
         // Already inside the floor (deviated): never closer than now.
         assert!(!escape(0.2, 0.19));
         assert!(escape(0.2, 0.2 - 1e-7));
@@ -435,6 +450,7 @@ mod escape_tests {
             let r = escape_requirement(c, inflation, floor);
             assert!(r <= c.max(0.0) + 1e-12 || c >= inflation, "{c}: {r}");
             assert!(r >= c.min(floor) - 1e-6, "{c}: {r} below the floor");
+            assert!(r >= c.min(0.3) - 1e-6 || c >= inflation, "{c}: {r} into the lower half");
             assert!(r >= last - 1e-6, "{c}: {r} not monotone");
             last = r;
         }
