@@ -562,6 +562,46 @@ mod tests {
         assert_eq!(work.tree.as_ref().unwrap().rrtx.margin(), m);
     }
 
+    /// A new robot target — here the target reached, so it moves on to its
+    /// parent; in flight also the vehicle's own edge blocked from where it
+    /// drifted — is weighed by `decide` like a repair. Before, only map
+    /// events and growth were, and a vehicle whose line to its target came
+    /// to cut a box's corner flew it on (4.2 cm in a real-time lab flight).
+    #[test]
+    fn a_new_robot_target_is_weighed_like_a_repair() {
+        let arena = Arena { min: [0.0; 3], max: [10.0, 10.0, 3.0] };
+        let map = ObstacleMap::new(Default::default(), arena, 0.2, &PlannerConfig::default(), &[]);
+        let mut work = PlannerWork::new(
+            PlannerParams { max_nodes: 3_000, ..PlannerParams::default() },
+            Pacing::Counted,
+            2.0,
+            Arc::new(Mutex::new(map)),
+            Recorder(Handed::default()),
+        );
+        let (start, goal) = (Vec3::new(1.0, 1.0, 1.0), Vec3::new(9.0, 9.0, 1.0));
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        work.handle(PlannerMsg::NewGoal { start, goal, reply: tx }, 0.0);
+        rx.recv().unwrap().expect("a first path");
+        for i in 0..20 {
+            work.work(0.01 * i as f64, Instant::now());
+        }
+        let t = work.tree.as_ref().unwrap();
+        assert!(t.dirty.is_none(), "settled");
+        let target = t.rrtx.robot_node().expect("a target");
+        let at_target = t.rrtx.node(target).p_world;
+        work.handle(PlannerMsg::Robot(at_target), 1.0);
+        let t = work.tree.as_ref().unwrap();
+        assert_ne!(t.rrtx.robot_node(), Some(target), "the target moved on");
+        assert!(t.dirty.is_some(), "the new target is not weighed");
+        // The robot moving without a new target changes nothing.
+        work.work(1.0, Instant::now());
+        let target = work.tree.as_ref().unwrap().rrtx.robot_node();
+        work.handle(PlannerMsg::Robot(at_target + Vec3::new(0.0, 0.0, 0.01)), 1.1);
+        let t = work.tree.as_ref().unwrap();
+        assert_eq!(t.rrtx.robot_node(), target);
+        assert!(t.dirty.is_none());
+    }
+
     /// A new goal's path goes to the viewers; after "replan from here" the
     /// path handed over starts where the vehicle is.
     #[test]
