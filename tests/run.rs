@@ -152,6 +152,20 @@ fn decided(mut r: serde_json::Value) -> serde_json::Value {
 
 #[test]
 fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
+    decides_the_same_under_jobs_1_and_jobs_2("zenoh");
+}
+
+#[test]
+fn a_mavlink_run_decides_the_same_under_jobs_1_and_jobs_2() {
+    // Over MAVLink the states come by UDP and the tracked sphere by Zenoh,
+    // and the arm-and-offboard sequence ran on air's wall clock: lab-crossing
+    // and the static lab decided differently on each of 4 seeds, run after
+    // run, until the agent's timers ran on the vehicle's clock and each
+    // state waited for its step's tracked obstacles (`SensingGate`).
+    decides_the_same_under_jobs_1_and_jobs_2("mavlink");
+}
+
+fn decides_the_same_under_jobs_1_and_jobs_2(link: &str) {
     // A crate dropped on the path (a repair in flight) and a tracked sphere
     // crossing (sensed obstacles on their own key): what each flight
     // decides must not depend on how many run at once, nor on a peer that
@@ -163,7 +177,7 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
     // re-sends a state after 40 ms without an answer, which a loaded CI
     // machine made happen once in 2 s: traffic counted by arrival then
     // read 42 161 B/s against 42 158.
-    let out = std::env::temp_dir().join(format!("rrtqx-det-{}", std::process::id()));
+    let out = std::env::temp_dir().join(format!("rrtqx-det-{link}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     // And a refused goto (the run ends on the refusal, and its flown path
     // once counted the states that had reached ground by then: seed 1 read
@@ -180,10 +194,10 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
         let dir = out.join(format!("jobs{jobs}")).display().to_string();
         let mut args: Vec<String> = vec!["run".into()];
         args.extend(scenarios.iter().cloned());
-        args.extend(["--jobs", jobs, "--json", "--out", &dir].map(String::from));
+        args.extend(["--jobs", jobs, "--link", link, "--json", "--out", &dir].map(String::from));
         let exe = if jobs == "2" { late.clone() } else { bin("rrtqx-ground") };
         let (code, v, all) = ground_at(&exe, &args);
-        assert_eq!(code, Some(0), "--jobs {jobs}: {all}");
+        assert_eq!(code, Some(0), "{link}, --jobs {jobs}: {all}");
         let results = v.as_array().unwrap_or_else(|| panic!("{all}")).clone();
         assert_eq!(results.len(), 3, "{v}");
         runs.push(results.into_iter().map(decided).collect::<Vec<_>>());
@@ -196,7 +210,11 @@ fn a_run_decides_the_same_under_jobs_1_and_jobs_2() {
             .filter(|(k, v)| two.get(k.as_str()) != Some(v))
             .map(|(k, v)| format!("{k}: {v} vs {}", two[k.as_str()]))
             .collect();
-        assert!(differ.is_empty(), "{} decided differently: {differ:?}", one["scenario"]);
+        assert!(
+            differ.is_empty(),
+            "{} decided differently over {link}: {differ:?}",
+            one["scenario"]
+        );
     }
     let drop = runs[0].iter().find(|r| r["scenario"] == "lab-box-drop").expect("lab-box-drop ran");
     assert!(drop["replans"].as_u64().unwrap() >= 1, "no repair in flight: {drop}");

@@ -28,7 +28,7 @@ use rrtqx_common::mavlink_link::{
 use rrtqx_common::msg::{self, AttitudeThrust, TrackedObstacles, VehicleState};
 use rrtqx_common::scenario::Scenario;
 use rrtqx_sim::mavlink_gate::MavlinkGate;
-use rrtqx_sim::px4::Px4Autopilot;
+use rrtqx_sim::px4::{Px4Autopilot, Sending};
 use rrtqx_sim::{Simulator, VehicleCommand};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -255,7 +255,9 @@ fn run(args: Args) -> Result<()> {
         let token = match (&mavlink, &mut px4) {
             (Some(mav), Some(px4)) => {
                 let t = sim.time_s();
-                for m in px4.outgoing(t, &sample, again) {
+                let send =
+                    if again { Sending::Again { before_start: !started } } else { Sending::New };
+                for m in px4.outgoing(t, &sample, send) {
                     if let Err(e) = mav.send(&m) {
                         tracing::warn!(error = %e, "could not send on the MAVLink link");
                     }

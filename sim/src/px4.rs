@@ -55,6 +55,16 @@ pub struct Px4Autopilot {
 const STREAM_WINDOW_S: f64 = 1.0;
 const STREAM_MIN_HZ: f64 = 2.0;
 
+/// Which sending of a state [`Px4Autopilot::outgoing`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sending {
+    /// A new state.
+    New,
+    /// The same state again (lockstep): before the flight stack first
+    /// answered, or because its answer seems lost.
+    Again { before_start: bool },
+}
+
 impl Px4Autopilot {
     pub fn new(state_period_s: f64) -> Px4Autopilot {
         Px4Autopilot {
@@ -191,14 +201,20 @@ impl Px4Autopilot {
 
     /// What PX4 sends at sim time `t`, published with the state `sample`.
     /// The ODOMETRY's `time_usec` is `t`: a set-point that echoes it (in
-    /// `time_boot_ms`) answers this state (lockstep). `republish` sends the
-    /// same state's ODOMETRY again with a HEARTBEAT, and nothing else
-    /// (lockstep, before the flight stack first answers).
-    pub fn outgoing(&mut self, t: f64, sample: &StateSample, republish: bool) -> Vec<MavMessage> {
-        if republish {
+    /// `time_boot_ms`) answers this state (lockstep). A [`Sending::Again`]
+    /// sends the same state's ODOMETRY again and nothing else.
+    pub fn outgoing(&mut self, t: f64, sample: &StateSample, send: Sending) -> Vec<MavMessage> {
+        match send {
+            Sending::New => {}
             // Until the flight stack answers, whoever joins late must hear
             // the autopilot at once.
-            return vec![self.heartbeat(sample.armed), self.odometry(t, sample)];
+            Sending::Again { before_start: true } => {
+                return vec![self.heartbeat(sample.armed), self.odometry(t, sample)];
+            }
+            // A state whose answer seems lost: a HEARTBEAT here would tell
+            // the flight stack of an arming or a mode change at a state
+            // that depends on how loaded the machine is.
+            Sending::Again { before_start: false } => return vec![self.odometry(t, sample)],
         }
         if self.in_offboard() && sample.offboard_loss {
             // COM_OBL_RC_ACT: PX4 lands when offboard set-points stop.
@@ -380,10 +396,18 @@ mod tests {
 
         // The first call sends everything; ODOMETRY then at the state rate.
         let sample = sim.measured_state();
-        let first = ap.outgoing(0.0, &sample, false);
+        let first = ap.outgoing(0.0, &sample, Sending::New);
         assert_eq!(first.len(), 4, "{first:?}");
-        let next = ap.outgoing(sim.state_period_s(), &sample, false);
+        let next = ap.outgoing(sim.state_period_s(), &sample, Sending::New);
         assert!(matches!(next.as_slice(), [MavMessage::ODOMETRY(o)] if o.time_usec == 8_000));
+        // The same state again: with a HEARTBEAT only before the flight
+        // stack first answered (one mid-flight would tell it of a mode
+        // change at a state that depends on the machine's pace).
+        let t = sim.state_period_s();
+        let hello = ap.outgoing(t, &sample, Sending::Again { before_start: true });
+        assert!(matches!(hello.as_slice(), [MavMessage::HEARTBEAT(_), MavMessage::ODOMETRY(_)]));
+        let again = ap.outgoing(t, &sample, Sending::Again { before_start: false });
+        assert!(matches!(again.as_slice(), [MavMessage::ODOMETRY(o)] if o.time_usec == 8_000));
         // SET_MESSAGE_INTERVAL -1 stops a message.
         let stop = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
             command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -392,7 +416,7 @@ mod tests {
             ..Default::default()
         });
         assert_eq!(ack(&ap.on_message(&stop, 0.0, &mut sim)), MavResult::MAV_RESULT_ACCEPTED);
-        assert!(ap.outgoing(2.0 * sim.state_period_s(), &sample, false).is_empty());
+        assert!(ap.outgoing(2.0 * sim.state_period_s(), &sample, Sending::New).is_empty());
     }
 
     #[test]
@@ -415,7 +439,7 @@ mod tests {
             sim.advance(period);
             t += period;
             let s = sim.measured_state();
-            ap.outgoing(t, &s, false);
+            ap.outgoing(t, &s, Sending::New);
         }
         assert!(sim.in_offboard_loss());
         assert_eq!(ap.custom_mode(), px4::custom_mode(px4::main::AUTO, px4::auto::LAND));

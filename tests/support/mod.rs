@@ -173,7 +173,11 @@ pub fn ground_cmd(args: &[String], limit: Duration) -> Output {
 /// state after 40 ms without an answer instead of 2 s, as a loaded machine
 /// makes it do now and then: air answers each again. Returns that ground.
 pub fn ground_with_late_peers() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("late-{}", std::process::id()));
+    // One folder per call: two tests of one binary may each want one.
+    static CALLS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let dir =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("late-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("create the late-peers directory");
     let ground = dir.join("rrtqx-ground");
     let _ = std::fs::remove_file(&ground);

@@ -12,6 +12,7 @@
 //! runs").
 
 use super::planner_work::{PathReply, PlannerMsg, PlannerSink, PlannerWork};
+use super::sensing_gate::SensingGate;
 use super::update_times::UpdateTimes;
 use super::vehicle_clock::VehicleClock;
 use rrtqx_air::flight::{FlightCore, RequestOutcome};
@@ -42,6 +43,9 @@ pub enum Input {
     Release(Release),
     /// A new vehicle stream (a restarted simulator's `alive/sim` token).
     NewStream,
+    /// Lockstep over MAVLink: the stamp of the sim's own view of a step,
+    /// put on Zenoh after that step's tracked obstacles ([`SensingGate`]).
+    Judged(f64),
 }
 
 /// Where planner messages go: its own thread (real time), or the control
@@ -86,6 +90,10 @@ pub struct Publishers {
 /// pacing (ground gone or stuck), on the wall clock.
 const HOLD_GIVE_UP: Duration = Duration::from_secs(30);
 
+/// Lockstep over MAVLink: how long a state waits for its step's judge view
+/// before the streams are paired again (a lost message), on the wall clock.
+const JUDGE_VIEW_GIVE_UP: Duration = Duration::from_secs(5);
+
 pub struct Control<S: PlannerSink> {
     pub core: Arc<Mutex<FlightCore>>,
     pub map: Arc<Mutex<ObstacleMap>>,
@@ -125,6 +133,9 @@ pub struct Control<S: PlannerSink> {
     /// The oldest tracked-obstacle message applied (vehicle-clock s from its
     /// sensing to the state it was applied at; the map carries it forward).
     pub tracked_age_max_s: f64,
+    /// Lockstep over MAVLink: each state waits for its step's tracked
+    /// obstacles (`None`: the states and the obstacles share one link).
+    pub sensing: Option<SensingGate>,
 }
 
 /// Where the control thread's wall time went, summed over the states:
@@ -213,6 +224,7 @@ impl<S: PlannerSink> Control<S> {
             update_times: UpdateTimes::new(),
             wall: WallSplit::default(),
             tracked_age_max_s: 0.0,
+            sensing: None,
             epoch: Instant::now(),
         }
     }
@@ -278,6 +290,14 @@ impl<S: PlannerSink> Control<S> {
                 tracing::info!("a new vehicle stream: the plausibility gate starts over");
                 self.gate.reset();
                 self.last_stamp = None;
+                if let Some(g) = &mut self.sensing {
+                    g.reset();
+                }
+            }
+            Input::Judged(stamp_s) => {
+                if let Some(g) = &mut self.sensing {
+                    g.on_judged(stamp_s);
+                }
             }
         }
     }
@@ -319,6 +339,9 @@ impl<S: PlannerSink> Control<S> {
             // seems lost, or repeats its first state until answered):
             // answer it again, learn nothing twice.
             return self.answer_again(&s);
+        }
+        if self.sensing.as_mut().is_some_and(|g| g.on_state(s.stamp_s)) {
+            self.wait_for_judge_view(rx, stop);
         }
         match self.gate.check(&s) {
             Verdict::Accept => {}
@@ -519,6 +542,33 @@ impl<S: PlannerSink> Control<S> {
             let _ = self.publishers.map_state.put(&snapshot);
         }
         status
+    }
+
+    /// Lockstep over MAVLink: take the other inputs until the judge view of
+    /// the state being flown is in, so its tracked obstacles are too.
+    fn wait_for_judge_view(&mut self, rx: &Receiver<Input>, stop: &AtomicBool) {
+        let began = Instant::now();
+        while self.sensing.as_ref().is_some_and(SensingGate::behind) {
+            if stop.load(Ordering::SeqCst) {
+                return;
+            }
+            if began.elapsed() > JUDGE_VIEW_GIVE_UP {
+                tracing::warn!(
+                    "the simulator's view of this step did not come in {JUDGE_VIEW_GIVE_UP:?}: \
+                     flown without waiting for its tracked obstacles"
+                );
+                if let Some(g) = &mut self.sensing {
+                    g.give_up();
+                }
+                return;
+            }
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(Input::State(s)) => self.deferred.push_back(s),
+                Ok(other) => self.on_input(other),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        }
     }
 
     /// `--paced`: take ground's requests until it releases the `held`

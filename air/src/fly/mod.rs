@@ -18,6 +18,7 @@
 mod control;
 mod planner_thread;
 mod planner_work;
+mod sensing_gate;
 mod update_times;
 mod vehicle_clock;
 
@@ -29,7 +30,7 @@ use rrtqx_air::control::Tracker;
 use rrtqx_air::flight::{FlightCore, RequestOutcome};
 use rrtqx_air::mapping::ObstacleMap;
 use rrtqx_air::navigator::{Geofence, Navigator};
-use rrtqx_air::vehicle::mavlink::MavlinkVehicle;
+use rrtqx_air::vehicle::mavlink::{MavlinkVehicle, TimerClock};
 use rrtqx_air::vehicle::state_gate::StateGate;
 use rrtqx_air::vehicle::{sim::SimVehicle, VehicleInterface, VehicleSpec};
 use rrtqx_common::keys::Role;
@@ -378,6 +379,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
         })?
     };
     let mut _sim_watch = None;
+    let mut _judged_sub = None;
     let vehicle: Box<dyn VehicleInterface> = match &spec {
         VehicleSpec::Sim => Box::new(SimVehicle::open(
             &link,
@@ -388,19 +390,35 @@ pub fn run(args: FlyArgs) -> Result<()> {
         VehicleSpec::Mavlink(address) => {
             // A real autopilot's states are republished on Zenoh, so ground
             // sees the same `vehicle/state` as with the sim; a simulated
-            // autopilot (an `alive/sim` token) publishes its own.
+            // autopilot (an `alive/sim` token) publishes its own, and so
+            // does a lockstep one always: whether its token had reached us
+            // by a state depended on the machine's pace, and the states we
+            // republished then were counted as traffic (up to 6 % of
+            // unreachable-goal's bytes, under load with late peers).
             let republish: Publisher<VehicleState> =
                 link.publisher(&keys.vehicle_state(), Qos::Control)?;
-            let sim_alive = Arc::new(AtomicBool::new(false));
+            let sim_alive = Arc::new(AtomicBool::new(args.lockstep));
             let flag = sim_alive.clone();
-            _sim_watch = Some(link.watch_alive(Role::Sim, move |alive| {
-                flag.store(alive, Ordering::SeqCst);
-            })?);
+            if !args.lockstep {
+                _sim_watch = Some(link.watch_alive(Role::Sim, move |alive| {
+                    flag.store(alive, Ordering::SeqCst);
+                })?);
+            }
+            if args.lockstep {
+                // The sim's own view of each step follows that step's
+                // tracked obstacles on Zenoh (`SensingGate`).
+                let tx = input_tx.clone();
+                _judged_sub =
+                    Some(link.subscribe::<VehicleState, _>(&keys.vehicle_state(), move |s| {
+                        let _ = tx.send(Input::Judged(s.stamp_s));
+                    })?);
+            }
             let event_tx = Mutex::new(input_tx.clone());
             Box::new(
                 MavlinkVehicle::open(
                     address,
                     config.vehicle.mavlink.clone(),
+                    if args.lockstep { TimerClock::Vehicle } else { TimerClock::Wall },
                     Box::new(move |s| {
                         if !sim_alive.load(Ordering::SeqCst) {
                             let _ = republish.put(&s);
@@ -458,6 +476,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
         args.paced,
     );
     control.gate = StateGate::new(config.failsafe.gate());
+    if args.lockstep && matches!(spec, VehicleSpec::Mavlink(_)) {
+        control.sensing = Some(sensing_gate::SensingGate::default());
+    }
     control.run(&input_rx, &stop);
     let max_deviation_m = map.lock().map(|m| m.max_deviation_m()).unwrap_or(f64::NAN);
     let wall = control.wall;
@@ -471,6 +492,8 @@ pub fn run(args: FlyArgs) -> Result<()> {
         holds = wall.holds,
         longest_hold_s = wall.longest_hold_s,
         tracked_age_max_s = control.tracked_age_max_s,
+        judge_view_waits = control.sensing.as_ref().map(|g| g.waits),
+        judge_view_gave_up = control.sensing.as_ref().map(|g| g.gave_up),
         decode_errors = link.decode_stats().total(),
         decode_errors_by_reason = ?link.decode_stats().by_reason(),
         implausible_states = ?control.gate.rejected(),

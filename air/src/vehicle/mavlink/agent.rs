@@ -565,9 +565,15 @@ impl Agent {
         }
     }
 
-    /// Timers at `now`: our heartbeat, interval requests, the arm-and-
-    /// control sequence, acknowledgement timeouts, a lost autopilot.
+    /// Timers at `now`: our heartbeat, then [`Agent::poll_protocol`].
     pub fn poll(&mut self, now: f64) {
+        self.poll_heartbeat(now);
+        self.poll_protocol(now);
+    }
+
+    /// Our 1 Hz HEARTBEAT, due at `now`. The autopilot only learns from it
+    /// that we are there, so in lockstep it may run on the wall clock.
+    pub fn poll_heartbeat(&mut self, now: f64) {
         if self.last_heartbeat_sent.is_none_or(|t| now - t >= 1.0) {
             self.last_heartbeat_sent = Some(now);
             self.outbox.push(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -579,6 +585,13 @@ impl Agent {
                 mavlink_version: 3,
             }));
         }
+    }
+
+    /// The timers that decide what the vehicle does, at `now`: interval
+    /// requests, the arm-and-control sequence, acknowledgement timeouts, a
+    /// lost autopilot. In lockstep `now` is the vehicle's clock (the last
+    /// state's stamp), so they fire between the same two states on every run.
+    pub fn poll_protocol(&mut self, now: f64) {
         let Some(a) = self.autopilot.clone() else { return };
         if now - a.last_heartbeat > self.params.heartbeat_lost_s {
             if !self.lost_reported {

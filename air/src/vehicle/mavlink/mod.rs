@@ -1,7 +1,9 @@
 //! The `mavlink` backend: PX4, ArduPilot or `rrtqx-sim --mavlink` over a
 //! MAVLink link. The protocol is the pure [`agent::Agent`]; this file only
 //! moves its messages: a reader thread feeds it what arrives, a 50 Hz timer
-//! thread runs its timers, and set-points go out from the control thread.
+//! thread runs its timers (in lockstep, the reader runs them at each state,
+//! on the vehicle's clock: [`TimerClock`]), and set-points go out from the
+//! control thread.
 //!
 //! ArduPilot note: ArduPilot copter reads SET_ATTITUDE_TARGET's `thrust` as
 //! a thrust (not a climb rate) only with `GUID_OPTIONS` bit 3 set; set it
@@ -23,7 +25,7 @@ use std::time::{Duration, Instant};
 pub struct MavlinkVehicle {
     link: Arc<MavLink>,
     agent: Arc<Mutex<Agent>>,
-    epoch: Instant,
+    clock: Arc<AgentClock>,
     stop: Arc<AtomicBool>,
 }
 
@@ -39,11 +41,62 @@ fn send_all(link: &MavLink, messages: Vec<mavlink::dialects::common::MavMessage>
     }
 }
 
+/// Which clock the agent's protocol timers ([`Agent::poll_protocol`]) run on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimerClock {
+    /// Air's wall clock, polled at 50 Hz: a real autopilot.
+    Wall,
+    /// The vehicle's clock, polled at every state (lockstep with a
+    /// simulator): the arm-and-control sequence and the acknowledgement
+    /// timeouts fire between the same two states on every run, however
+    /// fast the machine. Only a link silent for longer than
+    /// `heartbeat_lost_s` of wall time, and at least 10 s (a lockstep
+    /// simulator waits for us; only a dead one goes quiet so long), moves
+    /// the clock on by itself, to report the autopilot lost.
+    Vehicle,
+}
+
+/// The agent's clock: the wall clock, or in lockstep the last state's
+/// stamp (the wall clock until the first state).
+struct AgentClock {
+    kind: TimerClock,
+    epoch: Instant,
+    /// The last state's stamp and when it arrived.
+    last_state: Mutex<Option<(f64, Instant)>>,
+    silent_after: Duration,
+}
+
+impl AgentClock {
+    fn wall_s(&self) -> f64 {
+        self.epoch.elapsed().as_secs_f64()
+    }
+
+    /// The time of what happens now: a message, a command.
+    fn now_s(&self) -> f64 {
+        match (self.kind, *lock(&self.last_state)) {
+            (TimerClock::Vehicle, Some((stamp_s, _))) => stamp_s,
+            _ => self.wall_s(),
+        }
+    }
+
+    /// The time the timer thread runs the protocol timers at, if it does.
+    fn timer_now_s(&self) -> Option<f64> {
+        match (self.kind, *lock(&self.last_state)) {
+            (TimerClock::Vehicle, Some((stamp_s, at))) => {
+                let silent = at.elapsed();
+                (silent > self.silent_after).then_some(stamp_s + silent.as_secs_f64())
+            }
+            _ => Some(self.wall_s()),
+        }
+    }
+}
+
 impl MavlinkVehicle {
     /// Open the link and start its threads (`tcpin` waits for a client).
     pub fn open(
         address: &MavAddress,
         params: MavlinkParams,
+        timers: TimerClock,
         on_state: StateSink,
         on_event: EventSink,
     ) -> Result<MavlinkVehicle, VehicleError> {
@@ -51,22 +104,32 @@ impl MavlinkVehicle {
             MavLink::open(address, params.system_id, params.component_id)
                 .map_err(|e| VehicleError::Link(format!("MAVLink {address}: {e}")))?,
         );
+        let clock = Arc::new(AgentClock {
+            kind: timers,
+            epoch: Instant::now(),
+            last_state: Mutex::new(None),
+            silent_after: Duration::from_secs_f64(params.heartbeat_lost_s.max(10.0)),
+        });
         let agent = Arc::new(Mutex::new(Agent::new(params)));
-        let epoch = Instant::now();
         let stop = Arc::new(AtomicBool::new(false));
         let on_event = Arc::new(on_event);
         {
-            let (link, agent, stop, on_event) =
-                (link.clone(), agent.clone(), stop.clone(), on_event.clone());
+            let (link, agent, clock, stop, on_event) =
+                (link.clone(), agent.clone(), clock.clone(), stop.clone(), on_event.clone());
             std::thread::Builder::new()
                 .name("mavlink-rx".into())
                 .spawn(move || {
                     while !stop.load(Ordering::Relaxed) {
                         let Some(r) = link.recv() else { continue };
-                        let now = epoch.elapsed().as_secs_f64();
                         let (incoming, out, events) = {
                             let mut a = lock(&agent);
-                            let incoming = a.on_message(&r.header, &r.message, now);
+                            let incoming = a.on_message(&r.header, &r.message, clock.now_s());
+                            if let Some(s) = &incoming.state {
+                                *lock(&clock.last_state) = Some((s.stamp_s, Instant::now()));
+                                if clock.kind == TimerClock::Vehicle {
+                                    a.poll_protocol(s.stamp_s);
+                                }
+                            }
                             (incoming, a.take_outbox(), a.take_events())
                         };
                         if incoming.new_peer {
@@ -80,6 +143,9 @@ impl MavlinkVehicle {
                                 "autopilot found"
                             );
                         }
+                        // What the state made us send goes out before the
+                        // state's answer: a lockstep simulator applies both
+                        // at the same step.
                         send_all(&link, out);
                         events.into_iter().for_each(|e| on_event(e));
                         if let Some(s) = incoming.state {
@@ -90,14 +156,18 @@ impl MavlinkVehicle {
                 .map_err(|e| VehicleError::Link(e.to_string()))?;
         }
         {
-            let (link, agent, stop) = (link.clone(), agent.clone(), stop.clone());
+            let (link, agent, clock, stop) =
+                (link.clone(), agent.clone(), clock.clone(), stop.clone());
             std::thread::Builder::new()
                 .name("mavlink-timer".into())
                 .spawn(move || {
                     while !stop.load(Ordering::Relaxed) {
                         let (out, events) = {
                             let mut a = lock(&agent);
-                            a.poll(epoch.elapsed().as_secs_f64());
+                            a.poll_heartbeat(clock.wall_s());
+                            if let Some(now) = clock.timer_now_s() {
+                                a.poll_protocol(now);
+                            }
                             (a.take_outbox(), a.take_events())
                         };
                         send_all(&link, out);
@@ -107,7 +177,7 @@ impl MavlinkVehicle {
                 })
                 .map_err(|e| VehicleError::Link(e.to_string()))?;
         }
-        Ok(MavlinkVehicle { link, agent, epoch, stop })
+        Ok(MavlinkVehicle { link, agent, clock, stop })
     }
 
     pub fn counters(&self) -> &MavCounters {
@@ -129,7 +199,7 @@ impl VehicleInterface for MavlinkVehicle {
     fn send_command(&self, command: VehicleCommand) -> Result<(), VehicleError> {
         let out = {
             let mut a = lock(&self.agent);
-            a.command(command, self.epoch.elapsed().as_secs_f64());
+            a.command(command, self.clock.now_s());
             a.take_outbox()
         };
         send_all(&self.link, out);
