@@ -203,6 +203,9 @@ impl FlightCore {
         self.latest = Some((view, q, s.seq));
         self.battery = Some(s.battery);
         let out = self.nav.on_state(&view);
+        if out.replan_from.is_some() {
+            self.replan_from = out.replan_from;
+        }
         if self.land_on_arrival.is_some() {
             match self.nav.mode() {
                 Mode::NavigateToPose => {}
@@ -773,6 +776,24 @@ mod tests {
         assert!(!core.navigator().is_blocked());
         assert_eq!(core.navigator().path().map(|(p, _)| p.to_vec()), Some(round));
         assert_eq!(core.take_replan_from(), None);
+    }
+
+    #[test]
+    fn a_vehicle_settled_off_the_next_edges_line_asks_the_planner_to_plan_on_from_there() {
+        let (mut core, map) = core_and_map_with(&[]);
+        loiter_above_the_floor(&mut core, &map);
+        let goal = Vec3::new(1.0, 1.0, 3.0);
+        let turn = vec![Vec3::new(0.0, 0.0, 3.0), Vec3::new(1.0, 0.0, 3.0), goal];
+        assert_eq!(core.commit_goto(goal, Ok((turn, 2.0))), NavReply::Accepted);
+        // 5 cm short of the turn, held there (8 ms states) past the period.
+        let states = (core.navigator().params().waypoint_settle_s / 0.008).ceil() as u64 + 2;
+        core.on_state(&at(2, [0.0, 0.0, 3.0]));
+        let mut asked = Vec::new();
+        for seq in 3..3 + states {
+            core.on_state(&at(seq, [0.95, 0.0, 3.0]));
+            asked.extend(core.take_replan_from());
+        }
+        assert_eq!(asked, vec![Vec3::new(0.95, 0.0, 3.0)], "asked once, from where it is");
     }
 
     #[test]

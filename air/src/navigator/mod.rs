@@ -57,6 +57,9 @@ pub struct NavOutput {
     /// The reference changed at this update (new waypoint: reset learning).
     pub reference_changed: bool,
     pub command: Option<NavCommand>,
+    /// The vehicle settled at a waypoint but off the next edge's line for
+    /// `waypoint_settle_s`: the planner must plan on from here.
+    pub replan_from: Option<Vec3>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -83,6 +86,9 @@ pub struct Navigator {
     /// landed again, on the ground the disarm is sent again.
     disarmed_at: Option<f64>,
     pending_command: Option<NavCommand>,
+    /// Since when (vehicle clock) the vehicle has been at the waypoint of
+    /// this index but for the lateral tolerance, on the current path.
+    off_line_since: Option<(usize, f64)>,
     event: String,
 }
 
@@ -97,6 +103,7 @@ impl Navigator {
             last_arm_request: None,
             disarmed_at: None,
             pending_command: None,
+            off_line_since: None,
             event: String::new(),
         }
     }
@@ -243,6 +250,7 @@ impl Navigator {
     pub fn begin_navigation(&mut self, goal: Vec3, path: Vec<Vec3>) {
         self.event = format!("navigating to ({:.2}, {:.2}, {:.2})", goal.x, goal.y, goal.z);
         self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
+        self.off_line_since = None;
         self.advance_to_current_waypoint();
     }
 
@@ -258,6 +266,7 @@ impl Navigator {
                 // flown, so a repair arriving at speed never makes the
                 // vehicle cut from its old heading across a corner.
                 self.state = State::Navigate { goal, path, index: 0, blocked_at: None };
+                self.off_line_since = None;
                 self.advance_to_current_waypoint();
                 if was_blocked {
                     self.event = "path found again: resuming".into();
@@ -378,6 +387,7 @@ impl Navigator {
     pub fn on_state(&mut self, v: &VehicleView) -> NavOutput {
         let p = &self.params;
         let speed = v.v_world.norm();
+        let mut replan_from = None;
         match &mut self.state {
             State::Idle => match self.disarmed_at {
                 Some(_) if !v.armed => self.disarmed_at = None,
@@ -415,15 +425,32 @@ impl Navigator {
                     let goal = *goal;
                     let last = path.len() - 1;
                     // Skip every waypoint already reached (Algorithm 1, l. 18-20).
+                    let at_waypoint = |i: usize| {
+                        (v.p_world - path[i]).norm() < p.reach_tolerance_m(path, i)
+                            && p.reach_speed_mps(path, i, &v.v_world)
+                                < p.waypoint_speed_tolerance_mps
+                    };
                     while *index < last
-                        && (v.p_world - path[*index]).norm() < p.reach_tolerance_m(path, *index)
-                        && p.reach_speed_mps(path, *index, &v.v_world)
-                            < p.waypoint_speed_tolerance_mps
+                        && at_waypoint(*index)
                         && p.lateral_offset_m(path, *index, &v.p_world)
                             <= p.waypoint_lateral_tolerance_m
                     {
                         *index += 1;
                     }
+                    // There but off the next edge's line: for long, the
+                    // planner plans on from here (asked once per period).
+                    self.off_line_since = match self.off_line_since {
+                        _ if *index == last || !at_waypoint(*index) => None,
+                        Some((i, since)) if i == *index => {
+                            if v.t - since >= p.waypoint_settle_s {
+                                replan_from = Some(v.p_world);
+                                Some((i, v.t))
+                            } else {
+                                Some((i, since))
+                            }
+                        }
+                        _ => Some((*index, v.t)),
+                    };
                     let w = path[*index];
                     if *index == last
                         && (v.p_world - goal).norm() < p.goal_tolerance_m
@@ -453,10 +480,17 @@ impl Navigator {
                 }
             }
         }
+        if let Some(p) = replan_from {
+            self.event = format!(
+                "settled at a waypoint but off the next edge's line: replanning from ({:.2}, {:.2}, {:.2})",
+                p.x, p.y, p.z
+            );
+        }
         NavOutput {
             reference: self.reference,
             reference_changed: std::mem::take(&mut self.reference_dirty),
             command: self.pending_command.take(),
+            replan_from,
         }
     }
 }

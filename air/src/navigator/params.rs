@@ -23,6 +23,11 @@ pub struct NavParams {
     /// the vehicle is, and the margin is measured only past the waypoint
     /// tolerance, so an offset there would cut in unmeasured.
     pub waypoint_lateral_tolerance_m: f64,
+    /// A waypoint reached but for the lateral tolerance for this long (s):
+    /// the planner plans on from where the vehicle is, whose new path
+    /// starts there (a vehicle whose position error stays larger than the
+    /// lateral tolerance would otherwise hover at the waypoint for good).
+    pub waypoint_settle_s: f64,
     /// The goal counts as reached within this distance (m) and speed (m/s).
     pub goal_tolerance_m: f64,
     pub goal_speed_tolerance_mps: f64,
@@ -46,6 +51,7 @@ impl Default for NavParams {
             waypoint_tolerance_m: 0.1,
             waypoint_speed_tolerance_mps: 0.3,
             waypoint_lateral_tolerance_m: 0.03,
+            waypoint_settle_s: 3.0,
             goal_tolerance_m: rrtqx_common::scenario::GOAL_TOLERANCE_M,
             goal_speed_tolerance_mps: 0.1,
             land_push_m: 0.3,
@@ -129,6 +135,7 @@ impl NavParams {
             ("waypoint_tolerance_m", self.waypoint_tolerance_m),
             ("waypoint_speed_tolerance_mps", self.waypoint_speed_tolerance_mps),
             ("waypoint_lateral_tolerance_m", self.waypoint_lateral_tolerance_m),
+            ("waypoint_settle_s", self.waypoint_settle_s),
             ("goal_tolerance_m", self.goal_tolerance_m),
             ("goal_speed_tolerance_mps", self.goal_speed_tolerance_mps),
             ("land_push_m", self.land_push_m),

@@ -175,6 +175,40 @@ fn a_waypoint_is_reached_only_near_the_next_edge() {
 }
 
 #[test]
+fn a_vehicle_settled_off_the_next_edges_line_has_the_planner_plan_on_from_there() {
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    // A 90° turn at (1, 0): the turn's tolerance is 7.1 cm.
+    let path = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(1.0, 1.0, 1.0)];
+    n.begin_navigation(path[2], path.clone());
+    n.on_state(&at(3.0, path[0], true, false));
+    // Held 5 cm short, slow (a position error the tracker cannot remove):
+    // 5 cm off the next edge's line.
+    let short = Vec3::new(0.95, 0.0, 1.0);
+    let settle = NavParams::default().waypoint_settle_s;
+    let out = n.on_state(&at(4.0, short, true, false));
+    assert_eq!((out.reference, out.replan_from), (Some(path[1]), None));
+    let out = n.on_state(&at(4.0 + settle - 0.01, short, true, false));
+    assert_eq!(out.replan_from, None, "not yet");
+    let out = n.on_state(&at(4.0 + settle, short, true, false));
+    assert_eq!(out.replan_from, Some(short), "plan on from where it is");
+    assert_eq!(out.reference, Some(path[1]), "holding there meanwhile");
+    let out = n.on_state(&at(4.1 + settle, short, true, false));
+    assert_eq!(out.replan_from, None, "asked once per period");
+    // The new path starts where the vehicle is: flown on at once.
+    n.on_path(Some(vec![short, path[2]]), short);
+    let out = n.on_state(&at(4.2 + settle, short, true, false));
+    assert_eq!((out.reference, out.replan_from), (Some(path[2]), None));
+    // Passing through a waypoint's tolerance off the line, not slow, or
+    // leaving it before the period is up asks nothing.
+    let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
+    n.begin_navigation(path[2], path.clone());
+    n.on_state(&at(3.0, short, true, false));
+    n.on_state(&at(3.0 + settle / 2.0, Vec3::new(0.8, 0.0, 1.0), true, false));
+    let out = n.on_state(&at(3.0 + settle, short, true, false));
+    assert_eq!(out.replan_from, None, "the period starts again");
+}
+
+#[test]
 fn blocked_holds_position_and_resumes_with_a_new_path() {
     let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
     let goal = Vec3::new(2.0, 0.0, 1.0);
