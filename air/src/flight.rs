@@ -76,6 +76,8 @@ pub struct FlightCore {
     learned: Option<LearnedStore>,
     /// A new path's first leg was blocked: plan again from here.
     replan_from: Option<Vec3>,
+    /// Where the vehicle settled off the next edge's line, to resolve.
+    settled_off_line: Option<Vec3>,
     failsafe: FailsafeParams,
     /// The last state's battery (0..1).
     battery: Option<f64>,
@@ -110,6 +112,7 @@ impl FlightCore {
             figures: TrackingFigures::default(),
             learned: None,
             replan_from: None,
+            settled_off_line: None,
             failsafe: FailsafeParams::default(),
             battery: None,
             kill_pending: false,
@@ -203,8 +206,8 @@ impl FlightCore {
         self.latest = Some((view, q, s.seq));
         self.battery = Some(s.battery);
         let out = self.nav.on_state(&view);
-        if out.replan_from.is_some() {
-            self.replan_from = out.replan_from;
+        if out.settled_off_line.is_some() {
+            self.settled_off_line = out.settled_off_line;
         }
         if self.land_on_arrival.is_some() {
             match self.nav.mode() {
@@ -627,6 +630,28 @@ impl FlightCore {
         self.nav.on_path(path.map(|(w, _)| w), p);
     }
 
+    /// The vehicle settled at a waypoint off the next edge's line
+    /// ([`crate::navigator::NavOutput::settled_off_line`]): fly straight on to the next
+    /// waypoint when that leg is free by the planner's rule for the robot's
+    /// own edge, or have the planner plan on from here (at a turn round a
+    /// box's corner the leg may cut its inflation, and a repair from here
+    /// may keep the corner: the period then comes round again).
+    pub fn resolve_settled(&mut self, map: &ObstacleMap) {
+        let Some(p) = self.settled_off_line.take() else { return };
+        let next = self.nav.path().and_then(|(path, i)| path.get(i + 1).copied());
+        let Some(next) = next else { return };
+        if map.escape_free(&p, &next) {
+            self.nav.skip_waypoint();
+            self.nav.note("settled at a waypoint off the next edge's line: flying straight on");
+        } else {
+            self.replan_from = Some(p);
+            self.nav.note(format!(
+                "settled at a waypoint off the next edge's line, the leg on blocked: replanning from ({:.2}, {:.2}, {:.2})",
+                p.x, p.y, p.z
+            ));
+        }
+    }
+
     /// Where the planner must plan from, once, after a new path's first leg
     /// was found blocked.
     pub fn take_replan_from(&mut self) -> Option<Vec3> {
@@ -778,22 +803,40 @@ mod tests {
         assert_eq!(core.take_replan_from(), None);
     }
 
-    #[test]
-    fn a_vehicle_settled_off_the_next_edges_line_asks_the_planner_to_plan_on_from_there() {
-        let (mut core, map) = core_and_map_with(&[]);
-        loiter_above_the_floor(&mut core, &map);
+    /// Flies a turn at (1, 0, 3) held 5 cm short of it, past the settle
+    /// period; returns where the planner was asked to plan from.
+    fn settle_short_of_a_turn(core: &mut FlightCore, map: &ObstacleMap) -> Vec<Vec3> {
+        loiter_above_the_floor(core, map);
         let goal = Vec3::new(1.0, 1.0, 3.0);
         let turn = vec![Vec3::new(0.0, 0.0, 3.0), Vec3::new(1.0, 0.0, 3.0), goal];
         assert_eq!(core.commit_goto(goal, Ok((turn, 2.0))), NavReply::Accepted);
-        // 5 cm short of the turn, held there (8 ms states) past the period.
         let states = (core.navigator().params().waypoint_settle_s / 0.008).ceil() as u64 + 2;
         core.on_state(&at(2, [0.0, 0.0, 3.0]));
         let mut asked = Vec::new();
         for seq in 3..3 + states {
             core.on_state(&at(seq, [0.95, 0.0, 3.0]));
+            core.resolve_settled(map);
             asked.extend(core.take_replan_from());
         }
-        assert_eq!(asked, vec![Vec3::new(0.95, 0.0, 3.0)], "asked once, from where it is");
+        asked
+    }
+
+    #[test]
+    fn a_vehicle_settled_off_the_next_edges_line_flies_straight_on_when_that_leg_is_free() {
+        let (mut core, map) = core_and_map_with(&[]);
+        assert_eq!(settle_short_of_a_turn(&mut core, &map), Vec::<Vec3>::new());
+        assert_eq!(core.navigator().path().map(|(_, i)| i), Some(2), "on to the goal");
+    }
+
+    #[test]
+    fn a_vehicle_settled_off_the_next_edges_line_has_the_planner_plan_on_when_that_leg_cuts_in() {
+        // A sphere on the straight leg from 5 cm short of the corner to the
+        // next waypoint (one that appeared there: the path given is not
+        // this test's concern).
+        let sphere = Obstacle::new("s", Shape::Sphere { radius: 0.05 }, Vec3::new(0.975, 0.5, 3.0));
+        let (mut core, map) = core_and_map_with(&[sphere]);
+        assert_eq!(settle_short_of_a_turn(&mut core, &map), vec![Vec3::new(0.95, 0.0, 3.0)]);
+        assert_eq!(core.navigator().path().map(|(_, i)| i), Some(1), "still at the corner");
     }
 
     #[test]

@@ -225,6 +225,8 @@ fn run(args: Args) -> Result<()> {
     // The wall instant and sim time of the last answered state.
     let mut last_answered: Option<(Instant, f64)> = None;
     let mut seq_published = None;
+    // When the state now going out was first sent (lockstep re-sends).
+    let mut first_sent = Instant::now();
     loop {
         if stop.load(Ordering::SeqCst) {
             break;
@@ -255,8 +257,12 @@ fn run(args: Args) -> Result<()> {
         let token = match (&mavlink, &mut px4) {
             (Some(mav), Some(px4)) => {
                 let t = sim.time_s();
-                let send =
-                    if again { Sending::Again { before_start: !started } } else { Sending::New };
+                let send = if again {
+                    Sending::Again { hello: !started || first_sent.elapsed() >= HELLO_AFTER }
+                } else {
+                    first_sent = Instant::now();
+                    Sending::New
+                };
                 for m in px4.outgoing(t, &sample, send) {
                     if let Err(e) = mav.send(&m) {
                         tracing::warn!(error = %e, "could not send on the MAVLink link");
@@ -364,6 +370,10 @@ fn run(args: Args) -> Result<()> {
     link.close().context("closing the Zenoh session")?;
     Ok(())
 }
+
+/// A lockstep state unanswered this long goes out again with a HEARTBEAT: a
+/// restarted flight stack must find the autopilot before it can answer.
+const HELLO_AFTER: Duration = Duration::from_secs(5);
 
 /// Wait until a set-point answers state `seq` (true) or the timeout (false).
 fn wait_for_answer(shared: &Shared, seq: u64, timeout: Duration, stop: &AtomicBool) -> bool {

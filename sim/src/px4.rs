@@ -60,9 +60,13 @@ const STREAM_MIN_HZ: f64 = 2.0;
 pub enum Sending {
     /// A new state.
     New,
-    /// The same state again (lockstep): before the flight stack first
-    /// answered, or because its answer seems lost.
-    Again { before_start: bool },
+    /// The same state again (lockstep), because its answer seems lost;
+    /// with a HEARTBEAT (`hello`) only before the flight stack first
+    /// answered, or when no answer has come for long (a restarted flight
+    /// stack must find the autopilot again). A HEARTBEAT in every re-send
+    /// would tell the flight stack of an arming or a mode change at a
+    /// state that depends on how loaded the machine is.
+    Again { hello: bool },
 }
 
 impl Px4Autopilot {
@@ -202,19 +206,17 @@ impl Px4Autopilot {
     /// What PX4 sends at sim time `t`, published with the state `sample`.
     /// The ODOMETRY's `time_usec` is `t`: a set-point that echoes it (in
     /// `time_boot_ms`) answers this state (lockstep). A [`Sending::Again`]
-    /// sends the same state's ODOMETRY again and nothing else.
+    /// sends the same state's ODOMETRY again, with a HEARTBEAT only if it
+    /// says `hello`. The ODOMETRY goes last: what the flight stack does on
+    /// the step's other messages (a disarm on EXTENDED_SYS_STATE's landed)
+    /// then goes out before its answer to the state, not racing it.
     pub fn outgoing(&mut self, t: f64, sample: &StateSample, send: Sending) -> Vec<MavMessage> {
         match send {
             Sending::New => {}
-            // Until the flight stack answers, whoever joins late must hear
-            // the autopilot at once.
-            Sending::Again { before_start: true } => {
+            Sending::Again { hello: true } => {
                 return vec![self.heartbeat(sample.armed), self.odometry(t, sample)];
             }
-            // A state whose answer seems lost: a HEARTBEAT here would tell
-            // the flight stack of an arming or a mode change at a state
-            // that depends on how loaded the machine is.
-            Sending::Again { before_start: false } => return vec![self.odometry(t, sample)],
+            Sending::Again { hello: false } => return vec![self.odometry(t, sample)],
         }
         if self.in_offboard() && sample.offboard_loss {
             // COM_OBL_RC_ACT: PX4 lands when offboard set-points stop.
@@ -223,9 +225,6 @@ impl Px4Autopilot {
         let mut out = Vec::with_capacity(4);
         if self.due(HEARTBEAT_DATA::ID, 1.0, t) {
             out.push(self.heartbeat(sample.armed));
-        }
-        if self.due(ODOMETRY_DATA::ID, self.state_period_s, t) {
-            out.push(self.odometry(t, sample));
         }
         if self.due(EXTENDED_SYS_STATE_DATA::ID, 0.2, t) {
             out.push(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
@@ -245,6 +244,9 @@ impl Px4Autopilot {
                 current_battery: -1,
                 ..Default::default()
             }));
+        }
+        if self.due(ODOMETRY_DATA::ID, self.state_period_s, t) {
+            out.push(self.odometry(t, sample));
         }
         out
     }
@@ -404,9 +406,9 @@ mod tests {
         // stack first answered (one mid-flight would tell it of a mode
         // change at a state that depends on the machine's pace).
         let t = sim.state_period_s();
-        let hello = ap.outgoing(t, &sample, Sending::Again { before_start: true });
+        let hello = ap.outgoing(t, &sample, Sending::Again { hello: true });
         assert!(matches!(hello.as_slice(), [MavMessage::HEARTBEAT(_), MavMessage::ODOMETRY(_)]));
-        let again = ap.outgoing(t, &sample, Sending::Again { before_start: false });
+        let again = ap.outgoing(t, &sample, Sending::Again { hello: false });
         assert!(matches!(again.as_slice(), [MavMessage::ODOMETRY(o)] if o.time_usec == 8_000));
         // SET_MESSAGE_INTERVAL -1 stops a message.
         let stop = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {

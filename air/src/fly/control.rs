@@ -93,6 +93,9 @@ const HOLD_GIVE_UP: Duration = Duration::from_secs(30);
 /// Lockstep over MAVLink: how long a state waits for its step's judge view
 /// before the streams are paired again (a lost message), on the wall clock.
 const JUDGE_VIEW_GIVE_UP: Duration = Duration::from_secs(5);
+/// ... and for the first, while air's Zenoh link to the sim may still be
+/// connecting (the sim repeats its first step meanwhile).
+const FIRST_JUDGE_VIEW_GIVE_UP: Duration = Duration::from_secs(30);
 
 pub struct Control<S: PlannerSink> {
     pub core: Arc<Mutex<FlightCore>>,
@@ -341,7 +344,7 @@ impl<S: PlannerSink> Control<S> {
             return self.answer_again(&s);
         }
         if self.sensing.as_mut().is_some_and(|g| g.on_state(s.stamp_s)) {
-            self.wait_for_judge_view(rx, stop);
+            self.wait_for_judge_view(s.stamp_s, rx, stop);
         }
         match self.gate.check(&s) {
             Verdict::Accept => {}
@@ -412,6 +415,7 @@ impl<S: PlannerSink> Control<S> {
                 goal_before = map.set_goal(Some(*goal));
                 grown = None;
             }
+            core.resolve_settled(&map);
             (grown, core.take_replan_from(), battery, goal_before)
         };
         if let Some(p) = replan_from {
@@ -545,29 +549,38 @@ impl<S: PlannerSink> Control<S> {
     }
 
     /// Lockstep over MAVLink: take the other inputs until the judge view of
-    /// the state being flown is in, so its tracked obstacles are too.
-    fn wait_for_judge_view(&mut self, rx: &Receiver<Input>, stop: &AtomicBool) {
+    /// the state stamped `stamp_s` is in, so its tracked obstacles are too.
+    fn wait_for_judge_view(&mut self, stamp_s: f64, rx: &Receiver<Input>, stop: &AtomicBool) {
         let began = Instant::now();
         while self.sensing.as_ref().is_some_and(SensingGate::behind) {
             if stop.load(Ordering::SeqCst) {
                 return;
             }
-            if began.elapsed() > JUDGE_VIEW_GIVE_UP {
+            let patience = if self.sensing.as_ref().is_some_and(SensingGate::has_views) {
+                JUDGE_VIEW_GIVE_UP
+            } else {
+                FIRST_JUDGE_VIEW_GIVE_UP
+            };
+            if began.elapsed() > patience {
+                let for_good = self.sensing.as_mut().is_some_and(SensingGate::give_up);
                 tracing::warn!(
-                    "the simulator's view of this step did not come in {JUDGE_VIEW_GIVE_UP:?}: \
+                    for_good,
+                    "the simulator's view of this step did not come in {patience:?}: \
                      flown without waiting for its tracked obstacles"
                 );
-                if let Some(g) = &mut self.sensing {
-                    g.give_up();
-                }
                 return;
             }
             match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok(Input::State(s)) => self.deferred.push_back(s),
+                // A re-send of this state is answered once, below.
+                Ok(Input::State(s)) if s.stamp_s > stamp_s => self.deferred.push_back(s),
+                Ok(Input::State(_)) => {}
                 Ok(other) => self.on_input(other),
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => return,
             }
+        }
+        if let Some(g) = &mut self.sensing {
+            g.in_step();
         }
     }
 

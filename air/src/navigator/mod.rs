@@ -58,8 +58,10 @@ pub struct NavOutput {
     pub reference_changed: bool,
     pub command: Option<NavCommand>,
     /// The vehicle settled at a waypoint but off the next edge's line for
-    /// `waypoint_settle_s`: the planner must plan on from here.
-    pub replan_from: Option<Vec3>,
+    /// `waypoint_settle_s`, here: the flight core flies straight on to the
+    /// next waypoint ([`Navigator::skip_waypoint`]) when that leg is free,
+    /// or has the planner plan on from here.
+    pub settled_off_line: Option<Vec3>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -287,6 +289,19 @@ impl Navigator {
         }
     }
 
+    /// Count the current waypoint as reached and fly to the next one (the
+    /// vehicle settled there, off the next edge's line; the flight core
+    /// checked the leg from where it is).
+    pub fn skip_waypoint(&mut self) {
+        if let State::Navigate { path, index, blocked_at: None, .. } = &mut self.state {
+            if *index + 1 < path.len() {
+                *index += 1;
+                self.off_line_since = None;
+                self.advance_to_current_waypoint();
+            }
+        }
+    }
+
     fn advance_to_current_waypoint(&mut self) {
         if let State::Navigate { path, index, blocked_at: None, .. } = &self.state {
             if let Some(w) = path.get(*index).copied() {
@@ -387,7 +402,7 @@ impl Navigator {
     pub fn on_state(&mut self, v: &VehicleView) -> NavOutput {
         let p = &self.params;
         let speed = v.v_world.norm();
-        let mut replan_from = None;
+        let mut settled_off_line = None;
         match &mut self.state {
             State::Idle => match self.disarmed_at {
                 Some(_) if !v.armed => self.disarmed_at = None,
@@ -443,7 +458,7 @@ impl Navigator {
                         _ if *index == last || !at_waypoint(*index) => None,
                         Some((i, since)) if i == *index => {
                             if v.t - since >= p.waypoint_settle_s {
-                                replan_from = Some(v.p_world);
+                                settled_off_line = Some(v.p_world);
                                 Some((i, v.t))
                             } else {
                                 Some((i, since))
@@ -480,17 +495,11 @@ impl Navigator {
                 }
             }
         }
-        if let Some(p) = replan_from {
-            self.event = format!(
-                "settled at a waypoint but off the next edge's line: replanning from ({:.2}, {:.2}, {:.2})",
-                p.x, p.y, p.z
-            );
-        }
         NavOutput {
             reference: self.reference,
             reference_changed: std::mem::take(&mut self.reference_dirty),
             command: self.pending_command.take(),
-            replan_from,
+            settled_off_line,
         }
     }
 }

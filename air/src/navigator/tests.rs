@@ -175,7 +175,7 @@ fn a_waypoint_is_reached_only_near_the_next_edge() {
 }
 
 #[test]
-fn a_vehicle_settled_off_the_next_edges_line_has_the_planner_plan_on_from_there() {
+fn a_vehicle_settled_off_the_next_edges_line_is_said_once_per_period() {
     let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
     // A 90° turn at (1, 0): the turn's tolerance is 7.1 cm.
     let path = vec![Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(1.0, 1.0, 1.0)];
@@ -186,18 +186,20 @@ fn a_vehicle_settled_off_the_next_edges_line_has_the_planner_plan_on_from_there(
     let short = Vec3::new(0.95, 0.0, 1.0);
     let settle = NavParams::default().waypoint_settle_s;
     let out = n.on_state(&at(4.0, short, true, false));
-    assert_eq!((out.reference, out.replan_from), (Some(path[1]), None));
+    assert_eq!((out.reference, out.settled_off_line), (Some(path[1]), None));
     let out = n.on_state(&at(4.0 + settle - 0.01, short, true, false));
-    assert_eq!(out.replan_from, None, "not yet");
+    assert_eq!(out.settled_off_line, None, "not yet");
     let out = n.on_state(&at(4.0 + settle, short, true, false));
-    assert_eq!(out.replan_from, Some(short), "plan on from where it is");
+    assert_eq!(out.settled_off_line, Some(short), "settled, off the line, here");
     assert_eq!(out.reference, Some(path[1]), "holding there meanwhile");
     let out = n.on_state(&at(4.1 + settle, short, true, false));
-    assert_eq!(out.replan_from, None, "asked once per period");
-    // The new path starts where the vehicle is: flown on at once.
-    n.on_path(Some(vec![short, path[2]]), short);
+    assert_eq!(out.settled_off_line, None, "said once per period");
+    // The flight core found the leg on free: straight to the next waypoint.
+    n.skip_waypoint();
     let out = n.on_state(&at(4.2 + settle, short, true, false));
-    assert_eq!((out.reference, out.replan_from), (Some(path[2]), None));
+    assert_eq!((out.reference, out.settled_off_line), (Some(path[2]), None));
+    n.skip_waypoint();
+    assert_eq!(n.path().map(|(_, i)| i), Some(2), "never past the goal");
     // Passing through a waypoint's tolerance off the line, not slow, or
     // leaving it before the period is up asks nothing.
     let mut n = airborne_at(Vec3::new(0.0, 0.0, 1.0));
@@ -205,7 +207,7 @@ fn a_vehicle_settled_off_the_next_edges_line_has_the_planner_plan_on_from_there(
     n.on_state(&at(3.0, short, true, false));
     n.on_state(&at(3.0 + settle / 2.0, Vec3::new(0.8, 0.0, 1.0), true, false));
     let out = n.on_state(&at(3.0 + settle, short, true, false));
-    assert_eq!(out.replan_from, None, "the period starts again");
+    assert_eq!(out.settled_off_line, None, "the period starts again");
 }
 
 #[test]

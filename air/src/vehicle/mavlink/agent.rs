@@ -16,8 +16,10 @@
 //! - Reports the autopilot leaving offboard on its own ([`Event::LeftOffboard`])
 //!   and a lost heartbeat ([`Event::Lost`]).
 //!
-//! Two clocks: `now` (the process's monotonic seconds) for heartbeats and
-//! acknowledgements, and the vehicle's stamps for the set-point stream.
+//! Two clocks: `now` for heartbeats and acknowledgements — the process's
+//! monotonic seconds, or in lockstep the vehicle's clock (the caller's
+//! choice, `super::TimerClock`) — and the vehicle's stamps for the
+//! set-point stream.
 
 use super::params::MavlinkParams;
 use mavlink::dialects::common::{
