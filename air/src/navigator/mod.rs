@@ -452,8 +452,9 @@ impl Navigator {
                     {
                         *index += 1;
                     }
-                    // There but off the next edge's line: for long, the
-                    // planner plans on from here (asked once per period).
+                    // There but off the next edge's line: for long, said in
+                    // `settled_off_line` (once per period) for the flight
+                    // core to resolve.
                     self.off_line_since = match self.off_line_since {
                         _ if *index == last || !at_waypoint(*index) => None,
                         Some((i, since)) if i == *index => {

@@ -24,9 +24,11 @@ pub struct NavParams {
     /// tolerance, so an offset there would cut in unmeasured.
     pub waypoint_lateral_tolerance_m: f64,
     /// A waypoint reached but for the lateral tolerance for this long (s):
-    /// the planner plans on from where the vehicle is, whose new path
-    /// starts there (a vehicle whose position error stays larger than the
-    /// lateral tolerance would otherwise hover at the waypoint for good).
+    /// the vehicle flies straight on to the next waypoint when that leg is
+    /// free, or the planner plans on from where it is
+    /// (`FlightCore::resolve_settled`; a vehicle whose position error stays
+    /// larger than the lateral tolerance would otherwise hover at the
+    /// waypoint for good).
     pub waypoint_settle_s: f64,
     /// The goal counts as reached within this distance (m) and speed (m/s).
     pub goal_tolerance_m: f64,
