@@ -430,6 +430,13 @@ fn gain_error_of_learned_files() {
         let gain_err = gain_error(|tau| learner.actor_gain(tau), &ks);
         let (kp, kd) = kp_kd(&learner.actor_gain(0.0));
         eprintln!("{path}: {outcome:?}, gain error {gain_err:.3}, at τ = 0 ({kp:.2}, {kd:.2})");
+        let n = ks.len() - 1;
+        for i in (0..=n).step_by(n / 6) {
+            let tau = i as f64 / n as f64;
+            let (kp, kd) = kp_kd(&learner.actor_gain(tau));
+            let (sp, sd) = ks[i];
+            eprintln!("  τ = {tau:.2}: actor ({kp:.2}, {kd:.2})  K* ({sp:.2}, {sd:.2})");
+        }
     }
 }
 

@@ -10,17 +10,20 @@
 //! before flying rrtqx in GUIDED_NOGPS.
 
 pub mod agent;
+mod clock;
 mod params;
 
+pub use clock::TimerClock;
 pub use params::MavlinkParams;
 
 use super::{EventSink, StateSink, VehicleError, VehicleInterface};
 use agent::Agent;
+use clock::AgentClock;
 use rrtqx_common::mavlink_link::{MavAddress, MavCounters, MavLink};
 use rrtqx_common::msg::{AttitudeThrust, VehicleCommand, VehicleState};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 pub struct MavlinkVehicle {
     link: Arc<MavLink>,
@@ -41,56 +44,6 @@ fn send_all(link: &MavLink, messages: Vec<mavlink::dialects::common::MavMessage>
     }
 }
 
-/// Which clock the agent's protocol timers ([`Agent::poll_protocol`]) run on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum TimerClock {
-    /// Air's wall clock, polled at 50 Hz: a real autopilot.
-    Wall,
-    /// The vehicle's clock, polled at every state (lockstep with a
-    /// simulator): the arm-and-control sequence and the acknowledgement
-    /// timeouts fire between the same two states on every run, however
-    /// fast the machine. Only a link silent for longer than
-    /// `heartbeat_lost_s` of wall time, and at least 10 s (a lockstep
-    /// simulator waits for us; only a dead one goes quiet so long), moves
-    /// the clock on by itself, to report the autopilot lost.
-    Vehicle,
-}
-
-/// The agent's clock: the wall clock, or in lockstep the last state's
-/// stamp (the wall clock until the first state).
-struct AgentClock {
-    kind: TimerClock,
-    epoch: Instant,
-    /// The last state's stamp and when it arrived.
-    last_state: Mutex<Option<(f64, Instant)>>,
-    silent_after: Duration,
-}
-
-impl AgentClock {
-    fn wall_s(&self) -> f64 {
-        self.epoch.elapsed().as_secs_f64()
-    }
-
-    /// The time of what happens now: a message, a command.
-    fn now_s(&self) -> f64 {
-        match (self.kind, *lock(&self.last_state)) {
-            (TimerClock::Vehicle, Some((stamp_s, _))) => stamp_s,
-            _ => self.wall_s(),
-        }
-    }
-
-    /// The time the timer thread runs the protocol timers at, if it does.
-    fn timer_now_s(&self) -> Option<f64> {
-        match (self.kind, *lock(&self.last_state)) {
-            (TimerClock::Vehicle, Some((stamp_s, at))) => {
-                let silent = at.elapsed();
-                (silent > self.silent_after).then_some(stamp_s + silent.as_secs_f64())
-            }
-            _ => Some(self.wall_s()),
-        }
-    }
-}
-
 impl MavlinkVehicle {
     /// Open the link and start its threads (`tcpin` waits for a client).
     pub fn open(
@@ -104,12 +57,10 @@ impl MavlinkVehicle {
             MavLink::open(address, params.system_id, params.component_id)
                 .map_err(|e| VehicleError::Link(format!("MAVLink {address}: {e}")))?,
         );
-        let clock = Arc::new(AgentClock {
-            kind: timers,
-            epoch: Instant::now(),
-            last_state: Mutex::new(None),
-            silent_after: Duration::from_secs_f64(params.heartbeat_lost_s.max(10.0)),
-        });
+        let clock = Arc::new(AgentClock::new(
+            timers,
+            Duration::from_secs_f64(params.heartbeat_lost_s.max(10.0)),
+        ));
         let agent = Arc::new(Mutex::new(Agent::new(params)));
         let stop = Arc::new(AtomicBool::new(false));
         let on_event = Arc::new(on_event);
@@ -125,9 +76,9 @@ impl MavlinkVehicle {
                             let mut a = lock(&agent);
                             let incoming = a.on_message(&r.header, &r.message, clock.now_s());
                             if let Some(s) = &incoming.state {
-                                *lock(&clock.last_state) = Some((s.stamp_s, Instant::now()));
-                                if clock.kind == TimerClock::Vehicle {
-                                    a.poll_protocol(s.stamp_s);
+                                let now = clock.on_state(s.stamp_s);
+                                if clock.kind() == TimerClock::Vehicle {
+                                    a.poll_protocol(now);
                                 }
                             }
                             (incoming, a.take_outbox(), a.take_events())
