@@ -351,7 +351,9 @@ impl Scenario {
             let field = e
                 .span()
                 .map(|s| {
-                    let n = text[..s.start].lines().count().max(1);
+                    // Lines before the span's start, plus its own (a span
+                    // can start a line: an unknown key's does).
+                    let n = text[..s.start].matches('\n').count() + 1;
                     let line = text.lines().nth(n - 1).unwrap_or_default().trim();
                     format!("line {n} ({line})")
                 })

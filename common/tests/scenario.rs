@@ -157,6 +157,9 @@ fn unknown_keys_are_errors_that_name_them() {
         let text = BASE.replacen(table_line, &format!("{table_line}\n{key} = 1"), 1);
         let e = parse(&text).unwrap_err();
         assert!(e.contains("unknown field") && e.contains(key), "{table_line}: {e}");
+        // and the line it is on, with its text
+        let n = text.lines().position(|l| l == format!("{key} = 1")).unwrap() + 1;
+        assert!(e.contains(&format!("line {n} ({key} = 1)")), "{table_line}: {e}");
     }
     let e = parse(&format!("{BASE}[expect]\noutcome = \"landed\"\nwithin_s = 5\nspeed = 1\n"))
         .unwrap_err();
