@@ -434,8 +434,11 @@ fn gain_error_of_learned_files() {
         for i in (0..=n).step_by(n / 6) {
             let tau = i as f64 / n as f64;
             let (kp, kd) = kp_kd(&learner.actor_gain(tau));
+            let (gp, gd) = learner.critic_gain(tau).map_or((f64::NAN, f64::NAN), |g| kp_kd(&g));
             let (sp, sd) = ks[i];
-            eprintln!("  τ = {tau:.2}: actor ({kp:.2}, {kd:.2})  K* ({sp:.2}, {sd:.2})");
+            eprintln!(
+                "  τ = {tau:.2}: actor ({kp:.2}, {kd:.2})  greedy ({gp:.2}, {gd:.2})  K* ({sp:.2}, {sd:.2})"
+            );
         }
     }
 }
