@@ -13,6 +13,8 @@
 //!   ask and declare what), as Zenoh's own configuration.
 //! - [`link`]: opening a Zenoh session from flags, and typed publishers and
 //!   subscribers that encode and decode through [`msg`].
+//! - [`map_edit`]: whether an operator's map edit may be applied, the one
+//!   rule of air's map, the simulated world and the operator's CLI.
 //! - [`link_faults`]: a lossy link for tests (drop, duplicate, delay,
 //!   reorder what a session receives).
 //! - [`mavlink_link`]: a MAVLink 2 endpoint (dialect `common`) from a mavlink
@@ -27,6 +29,7 @@ pub mod geometry;
 pub mod keys;
 pub mod link;
 pub mod link_faults;
+pub mod map_edit;
 pub mod mavlink_link;
 pub mod msg;
 pub mod ned;

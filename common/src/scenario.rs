@@ -8,7 +8,8 @@
 //! ground's script.
 
 use crate::geometry::{Arena, Obstacle, Shape, Vec3};
-use crate::msg::RejectReason;
+use crate::map_edit::{self, Held};
+use crate::msg::{MapEdit, RejectReason};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -404,6 +405,15 @@ impl Scenario {
                 return Err(("sim.airframe_mass_kg".into(), format!("must be positive, got {m}")));
             }
         }
+        if !v.start.iter().all(|x| x.is_finite()) {
+            return Err(("vehicle.start".into(), "must be finite".into()));
+        }
+        if let Some(w) = v.wind {
+            if !w.iter().all(|x| x.is_finite()) {
+                return Err(("vehicle.wind".into(), format!("must be finite, got {w:?}")));
+            }
+        }
+        check_sim(&file.sim)?;
         let start = Vec3::from(v.start);
         if !arena.contains(&start, 0.0) {
             return Err(("vehicle.start".into(), format!("{:?} is outside the arena", v.start)));
@@ -436,6 +446,7 @@ impl Scenario {
             .enumerate()
             .map(|(i, s)| parse_step(&arena, s).map_err(|(f, r)| (format!("step[{i}].{f}"), r)))
             .collect::<Result<Vec<_>, _>>()?;
+        check_map_steps(&arena, &obstacles, &steps)?;
         let expect_outcomes = match &file.expect {
             None => Vec::new(),
             Some(e) => {
@@ -502,6 +513,74 @@ fn check_inside(arena: &Arena, o: &Obstacle) -> Result<(), String> {
     } else {
         Err(format!("obstacle '{}' at {:?} is outside the arena", o.id, o.center))
     }
+}
+
+/// The `[sim]` disturbances: spreads, times and rates are ≥ 0 (the gust
+/// time > 0), the battery's floor a fraction in (0, 1].
+fn check_sim(s: &SimSpec) -> Result<(), (String, String)> {
+    let at_least_0 = [
+        ("sim.gust_std", s.gust_std),
+        ("sim.battery_sag_per_min", s.battery_sag_per_min),
+        ("sim.position_noise_m", s.position_noise_m),
+        ("sim.velocity_noise_mps", s.velocity_noise_mps),
+        ("sim.latency_ms", s.latency_ms),
+    ];
+    for (field, v) in at_least_0 {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err((field.into(), format!("must be ≥ 0, got {v}")));
+        }
+    }
+    if !(s.gust_tau_s.is_finite() && s.gust_tau_s > 0.0) {
+        return Err(("sim.gust_tau_s".into(), format!("must be positive, got {}", s.gust_tau_s)));
+    }
+    let f = s.battery_min_fraction;
+    if !(f > 0.0 && f <= 1.0) {
+        return Err(("sim.battery_min_fraction".into(), format!("must be in (0, 1], got {f}")));
+    }
+    Ok(())
+}
+
+/// The script's map edits, in order, by the rule air's map and the
+/// simulated world apply ([`crate::map_edit`]): a step they would refuse
+/// (removing or moving an obstacle that is not there at that point of the
+/// script, or a tracked one; moving one outside the arena) is an error of
+/// the file, not a step that silently does nothing in flight.
+fn check_map_steps(
+    arena: &Arena,
+    obstacles: &[Obstacle],
+    steps: &[Step],
+) -> Result<(), (String, String)> {
+    let mut map: Vec<Obstacle> = obstacles.to_vec();
+    for (i, step) in steps.iter().enumerate() {
+        let edit = match &step.command {
+            Command::MapAdd { obstacle } => MapEdit::Upsert(obstacle.clone()),
+            Command::MapRemove { id } => MapEdit::Remove { id: id.clone() },
+            Command::MapMove { id, center } => match map.iter().find(|o| &o.id == id) {
+                Some(o) => MapEdit::Upsert(Obstacle { center: (*center).into(), ..o.clone() }),
+                None => {
+                    return Err((format!("step[{i}].id"), format!("no obstacle '{id}' to move")))
+                }
+            },
+            _ => continue,
+        };
+        let held = |id: &str| match map.iter().find(|o| o.id == id) {
+            None => Held::Nothing,
+            Some(o) if o.is_moving() => Held::Tracked,
+            Some(_) => Held::Editable,
+        };
+        if let Some(why) = map_edit::refusal(&edit, arena, &held) {
+            return Err((format!("step[{i}]"), why));
+        }
+        match edit {
+            MapEdit::Upsert(o) => match map.iter_mut().find(|m| m.id == o.id) {
+                Some(m) => *m = o,
+                None => map.push(o),
+            },
+            MapEdit::Remove { id } => map.retain(|o| o.id != id),
+            MapEdit::Clear | MapEdit::Snapshot(_) => {}
+        }
+    }
+    Ok(())
 }
 
 fn parse_step(arena: &Arena, s: &StepSpec) -> Result<Step, (String, String)> {

@@ -192,3 +192,50 @@ fn expectations_take_a_list_of_outcomes_and_expected_refusals() {
 fn names_are_folder_safe() {
     assert_error(&BASE.replace("name = \"t\"", "name = \"My Lab\""), "name", "lowercase");
 }
+
+#[test]
+fn disturbances_must_be_numbers_that_make_sense() {
+    let with_sim = |sim: &str| format!("{BASE}[sim]\n{sim}\n");
+    let wind = BASE.replace("radius = 0.2", "radius = 0.2\nwind = [nan, 0.0, 0.0]");
+    assert_error(&wind, "vehicle.wind", "must be finite");
+    assert_error(&with_sim("position_noise_m = -0.01"), "sim.position_noise_m", "must be ≥ 0");
+    assert_error(&with_sim("latency_ms = -5.0"), "sim.latency_ms", "must be ≥ 0");
+    assert_error(&with_sim("gust_std = -1.0"), "sim.gust_std", "must be ≥ 0");
+    assert_error(&with_sim("gust_tau_s = 0.0"), "sim.gust_tau_s", "must be positive");
+    assert_error(&with_sim("battery_min_fraction = 7.0"), "sim.battery_min_fraction", "(0, 1]");
+    assert!(parse(&with_sim("gust_std = 0.5\nbattery_min_fraction = 1.0")).is_ok());
+}
+
+/// A map step the vehicle's map would refuse is an error of the file (the
+/// rule of `rrtqx_common::map_edit`), at the point of the script it is in.
+#[test]
+fn map_steps_must_be_edits_the_map_accepts() {
+    let step = |lines: &str| format!("{BASE}[[step]]\n{lines}\n");
+    assert_error(
+        &step("command = \"map-remove\"\nid = \"nosuch\""),
+        "step[2]",
+        "no obstacle 'nosuch'",
+    );
+    assert_error(
+        &step("command = \"map-move\"\nid = \"nosuch\"\ncenter = [1.0, 1.0, 1.0]"),
+        "step[2].id",
+        "no obstacle 'nosuch' to move",
+    );
+    assert_error(
+        &step("command = \"map-move\"\nid = \"b\"\ncenter = [50.0, 5.0, 1.0]"),
+        "step[2]",
+        "outside the arena",
+    );
+    // removed, then removed again
+    let twice = step(
+        "command = \"map-remove\"\nid = \"b\"\n[[step]]\ncommand = \"map-remove\"\nid = \"b\"",
+    );
+    assert_error(&twice, "step[3]", "no obstacle 'b'");
+    // an obstacle added by the script can be moved and removed
+    let added = step(
+        "command = \"map-add\"\nobstacle = { id = \"d\", kind = \"sphere\", center = [3.0, 3.0, 1.0], radius = 0.3 }\n\
+         [[step]]\ncommand = \"map-move\"\nid = \"d\"\ncenter = [4.0, 4.0, 1.0]\n\
+         [[step]]\ncommand = \"map-remove\"\nid = \"d\"",
+    );
+    assert!(parse(&added).is_ok(), "{:?}", parse(&added).err());
+}

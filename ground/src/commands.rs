@@ -5,6 +5,7 @@ use clap::{Args, Subcommand};
 use rrtqx_common::geometry::{Obstacle, Vec3};
 use rrtqx_common::keys::Role;
 use rrtqx_common::link::{Link, LinkArgs, LinkError, Qos};
+use rrtqx_common::map_edit::{self, Held};
 use rrtqx_common::msg::{MapEdit, MapQuery, MapSnapshot, NavReply, NavRequest, NavStatus};
 use rrtqx_common::scenario::Scenario;
 use std::path::PathBuf;
@@ -35,6 +36,8 @@ impl Common {
 pub enum MapAction {
     /// List the map as the vehicle holds it.
     Ls {
+        /// Print the map as one JSON object (arena, radius, inflation,
+        /// obstacles, tracked) instead of a table.
         #[arg(long)]
         json: bool,
         #[command(flatten)]
@@ -42,17 +45,29 @@ pub enum MapAction {
     },
     /// Add (or replace) an obstacle.
     Add {
+        /// The obstacle's id; an existing operator obstacle of that id is
+        /// replaced.
         id: String,
         /// box | sphere | cylinder (vertical axis)
         #[arg(long)]
         kind: String,
-        #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+        /// Centre in the ENU world frame (m).
+        #[arg(
+            long,
+            required = true,
+            num_args = 3,
+            value_names = ["X", "Y", "Z"],
+            allow_negative_numbers = true
+        )]
         center: Vec<f64>,
-        #[arg(long, num_args = 3, value_names = ["HX", "HY", "HZ"])]
+        /// Half extents of a box (m).
+        #[arg(long, num_args = 3, value_names = ["HX", "HY", "HZ"], allow_negative_numbers = true)]
         half_extents: Option<Vec<f64>>,
-        #[arg(long)]
+        /// Radius of a sphere or cylinder (m).
+        #[arg(long, allow_negative_numbers = true)]
         radius: Option<f64>,
-        #[arg(long)]
+        /// Half height of a cylinder (m).
+        #[arg(long, allow_negative_numbers = true)]
         half_height: Option<f64>,
         #[command(flatten)]
         common: Common,
@@ -65,7 +80,9 @@ pub enum MapAction {
     },
     /// Move an obstacle's centre to (X, Y, Z).
     Mv {
+        /// The obstacle's id.
         id: String,
+        /// New centre, ENU world frame (m).
         #[arg(allow_negative_numbers = true)]
         x: f64,
         #[arg(allow_negative_numbers = true)]
@@ -297,9 +314,25 @@ fn edit(common: &Common, edits: Vec<MapEdit>, applied: impl Fn(&MapSnapshot) -> 
         Ok(l) => l,
         Err(code) => return code,
     };
-    // The vehicle must be there before a fire-and-forget edit is sent.
-    if let Err(LinkError::NoReply { .. }) = snapshot(&link, common.timeout()) {
-        return unreachable(link.keys().vehicle_id());
+    // The vehicle must be there before a fire-and-forget edit is sent, and
+    // an edit its map would refuse is refused here, with the reason.
+    let held_now = match snapshot(&link, common.timeout()) {
+        Ok(s) => s,
+        Err(_) => return unreachable(link.keys().vehicle_id()),
+    };
+    let held = |id: &str| {
+        if held_now.tracked.iter().any(|o| o.id == id) {
+            Held::Tracked
+        } else if held_now.obstacles.iter().any(|o| o.id == id) {
+            Held::Editable
+        } else {
+            Held::Nothing
+        }
+    };
+    if let Some(why) = edits.iter().find_map(|e| map_edit::refusal(e, &held_now.arena, &held)) {
+        println!("rejected: {why}");
+        let _ = link.close();
+        return EXIT_REFUSED;
     }
     let Ok(publisher) = link.publisher::<MapEdit>(&link.keys().map_edit(), Qos::Command) else {
         return unreachable(link.keys().vehicle_id());
@@ -400,6 +433,10 @@ pub fn map(action: MapAction) -> i32 {
             edit(&common, vec![MapEdit::Remove { id }], move |s| has(s, &gone).is_none())
         }
         MapAction::Mv { id, x, y, z, common } => {
+            if ![x, y, z].iter().all(|v| v.is_finite()) {
+                eprintln!("rrtqx-ground: map mv {id}: the centre must be finite");
+                return EXIT_BAD_INPUT;
+            }
             // Moving needs the obstacle's shape: read it first.
             let link = match open(&common.link) {
                 Ok(l) => l,

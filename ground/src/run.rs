@@ -144,6 +144,10 @@ pub fn run(args: &RunArgs) -> i32 {
             return EXIT_BAD_INPUT;
         }
     };
+    if let Err(e) = std::fs::create_dir_all(&args.out) {
+        eprintln!("rrtqx-ground run: --out {}: {e}", args.out.display());
+        return EXIT_BAD_INPUT;
+    }
     match fly_all(args, &scenarios, learned.as_deref()) {
         Ok(code) => code,
         Err(e) => {

@@ -63,6 +63,12 @@ pub fn run(args: &SoakArgs) -> i32 {
         );
         return EXIT_BAD_INPUT;
     }
+    if let Some(out) = &args.out {
+        if let Err(e) = std::fs::create_dir_all(out) {
+            eprintln!("rrtqx-ground soak: --out {}: {e}", out.display());
+            return EXIT_BAD_INPUT;
+        }
+    }
     match soak(&scenario, args) {
         Ok(true) => 0,
         Ok(false) => EXIT_REFUSED,

@@ -434,18 +434,12 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// An operator's map edit changes the simulated world's truth (a box
-/// dropped in the simulation is really there for the judge).
+/// An operator's map edit, applied to the simulated world unless refused
+/// (`Simulator::apply_map_edit`).
 fn apply_edit(sim: &mut Simulator, edit: msg::MapEdit) {
-    tracing::info!(?edit, t = sim.time_s(), "world edit");
-    match edit {
-        msg::MapEdit::Upsert(o) => sim.upsert_obstacle(o),
-        msg::MapEdit::Remove { id } => {
-            sim.remove_obstacle(&id);
-        }
-        msg::MapEdit::Clear | msg::MapEdit::Snapshot(_) => {
-            tracing::warn!("clear/snapshot edits are not applied to the simulated world");
-        }
+    match sim.apply_map_edit(&edit) {
+        Ok(()) => tracing::info!(?edit, t = sim.time_s(), "world edit"),
+        Err(why) => tracing::warn!(?edit, t = sim.time_s(), %why, "world edit refused"),
     }
 }
 

@@ -39,6 +39,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use rrtqx_common::geometry::{Obstacle, Vec3};
+use rrtqx_common::map_edit::{self, Held};
+use rrtqx_common::msg::MapEdit;
 use rrtqx_common::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -468,6 +470,32 @@ impl Simulator {
             }
             None => false,
         }
+    }
+
+    /// An operator's map edit changes the simulated world's truth (a box
+    /// dropped in the simulation is really there for the judge), by the rule
+    /// air's map applies ([`rrtqx_common::map_edit`]): what air refuses the
+    /// world refuses too, with the same reason. A clear or a snapshot is
+    /// the map's business only (the world has no operator layer to clear).
+    pub fn apply_map_edit(&mut self, edit: &MapEdit) -> Result<(), String> {
+        let held = |id: &str| match self.field.obstacles().iter().find(|o| o.id == id) {
+            None => Held::Nothing,
+            Some(o) if o.is_moving() => Held::Tracked,
+            Some(_) => Held::Editable,
+        };
+        if let Some(why) = map_edit::refusal(edit, &self.field.arena, &held) {
+            return Err(why);
+        }
+        match edit {
+            MapEdit::Upsert(o) => self.upsert_obstacle(o.clone()),
+            MapEdit::Remove { id } => {
+                self.remove_obstacle(id);
+            }
+            MapEdit::Clear | MapEdit::Snapshot(_) => {
+                return Err("clear and snapshot edits are not applied to the simulated world".into())
+            }
+        }
+        Ok(())
     }
 
     /// Every true obstacle, current poses.

@@ -645,6 +645,28 @@ fn true_obstacles_can_be_added_moved_and_removed() {
     assert_eq!(sim.summary().collisions, 1);
 }
 
+/// An operator's edit reaches the world by air's rule: one outside the
+/// arena, or of an obstacle that is not there, changes nothing and says why.
+#[test]
+fn the_world_refuses_the_edits_the_map_refuses() {
+    use rrtqx_common::geometry::{Obstacle, Shape};
+    use rrtqx_common::msg::MapEdit;
+    let mut sim = calm_sim(0);
+    let ball =
+        |x: f64| Obstacle::new("drop", Shape::Sphere { radius: 0.3 }, Vec3::new(x, 0.0, 1.0));
+    let outside = sim.apply_map_edit(&MapEdit::Upsert(ball(50.0))).unwrap_err();
+    assert!(outside.contains("outside the arena"), "{outside}");
+    assert_eq!(sim.obstacles().len(), 1, "nothing added");
+    sim.apply_map_edit(&MapEdit::Upsert(ball(3.0))).unwrap();
+    assert_eq!(sim.obstacles().len(), 2);
+    assert!(sim.apply_map_edit(&MapEdit::Upsert(ball(50.0))).is_err());
+    assert_eq!(sim.obstacles()[1].center, [3.0, 0.0, 1.0], "not moved outside");
+    let none = sim.apply_map_edit(&MapEdit::Remove { id: "nosuch".into() }).unwrap_err();
+    assert_eq!(none, "no obstacle 'nosuch'");
+    sim.apply_map_edit(&MapEdit::Remove { id: "drop".into() }).unwrap();
+    assert_eq!(sim.obstacles().len(), 1);
+}
+
 #[test]
 fn the_rate_integrator_trims_an_offset_centre_of_gravity() {
     let s = scenario("");

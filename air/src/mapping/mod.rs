@@ -19,6 +19,7 @@ use crate::planner::goal_cap::{face_clearances, faces_clear, max_inflation_for_g
 use crate::planner::obstacles::escape_requirement;
 use crate::planner::PlannerConfig;
 use rrtqx_common::geometry::{Arena, Collider, Obstacle, Vec3};
+use rrtqx_common::map_edit::{self, Held};
 use rrtqx_common::msg::{MapEdit, MapSnapshot, TrackedObstacles};
 use std::collections::BTreeMap;
 
@@ -239,33 +240,24 @@ impl ObstacleMap {
     }
 
     fn edit(&mut self, edit: &MapEdit, t: f64) -> Result<Vec<MapEvent>, String> {
+        let held = |id: &str| match self.entries.get(id) {
+            None => Held::Nothing,
+            Some(e) if e.source == Source::Tracked => Held::Tracked,
+            Some(_) => Held::Editable,
+        };
+        if let Some(why) = map_edit::refusal(edit, &self.arena, &held) {
+            return Err(why);
+        }
         match edit {
             MapEdit::Upsert(o) => {
-                if let Some(e) = self.entries.get(&o.id) {
-                    if e.source == Source::Tracked {
-                        return Err(format!(
-                            "'{}' is a tracked obstacle: the tracker owns it",
-                            o.id
-                        ));
-                    }
-                }
-                if !self.arena.contains(&o.center_world(), 0.0) {
-                    return Err(format!("'{}' is outside the arena", o.id));
-                }
                 // Moving a static obstacle keeps it static (clear leaves it).
                 let source = self.entries.get(&o.id).map_or(Source::Operator, |e| e.source);
                 Ok(vec![self.insert(o.clone(), source, t)])
             }
-            MapEdit::Remove { id } => match self.entries.get(id) {
-                None => Err(format!("no obstacle '{id}'")),
-                Some(e) if e.source == Source::Tracked => {
-                    Err(format!("'{id}' is a tracked obstacle: the tracker owns it"))
-                }
-                Some(_) => {
-                    self.entries.remove(id);
-                    Ok(vec![MapEvent::Remove(id.clone())])
-                }
-            },
+            MapEdit::Remove { id } => {
+                self.entries.remove(id);
+                Ok(vec![MapEvent::Remove(id.clone())])
+            }
             MapEdit::Clear => {
                 let ids: Vec<String> = self
                     .entries
