@@ -43,12 +43,36 @@ fn heavy() -> Truth {
     Truth { mass_factor: 1.3, ..Truth::default() }
 }
 
-fn temp_file(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rrtqx-flights-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    let _ = std::fs::remove_file(&p);
-    p
+/// A learned-weights file in a folder of its own (this process, this
+/// name), removed with the folder when dropped, a failed test included.
+struct TempFile(PathBuf);
+
+impl TempFile {
+    fn new(name: &str) -> TempFile {
+        let dir = std::env::temp_dir().join(format!("rrtqx-flights-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempFile(dir.join(name))
+    }
+}
+
+impl std::ops::Deref for TempFile {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        if let Some(dir) = self.0.parent() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+fn temp_file(name: &str) -> TempFile {
+    TempFile::new(name)
 }
 
 struct Flown {
@@ -288,10 +312,10 @@ fn learning_carries_over_waypoints_and_flights() {
     let pd = fly(&scenario, &truth, 7, &pd_config(), None);
     print("PD law", &pd, None);
     let file = temp_file("ci.json");
-    let one = fly(&scenario, &truth, 7, &config, Some(&file));
+    let one = fly(&scenario, &truth, 7, &config, Some(&*file));
     print("flight 1", &one, Some(&pd));
     assert_eq!(one.report.load, Some(LoadOutcome::Created));
-    let two = fly_with(&scenario, &truth, 7, &config, Some(&file), true);
+    let two = fly_with(&scenario, &truth, 7, &config, Some(&*file), true);
     print("flight 2", &two, Some(&pd));
     assert_eq!(two.report.load, Some(LoadOutcome::Loaded { flights: 1 }));
     for f in [&one, &two] {
@@ -347,7 +371,6 @@ fn learning_carries_over_waypoints_and_flights() {
         );
         assert!((low..=high).contains(&r.margin_m), "{} not in [{low}, {high}]", r.margin_m);
     }
-    let _ = std::fs::remove_file(&file);
 }
 
 /// Calm air, a clean sensor (no wind, gusts, sag, noise or latency; the
@@ -364,7 +387,7 @@ fn calm_air_learns_flight_after_flight() {
     let file = temp_file("calm.json");
     let costs: Vec<f64> = (1..=3)
         .map(|k| {
-            let f = fly(&scenario, &truth, 7, &config, Some(&file));
+            let f = fly(&scenario, &truth, 7, &config, Some(&*file));
             print(&format!("calm air, flight {k}"), &f, Some(&pd));
             assert!(f.report.landed && f.report.collisions == 0, "{:?}", f.report);
             assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0));
@@ -373,7 +396,6 @@ fn calm_air_learns_flight_after_flight() {
         .collect();
     assert!(costs[2] < costs[1] && costs[1] < costs[0], "each flight improves: {costs:?}");
     assert!(costs[2] < 0.85, "{costs:?}");
-    let _ = std::fs::remove_file(&file);
 }
 
 /// The proof: five flights of the steps scenario with the learned-weights
@@ -489,14 +511,13 @@ fn chained_flights(
     let file = temp_file(name);
     let flights = (1..=n)
         .map(|k| {
-            let f = fly(scenario, truth, seed, config, Some(&file));
+            let f = fly(scenario, truth, seed, config, Some(&*file));
             print(&format!("{label}flight {k}"), &f, Some(pd));
             assert!(f.report.landed && f.report.collisions == 0, "{label}flight {k}");
             assert_eq!((f.report.trips, f.report.fallback_updates), (0, 0), "{label}flight {k}");
             f
         })
         .collect();
-    let _ = std::fs::remove_file(&file);
     flights
 }
 

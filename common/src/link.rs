@@ -138,7 +138,7 @@ pub fn config(args: &LinkArgs) -> Result<zenoh::Config, LinkError> {
     let mut config = match &args.zenoh_config {
         Some(path) => zenoh::Config::from_file(path).map_err(|e| LinkError::ConfigFile {
             path: path.display().to_string(),
-            reason: e.to_string(),
+            reason: without_source_locations(&e.to_string()),
         })?,
         None => {
             let mut c = zenoh::Config::default();
@@ -150,6 +150,14 @@ pub fn config(args: &LinkArgs) -> Result<zenoh::Config, LinkError> {
         let quoted: Vec<String> = v.iter().map(|e| format!("{e:?}")).collect();
         format!("[{}]", quoted.join(","))
     };
+    for (flag, list) in [("listen", &args.listen), ("connect", &args.connect)] {
+        for e in list.iter() {
+            check_endpoint(e).map_err(|reason| LinkError::Config {
+                key: format!("--{flag} {e}"),
+                reason: reason.into(),
+            })?;
+        }
+    }
     if !args.listen.is_empty() {
         set(&mut config, "listen/endpoints", &json_list(&args.listen))?;
     }
@@ -215,9 +223,61 @@ fn is_loopback(endpoint: &str) -> bool {
 }
 
 fn set(config: &mut zenoh::Config, key: &str, value: &str) -> Result<(), LinkError> {
-    config
-        .insert_json5(key, value)
-        .map_err(|e| LinkError::Config { key: key.to_string(), reason: e.to_string() })
+    config.insert_json5(key, value).map_err(|e| LinkError::Config {
+        key: key.to_string(),
+        reason: without_source_locations(&e.to_string()),
+    })
+}
+
+/// An endpoint flag's shape, before Zenoh sees it: `<protocol>/<address>`,
+/// and for the IP protocols a `host:port` with a port that exists (Zenoh's
+/// own error names its source files, and takes port 99999 until it fails to
+/// connect).
+fn check_endpoint(endpoint: &str) -> Result<(), &'static str> {
+    let expected = "expected <protocol>/<address>, e.g. tcp/127.0.0.1:7447";
+    let Some((protocol, rest)) = endpoint.split_once('/') else { return Err(expected) };
+    let address = rest.split(['?', '#']).next().unwrap_or_default();
+    if protocol.is_empty() || address.is_empty() {
+        return Err(expected);
+    }
+    if ["tcp", "udp", "tls", "quic"].contains(&protocol) {
+        let port =
+            address.rsplit_once(':').map(|(host, port)| (host.is_empty(), port.parse::<u16>()));
+        match port {
+            Some((false, Ok(_))) => {}
+            _ => {
+                return Err(
+                    "expected <host>:<port> with a port in 0..=65535, e.g. tcp/127.0.0.1:7447",
+                )
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Zenoh's error text without the " at <file>.rs:<line>." of its sources.
+fn without_source_locations(text: &str) -> String {
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(i) = rest.find(" at /") {
+        out.push_str(&rest[..i]);
+        let tail = &rest[i + 4..];
+        // skip the path up to ".rs:<digits>"
+        match tail.find(".rs:") {
+            Some(j) => {
+                let after = &tail[j + 4..];
+                let digits = after.chars().take_while(|c| c.is_ascii_digit()).count();
+                // and the full stop that ends the location
+                rest = after[digits..].strip_prefix('.').unwrap_or(&after[digits..]);
+            }
+            None => {
+                out.push_str(" at ");
+                rest = tail;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
 }
 
 /// What a decode error is counted under: the key, the kind, and the
@@ -521,6 +581,29 @@ pub fn millis(ms: u64) -> Duration {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn malformed_endpoints_are_refused_with_the_form_expected() {
+        for bad in ["garbage", "tcp/", "tcp/127.0.0.1", "tcp/127.0.0.1:99999", "/127.0.0.1:7447"] {
+            let a = LinkArgs { connect: vec![bad.into()], ..LinkArgs::default() };
+            let e = config(&a).unwrap_err();
+            assert!(e.is_bad_input(), "{bad}: {e}");
+            let text = e.to_string();
+            assert!(text.contains(bad) && text.contains("e.g. tcp/127.0.0.1:7447"), "{text}");
+        }
+        for good in
+            ["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tls/localhost:7447", "udp/127.0.0.1:0"]
+        {
+            let a = LinkArgs { listen: vec![good.into()], ..LinkArgs::default() };
+            assert!(config(&a).is_ok(), "{good}");
+        }
+    }
+
+    #[test]
+    fn zenoh_s_source_locations_are_left_out() {
+        let text = "Endpoints must be of the form x: garbage at /root/.cargo/registry/src/zenoh-protocol-1.10.2/src/core/endpoint.rs:615. at /root/x/config.rs:86.";
+        assert_eq!(without_source_locations(text), "Endpoints must be of the form x: garbage");
+    }
 
     #[test]
     fn explicit_endpoints_turn_multicast_off() {

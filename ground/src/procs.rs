@@ -126,10 +126,21 @@ pub fn air_bin_checked(config: Option<&Path>) -> Result<PathBuf> {
     Ok(air)
 }
 
+/// An `--out` folder that cannot be made.
+#[derive(Debug, thiserror::Error)]
+#[error("--out {0}")]
+pub struct BadOutDir(String);
+
+/// Make the `--out` folder (after every other check of the input, so a
+/// refused command leaves nothing behind).
+pub fn create_out_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| BadOutDir(format!("{}: {e}", dir.display())).into())
+}
+
 /// The exit code for a failed `demo`, `run` or `soak`: 2 for input the user
 /// must fix, 1 otherwise.
 pub fn exit_code_for(e: &anyhow::Error) -> i32 {
-    if e.is::<BadAirConfig>() {
+    if e.is::<BadAirConfig>() || e.is::<BadOutDir>() {
         crate::commands::EXIT_BAD_INPUT
     } else {
         crate::commands::EXIT_REFUSED

@@ -17,42 +17,67 @@ pub struct ReportArgs {
     pub json: bool,
 }
 
-/// Every result.json under `dir` (itself, or one level down), sorted by path.
-fn results_in(dir: &Path) -> Result<Vec<Value>, String> {
-    let read = |p: &Path| -> Result<Value, String> {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))
-    };
+/// Every result.json under `dir` (itself, or one level down), sorted by
+/// path; a folder with none is an error (a mistyped folder, or one a level
+/// too high).
+fn result_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let own = dir.join("result.json");
     if own.is_file() {
-        return Ok(vec![read(&own)?]);
+        return Ok(vec![own]);
     }
     let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path().join("result.json")))
         .filter(|p| p.is_file())
         .collect();
+    if files.is_empty() {
+        return Err(format!("{}: no result.json in it or its folders", dir.display()));
+    }
     files.sort();
-    files.iter().map(|p| read(p)).collect()
+    Ok(files)
+}
+
+/// A result.json: an object naming its scenario and seed.
+fn read_result(p: &Path) -> Result<Value, String> {
+    let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+    if !(v["scenario"].is_string() && v["seed"].is_u64()) {
+        return Err(format!("{}: not a run's result (no scenario and seed)", p.display()));
+    }
+    Ok(v)
 }
 
 pub fn run(args: &ReportArgs) -> i32 {
-    let mut all = Vec::new();
-    for dir in &args.dirs {
-        match results_in(dir) {
-            Ok(r) => all.extend(r),
-            Err(e) => {
-                eprintln!("rrtqx-ground report: {e}");
-                return EXIT_BAD_INPUT;
-            }
+    let all = match run_collect(args) {
+        Ok(all) => all,
+        Err(e) => {
+            eprintln!("rrtqx-ground report: {e}");
+            return EXIT_BAD_INPUT;
         }
-    }
+    };
     if args.json {
         println!("{}", Value::Array(all));
     } else {
         print!("{}", markdown(&all));
     }
     0
+}
+
+/// Every result of the folders, each file once.
+fn run_collect(args: &ReportArgs) -> Result<Vec<Value>, String> {
+    let mut files: Vec<PathBuf> = Vec::new();
+    let mut seen: Vec<PathBuf> = Vec::new();
+    for dir in &args.dirs {
+        // The same folder twice (or a run's folder and its parent) counts once.
+        for f in result_files(dir)? {
+            let key = f.canonicalize().unwrap_or_else(|_| f.clone());
+            if !seen.contains(&key) {
+                seen.push(key);
+                files.push(f);
+            }
+        }
+    }
+    files.iter().map(|f| read_result(f)).collect()
 }
 
 fn cell(v: &Value, digits: usize) -> String {
@@ -88,4 +113,41 @@ pub fn markdown(results: &[Value]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn folder(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("rrtqx-report-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_folder_without_results_or_with_a_foreign_json_is_an_error() {
+        let empty = folder("empty");
+        assert!(result_files(&empty).unwrap_err().contains("no result.json"));
+        let run = empty.join("lab-s1");
+        std::fs::create_dir_all(&run).unwrap();
+        std::fs::write(run.join("result.json"), "[1, 2, 3]").unwrap();
+        let files = result_files(&empty).unwrap();
+        assert!(read_result(&files[0]).unwrap_err().contains("not a run's result"));
+        std::fs::write(run.join("result.json"), r#"{"scenario": "lab", "seed": 1}"#).unwrap();
+        assert_eq!(read_result(&files[0]).unwrap()["seed"], 1);
+        let _ = std::fs::remove_dir_all(&empty);
+    }
+
+    #[test]
+    fn the_same_folder_twice_is_reported_once() {
+        let d = folder("twice");
+        let run = d.join("lab-s1");
+        std::fs::create_dir_all(&run).unwrap();
+        std::fs::write(run.join("result.json"), r#"{"scenario": "lab", "seed": 1}"#).unwrap();
+        let args = ReportArgs { dirs: vec![d.clone(), d.clone(), run], json: true };
+        assert_eq!(run_collect(&args).map(|v| v.len()), Ok(1));
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

@@ -12,7 +12,7 @@
 use crate::air_config::AirConfigKeys;
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
-use crate::procs::{air_bin_checked, exit_code_for, sibling};
+use crate::procs::{air_bin_checked, create_out_dir, exit_code_for, sibling};
 use crate::report;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -144,10 +144,6 @@ pub fn run(args: &RunArgs) -> i32 {
             return EXIT_BAD_INPUT;
         }
     };
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        eprintln!("rrtqx-ground run: --out {}: {e}", args.out.display());
-        return EXIT_BAD_INPUT;
-    }
     match fly_all(args, &scenarios, learned.as_deref()) {
         Ok(code) => code,
         Err(e) => {
@@ -180,8 +176,7 @@ fn fly_all(
     let (sim_bin, air_bin) = (sibling("rrtqx-sim")?, air_bin_checked(args.air_config.as_deref())?);
     // A single run uses the configured file itself (air resolves it).
     let copied_from = learned.filter(|_| jobs.len() > 1).map(Path::to_path_buf);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    create_out_dir(&args.out)?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))

@@ -9,7 +9,7 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{quantile, FlightSetup, Running, VehicleLink};
-use crate::procs::{air_bin_checked, exit_code_for, port_free, sibling};
+use crate::procs::{air_bin_checked, create_out_dir, exit_code_for, port_free, sibling};
 use crate::script::RunResult;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -62,12 +62,6 @@ pub fn run(args: &SoakArgs) -> i32 {
             args.max_rss_growth_pct
         );
         return EXIT_BAD_INPUT;
-    }
-    if let Some(out) = &args.out {
-        if let Err(e) = std::fs::create_dir_all(out) {
-            eprintln!("rrtqx-ground soak: --out {}: {e}", out.display());
-            return EXIT_BAD_INPUT;
-        }
     }
     match soak(&scenario, args) {
         Ok(true) => 0,
@@ -154,6 +148,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         work_dir: work_dir.clone(),
         viewer: None,
     };
+    create_out_dir(&work_dir)?;
     let wall = Instant::now();
     let running = Running::start(&setup, &stop)?;
     let pids = [running.air.pid(), running.sim.pid()];
