@@ -229,7 +229,7 @@ pub struct Expect {
 
 /// A string or a list of strings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "an outcome name, e.g. \"landed\", or a list of them")]
 pub enum OneOrMany {
     One(String),
     Many(Vec<String>),

@@ -239,3 +239,9 @@ fn map_steps_must_be_edits_the_map_accepts() {
     );
     assert!(parse(&added).is_ok(), "{:?}", parse(&added).err());
 }
+
+#[test]
+fn an_outcome_that_is_not_a_name_says_what_is_expected() {
+    let e = parse(&format!("{BASE}[expect]\noutcome = 3\nwithin_s = 5\n")).unwrap_err();
+    assert!(e.contains("an outcome name, e.g. \"landed\", or a list of them"), "{e}");
+}

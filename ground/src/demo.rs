@@ -5,7 +5,7 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
-use crate::procs::{air_bin_checked, exit_code_for, sibling};
+use crate::procs::{air_bin_checked, exit_code_for, scenario_file, sibling};
 use anyhow::{Context, Result};
 use rrtqx_common::scenario::Scenario;
 use std::path::{Path, PathBuf};
@@ -36,6 +36,7 @@ pub struct DemoArgs {
 }
 
 pub fn run(scenario_path: &Path, options: &DemoArgs) -> i32 {
+    let scenario_path = &scenario_file(scenario_path);
     let scenario = match Scenario::load(scenario_path) {
         Ok(s) => s,
         Err(e) => {

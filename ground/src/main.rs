@@ -31,7 +31,14 @@ use std::path::PathBuf;
 
 /// Operator CLI for the rrtqx flight stack.
 #[derive(Parser, Debug)]
-#[command(name = "rrtqx-ground", version)]
+#[command(
+    name = "rrtqx-ground",
+    version,
+    after_help = "Exit codes: 0 done; 1 the vehicle refused (the reason is printed) or an \
+                  expectation failed; 2 bad input (a flag, a scenario or configuration file), \
+                  found before anything flies; 4 no vehicle reachable; 130 interrupted (Ctrl-C; \
+                  a run keeps the results written so far)."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -126,6 +126,18 @@ pub fn air_bin_checked(config: Option<&Path>) -> Result<PathBuf> {
     Ok(air)
 }
 
+/// A scenario path as given, or, when it is relative and not found from
+/// here, the same path in the source tree this binary was built from (the
+/// default `scenarios/…` of `demo` and `soak` then works from any folder).
+pub fn scenario_file(path: &Path) -> PathBuf {
+    let in_tree = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(path);
+    if path.is_relative() && !path.exists() && in_tree.is_file() {
+        in_tree
+    } else {
+        path.to_path_buf()
+    }
+}
+
 /// An `--out` folder that cannot be made.
 #[derive(Debug, thiserror::Error)]
 #[error("--out {0}")]

@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReportArgs {
-    /// Result folders: DIR/result.json, or DIR/*/result.json.
+    /// Result folders: DIR/result.json, or DIR/*/result.json (a folder with
+    /// neither is an error; a result found twice counts once).
     #[arg(required = true, value_name = "DIR")]
     pub dirs: Vec<PathBuf>,
     /// Print one JSON array instead of a Markdown table.

@@ -9,7 +9,9 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{quantile, FlightSetup, Running, VehicleLink};
-use crate::procs::{air_bin_checked, create_out_dir, exit_code_for, port_free, sibling};
+use crate::procs::{
+    air_bin_checked, create_out_dir, exit_code_for, port_free, scenario_file, sibling,
+};
 use crate::script::RunResult;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -21,7 +23,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct SoakArgs {
     /// A scenario whose script starts and ends on the ground where it took
     /// off (takeoff … land).
@@ -49,6 +51,7 @@ pub struct SoakArgs {
 }
 
 pub fn run(args: &SoakArgs) -> i32 {
+    let args = &SoakArgs { scenario: scenario_file(&args.scenario), ..args.clone() };
     let scenario = match Scenario::load(&args.scenario) {
         Ok(s) => s,
         Err(e) => {

@@ -66,8 +66,8 @@ struct Args {
     /// Seed of every random process (gusts, sensor noise).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Publish tracked obstacles every N states.
-    #[arg(long, value_name = "N", default_value_t = 4)]
+    /// Publish tracked obstacles every N states (at least 1).
+    #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..))]
     tracked_every: u64,
     /// Be a PX4 autopilot on this MAVLink link (a mavlink crate address,
     /// e.g. udpout:127.0.0.1:14540 as PX4 SITL does) instead of taking
