@@ -516,7 +516,7 @@ fn check_inside(arena: &Arena, o: &Obstacle) -> Result<(), String> {
 }
 
 /// The `[sim]` disturbances: spreads, times and rates are ≥ 0 (the gust
-/// time > 0), the battery's floor a fraction in (0, 1].
+/// time > 0 when there are gusts), the battery's floor a fraction in (0, 1].
 fn check_sim(s: &SimSpec) -> Result<(), (String, String)> {
     let at_least_0 = [
         ("sim.gust_std", s.gust_std),
@@ -530,8 +530,12 @@ fn check_sim(s: &SimSpec) -> Result<(), (String, String)> {
             return Err((field.into(), format!("must be ≥ 0, got {v}")));
         }
     }
-    if !(s.gust_tau_s.is_finite() && s.gust_tau_s > 0.0) {
-        return Err(("sim.gust_tau_s".into(), format!("must be positive, got {}", s.gust_tau_s)));
+    // Without gusts their time is not read (≤ 0 means off).
+    if !(s.gust_tau_s.is_finite() && (s.gust_tau_s > 0.0 || s.gust_std == 0.0)) {
+        return Err((
+            "sim.gust_tau_s".into(),
+            format!("must be positive with gusts, got {}", s.gust_tau_s),
+        ));
     }
     let f = s.battery_min_fraction;
     if !(f > 0.0 && f <= 1.0) {
@@ -540,43 +544,62 @@ fn check_sim(s: &SimSpec) -> Result<(), (String, String)> {
     Ok(())
 }
 
-/// The script's map edits, in order, by the rule air's map and the
-/// simulated world apply ([`crate::map_edit`]): a step they would refuse
-/// (removing or moving an obstacle that is not there at that point of the
-/// script, or a tracked one; moving one outside the arena) is an error of
-/// the file, not a step that silently does nothing in flight.
+/// The script's map edits, by the rule air's map and the simulated world
+/// apply ([`crate::map_edit`]): a step they would refuse (removing or
+/// moving an obstacle that is not there, or a tracked one — the file's
+/// moving obstacles, not the ones a step adds; moving one outside the
+/// arena) is an error of the file, not a step that silently does nothing
+/// in flight. Untimed steps run in file order and are checked in it; a
+/// step with `at_s` runs at its own time, whenever the untimed ones get
+/// there, so when there is one the check asks only what no order could
+/// make right: an id that neither the file nor any step adds.
 fn check_map_steps(
     arena: &Arena,
     obstacles: &[Obstacle],
     steps: &[Step],
 ) -> Result<(), (String, String)> {
-    let mut map: Vec<Obstacle> = obstacles.to_vec();
+    let timed = steps.iter().any(|s| s.at_s.is_some() && s.command.is_map_edit());
+    // (obstacle, tracked)
+    let mut map: Vec<(Obstacle, bool)> =
+        obstacles.iter().map(|o| (o.clone(), o.is_moving())).collect();
+    if timed {
+        for s in steps {
+            if let Command::MapAdd { obstacle } = &s.command {
+                if !map.iter().any(|(o, _)| o.id == obstacle.id) {
+                    map.push((obstacle.clone(), false));
+                }
+            }
+        }
+    }
     for (i, step) in steps.iter().enumerate() {
         let edit = match &step.command {
             Command::MapAdd { obstacle } => MapEdit::Upsert(obstacle.clone()),
             Command::MapRemove { id } => MapEdit::Remove { id: id.clone() },
-            Command::MapMove { id, center } => match map.iter().find(|o| &o.id == id) {
-                Some(o) => MapEdit::Upsert(Obstacle { center: (*center).into(), ..o.clone() }),
+            Command::MapMove { id, center } => match map.iter().find(|(o, _)| &o.id == id) {
+                Some((o, _)) => MapEdit::Upsert(Obstacle { center: (*center).into(), ..o.clone() }),
                 None => {
                     return Err((format!("step[{i}].id"), format!("no obstacle '{id}' to move")))
                 }
             },
             _ => continue,
         };
-        let held = |id: &str| match map.iter().find(|o| o.id == id) {
+        let held = |id: &str| match map.iter().find(|(o, _)| o.id == id) {
             None => Held::Nothing,
-            Some(o) if o.is_moving() => Held::Tracked,
-            Some(_) => Held::Editable,
+            Some((_, true)) => Held::Tracked,
+            Some((_, false)) => Held::Editable,
         };
         if let Some(why) = map_edit::refusal(&edit, arena, &held) {
             return Err((format!("step[{i}]"), why));
         }
+        if timed {
+            continue;
+        }
         match edit {
-            MapEdit::Upsert(o) => match map.iter_mut().find(|m| m.id == o.id) {
-                Some(m) => *m = o,
-                None => map.push(o),
+            MapEdit::Upsert(o) => match map.iter_mut().find(|(m, _)| m.id == o.id) {
+                Some((m, _)) => *m = o,
+                None => map.push((o, false)),
             },
-            MapEdit::Remove { id } => map.retain(|o| o.id != id),
+            MapEdit::Remove { id } => map.retain(|(o, _)| o.id != id),
             MapEdit::Clear | MapEdit::Snapshot(_) => {}
         }
     }

@@ -201,7 +201,11 @@ fn disturbances_must_be_numbers_that_make_sense() {
     assert_error(&with_sim("position_noise_m = -0.01"), "sim.position_noise_m", "must be ≥ 0");
     assert_error(&with_sim("latency_ms = -5.0"), "sim.latency_ms", "must be ≥ 0");
     assert_error(&with_sim("gust_std = -1.0"), "sim.gust_std", "must be ≥ 0");
-    assert_error(&with_sim("gust_tau_s = 0.0"), "sim.gust_tau_s", "must be positive");
+    assert_error(
+        &with_sim("gust_std = 0.5\ngust_tau_s = 0.0"),
+        "sim.gust_tau_s",
+        "must be positive",
+    );
     assert_error(&with_sim("battery_min_fraction = 7.0"), "sim.battery_min_fraction", "(0, 1]");
     assert!(parse(&with_sim("gust_std = 0.5\nbattery_min_fraction = 1.0")).is_ok());
 }
@@ -244,4 +248,26 @@ fn map_steps_must_be_edits_the_map_accepts() {
 fn an_outcome_that_is_not_a_name_says_what_is_expected() {
     let e = parse(&format!("{BASE}[expect]\noutcome = 3\nwithin_s = 5\n")).unwrap_err();
     assert!(e.contains("an outcome name, e.g. \"landed\", or a list of them"), "{e}");
+}
+
+/// Timed steps run at their own times, not in file order, and an obstacle
+/// a step adds is the operator's even when it moves.
+#[test]
+fn map_steps_by_their_times_and_moving_obstacles_a_step_adds() {
+    let step = |lines: &str| format!("{BASE}[[step]]\n{lines}\n");
+    let out_of_file_order = step(
+        "at_s = 15.0\ncommand = \"map-remove\"\nid = \"gate\"\n\
+         [[step]]\nat_s = 8.0\ncommand = \"map-add\"\n\
+         obstacle = { id = \"gate\", kind = \"sphere\", center = [3.0, 3.0, 1.0], radius = 0.3 }",
+    );
+    assert!(parse(&out_of_file_order).is_ok(), "{:?}", parse(&out_of_file_order).err());
+    let timed_unknown = step("at_s = 5.0\ncommand = \"map-remove\"\nid = \"nosuch\"");
+    assert_error(&timed_unknown, "step[2]", "no obstacle 'nosuch'");
+    let moving = step(
+        "command = \"map-add\"\nobstacle = { id = \"d\", kind = \"sphere\", center = [3.0, 3.0, 1.0], radius = 0.3, velocity = [0.0, 1.0, 0.0] }\n\
+         [[step]]\ncommand = \"map-move\"\nid = \"d\"\ncenter = [4.0, 4.0, 1.0]\n\
+         [[step]]\ncommand = \"map-remove\"\nid = \"d\"",
+    );
+    assert!(parse(&moving).is_ok(), "{:?}", parse(&moving).err());
+    assert!(parse(&format!("{BASE}[sim]\ngust_std = 0.0\ngust_tau_s = 0.0\n")).is_ok());
 }

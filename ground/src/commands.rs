@@ -309,7 +309,11 @@ fn snapshot(link: &Link, timeout: Duration) -> Result<MapSnapshot, LinkError> {
 
 /// Publish edits, then read the map back until it shows `applied` or the
 /// timeout: an edit the vehicle refused is reported, not assumed.
-fn edit(common: &Common, edits: Vec<MapEdit>, applied: impl Fn(&MapSnapshot) -> bool) -> i32 {
+fn edit(
+    common: &Common,
+    (edits, loading): (Vec<MapEdit>, bool),
+    applied: impl Fn(&MapSnapshot) -> bool,
+) -> i32 {
     let link = match open(&common.link) {
         Ok(l) => l,
         Err(code) => return code,
@@ -318,7 +322,11 @@ fn edit(common: &Common, edits: Vec<MapEdit>, applied: impl Fn(&MapSnapshot) -> 
     // an edit its map would refuse is refused here, with the reason.
     let held_now = match snapshot(&link, common.timeout()) {
         Ok(s) => s,
-        Err(_) => return unreachable(link.keys().vehicle_id()),
+        Err(LinkError::NoReply { .. }) => return unreachable(link.keys().vehicle_id()),
+        Err(e) => {
+            eprintln!("rrtqx-ground: reading the vehicle's map: {e}");
+            return EXIT_UNREACHABLE;
+        }
     };
     let held = |id: &str| {
         if held_now.tracked.iter().any(|o| o.id == id) {
@@ -328,6 +336,22 @@ fn edit(common: &Common, edits: Vec<MapEdit>, applied: impl Fn(&MapSnapshot) -> 
         } else {
             Held::Nothing
         }
+    };
+    // Loading a file: its tracked obstacles are the tracker's, and already
+    // there; the rest are sent.
+    let edits: Vec<MapEdit> = if loading {
+        edits
+            .into_iter()
+            .filter(|e| match e {
+                MapEdit::Upsert(o) if held(&o.id) == Held::Tracked => {
+                    println!("skipped: '{}' is a tracked obstacle (the tracker owns it)", o.id);
+                    false
+                }
+                _ => true,
+            })
+            .collect()
+    } else {
+        edits
     };
     if let Some(why) = edits.iter().find_map(|e| map_edit::refusal(e, &held_now.arena, &held)) {
         println!("rejected: {why}");
@@ -424,13 +448,13 @@ pub fn map(action: MapAction) -> i32 {
                 }
             };
             let want = o.clone();
-            edit(&common, vec![MapEdit::Upsert(o)], move |s| {
+            edit(&common, (vec![MapEdit::Upsert(o)], false), move |s| {
                 has(s, &want.id).as_ref() == Some(&want)
             })
         }
         MapAction::Rm { id, common } => {
             let gone = id.clone();
-            edit(&common, vec![MapEdit::Remove { id }], move |s| has(s, &gone).is_none())
+            edit(&common, (vec![MapEdit::Remove { id }], false), move |s| has(s, &gone).is_none())
         }
         MapAction::Mv { id, x, y, z, common } => {
             if ![x, y, z].iter().all(|v| v.is_finite()) {
@@ -453,7 +477,7 @@ pub fn map(action: MapAction) -> i32 {
             };
             o.center = Vec3::new(x, y, z).into();
             let want = o.center;
-            edit(&common, vec![MapEdit::Upsert(o)], move |s| {
+            edit(&common, (vec![MapEdit::Upsert(o)], false), move |s| {
                 has(s, &id).is_some_and(|o| o.center == want)
             })
         }
@@ -467,7 +491,7 @@ pub fn map(action: MapAction) -> i32 {
             };
             let ids: Vec<String> = scenario.obstacles.iter().map(|o| o.id.clone()).collect();
             let edits = scenario.obstacles.into_iter().map(MapEdit::Upsert).collect();
-            edit(&common, edits, move |s| ids.iter().all(|id| has(s, id).is_some()))
+            edit(&common, (edits, true), move |s| ids.iter().all(|id| has(s, id).is_some()))
         }
     }
 }

@@ -109,6 +109,9 @@ struct Snapshot {
 /// The simulated quadrotor.
 #[derive(Clone)]
 pub struct Simulator {
+    /// Ids of the obstacles an operator's edit put in the world: theirs to
+    /// edit even when they move (the tracked ones are the scenario's).
+    operator_ids: Vec<String>,
     params: SimParams,
     model: RigidBodyModel,
     state: RigidBodyState,
@@ -173,6 +176,7 @@ impl Simulator {
             state.rest_on_ground(params.ground_z_m);
         }
         let mut sim = Simulator {
+            operator_ids: Vec::new(),
             model: RigidBodyModel::from_params(&params.vehicle),
             state,
             motors: MotorLag::new(params.vehicle.motor_tau_s),
@@ -480,16 +484,22 @@ impl Simulator {
     pub fn apply_map_edit(&mut self, edit: &MapEdit) -> Result<(), String> {
         let held = |id: &str| match self.field.obstacles().iter().find(|o| o.id == id) {
             None => Held::Nothing,
-            Some(o) if o.is_moving() => Held::Tracked,
+            Some(o) if o.is_moving() && !self.operator_ids.iter().any(|i| i == id) => Held::Tracked,
             Some(_) => Held::Editable,
         };
         if let Some(why) = map_edit::refusal(edit, &self.field.arena, &held) {
             return Err(why);
         }
         match edit {
-            MapEdit::Upsert(o) => self.upsert_obstacle(o.clone()),
+            MapEdit::Upsert(o) => {
+                if !self.field.obstacles().iter().any(|f| f.id == o.id) {
+                    self.operator_ids.push(o.id.clone());
+                }
+                self.upsert_obstacle(o.clone())
+            }
             MapEdit::Remove { id } => {
                 self.remove_obstacle(id);
+                self.operator_ids.retain(|i| i != id);
             }
             MapEdit::Clear | MapEdit::Snapshot(_) => {
                 return Err("clear and snapshot edits are not applied to the simulated world".into())

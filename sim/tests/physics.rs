@@ -665,6 +665,14 @@ fn the_world_refuses_the_edits_the_map_refuses() {
     assert_eq!(none, "no obstacle 'nosuch'");
     sim.apply_map_edit(&MapEdit::Remove { id: "drop".into() }).unwrap();
     assert_eq!(sim.obstacles().len(), 1);
+    // one the operator adds moving stays the operator's to move and remove
+    let mut moving = ball(3.0);
+    moving.velocity = [0.0, 1.0, 0.0];
+    sim.apply_map_edit(&MapEdit::Upsert(moving.clone())).unwrap();
+    moving.center = [4.0, 0.0, 1.0];
+    sim.apply_map_edit(&MapEdit::Upsert(moving)).unwrap();
+    sim.apply_map_edit(&MapEdit::Remove { id: "drop".into() }).unwrap();
+    assert_eq!(sim.obstacles().len(), 1);
 }
 
 #[test]

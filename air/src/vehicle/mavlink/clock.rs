@@ -13,7 +13,9 @@
 //! - a restarted simulator, whose stamps begin again at 0, does not turn it
 //!   back: its steps continue from where the last stream left off (taken
 //!   raw, every deadline set before the restart would lie far ahead);
-//! - a re-sent state (the same stamp) does not move it.
+//! - a re-sent state (the same stamp), or a stamp a little behind the last
+//!   (an autopilot sending both ODOMETRY and LOCAL_POSITION_NED, whose
+//!   millisecond stamp trails), does not move it.
 
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -39,9 +41,14 @@ pub enum TimerClock {
 pub const MAX_STEP_S: f64 = 1.0;
 
 /// The protocol time on the vehicle's clock: the first state's stamp, then
-/// the steps between stamps, each clamped to [0, [`MAX_STEP_S`]]. Kept as
-/// the stamp plus an offset that only a clamped step changes, so that on a
-/// well-behaved stream it is the stamp exactly.
+/// the steps between stamps. A step ahead counts up to [`MAX_STEP_S`]; a
+/// step back of at most that much (a re-send, or the millisecond stamp of a
+/// LOCAL_POSITION_NED between two microsecond ODOMETRY stamps) counts
+/// nothing and leaves the last stamp as it was; a step further back is a
+/// new stream (a restarted simulator), which continues the time from where
+/// it was. Kept as the last stamp plus an offset that only a clamped step
+/// or a new stream changes, so on a well-behaved stream it is the stamp
+/// exactly.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct VehicleTime {
     last_stamp_s: f64,
@@ -62,9 +69,12 @@ impl VehicleTime {
             return;
         }
         let step = stamp_s - self.last_stamp_s;
-        let kept = step.clamp(0.0, MAX_STEP_S);
-        if kept != step {
-            self.offset_s += kept - step;
+        if step > MAX_STEP_S {
+            self.offset_s += MAX_STEP_S - step;
+        } else if step < -MAX_STEP_S {
+            self.offset_s -= step;
+        } else if step <= 0.0 {
+            return;
         }
         self.last_stamp_s = stamp_s;
     }
@@ -181,6 +191,20 @@ mod tests {
         assert_eq!(clock.on_state(0.0), before);
         let after = stream(&clock, 0.0, 126);
         assert!((after - before - 1.0).abs() < 1e-6, "{before} → {after}");
+    }
+
+    #[test]
+    fn a_stamp_a_little_behind_the_last_does_not_move_the_clock() {
+        let clock = lockstep();
+        // ODOMETRY in µs and LOCAL_POSITION_NED in ms, interleaved
+        let mut now = 0.0;
+        for k in 0..1000 {
+            let t = 10.0 + 0.008 * k as f64;
+            now = clock.on_state(t + 0.000_4);
+            clock.on_state(t);
+        }
+        assert_eq!(now, 10.0 + 0.008 * 999.0 + 0.000_4, "the µs stamps exactly, no drift");
+        assert_eq!(clock.now_s(), now);
     }
 
     #[test]
