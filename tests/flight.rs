@@ -426,9 +426,50 @@ fn rejections_give_their_reason_and_change_nothing() {
     for key in ["vehicle_id", "position", "velocity", "waypoint_index", "path_cost", "health"] {
         assert!(v.get(key).is_some(), "status --json lacks {key}: {v}");
     }
+    // Map edits the vehicle's map would refuse are refused by the CLI
+    // before anything is sent, with the rule's own reason (the vehicle's
+    // refusal would be a generic one, after the edit timeout).
+    let t = Instant::now();
+    let o = stack.ground(&["map", "rm", "nosuch"]);
+    assert_eq!(o.status.code(), Some(1), "{}", said(&o));
+    assert!(said(&o).contains("rejected: no obstacle 'nosuch'"), "{}", said(&o));
+    let o = stack.ground(&["map", "mv", "box-01", "50", "50", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", said(&o));
+    assert!(said(&o).contains("outside the arena"), "{}", said(&o));
+    assert!(t.elapsed() < Duration::from_secs(3), "refused only after {:?}", t.elapsed());
+    let o = stack.ground(&["map", "ls", "--json"]);
+    let map: serde_json::Value = serde_json::from_str(text(&o.stdout).trim()).expect("map JSON");
+    let box01 = map["obstacles"].as_array().unwrap().iter().find(|b| b["id"] == "box-01");
+    assert!(box01.unwrap()["center"][0].as_f64().unwrap() < 7.0, "box-01 moved: {map}");
+
     let after = stack.status().unwrap();
     assert_eq!(after.mode, before.mode);
     assert!((Vec3::from(after.position) - Vec3::from(before.position)).norm() < 0.1);
+}
+
+/// `map load` of a scenario with a tracked obstacle: the tracker owns it,
+/// so it is skipped and said so; the rest of the file applies.
+#[test]
+fn map_load_skips_the_tracked_obstacles_and_applies_the_rest() {
+    let _one = serial();
+    let stack = Stack::start("scenarios/lab-crossing.toml");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let tracked = || {
+        let o = stack.ground(&["map", "ls"]);
+        text(&o.stdout).lines().any(|l| l.starts_with("crosser") && l.ends_with("tracked"))
+    };
+    while !tracked() {
+        assert!(Instant::now() < deadline, "the tracked sphere never reached air's map");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let o = stack.ground(&[
+        "map",
+        "load",
+        &repo_path("scenarios/lab-crossing.toml").display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", said(&o));
+    assert!(said(&o).contains("skipped: 'crosser' is a tracked obstacle"), "{}", said(&o));
+    assert!(said(&o).contains("applied"), "{}", said(&o));
 }
 
 /// A crate set down 2.6 cm beside the vehicle (no contact with its 0.2 m

@@ -54,7 +54,9 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        None if cli.print_config => match fly::effective_config(&cli.fly) {
+        None if cli.print_config => match fly::effective_config(&cli.fly)
+            .and_then(|c| fly::check_map_args(&cli.fly).map(|()| c))
+        {
             Ok(config) => {
                 print!("{}", config.to_toml());
                 ExitCode::SUCCESS

@@ -5,7 +5,7 @@
 
 use crate::commands::{EXIT_BAD_INPUT, EXIT_REFUSED};
 use crate::flight::{self, FlightSetup, VehicleLink};
-use crate::procs::{air_bin_checked, exit_code_for, scenario_file, sibling};
+use crate::procs::{air_bin_checked, create_out_dir, exit_code_for, scenario_file, sibling};
 use anyhow::{Context, Result};
 use rrtqx_common::scenario::Scenario;
 use std::path::{Path, PathBuf};
@@ -31,6 +31,11 @@ pub struct DemoArgs {
     /// Run the sim in lockstep (as fast as air answers) instead of real time.
     #[arg(long)]
     pub lockstep: bool,
+    /// Folder for the flight's logs, Rerun recording and figures (made if
+    /// missing). Without it, a new folder in the system's temp folder,
+    /// kept after the flight; the summary says where.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     #[command(flatten)]
     pub view: crate::record::live::ViewArgs,
 }
@@ -67,13 +72,13 @@ fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
         lockstep: options.lockstep,
         sim_bin: sibling("rrtqx-sim")?,
         air_bin: air_bin_checked(options.air_config.as_deref())?,
-        work_dir: std::env::temp_dir().join(format!(
-            "rrtqx-demo-{}-{}",
-            std::process::id(),
-            options.seed
-        )),
+        work_dir: options.out.clone().unwrap_or_else(|| {
+            std::env::temp_dir().join(format!("rrtqx-demo-{}-{}", std::process::id(), options.seed))
+        }),
         viewer: options.view.viewer(),
     };
+    // made after every other check, so a refused demo leaves nothing
+    create_out_dir(&setup.work_dir)?;
     if !options.json {
         eprintln!(
             "flying {} ({}) over {}{}",

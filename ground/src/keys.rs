@@ -60,6 +60,7 @@ pub fn run(action: &KeysAction) -> i32 {
 
 /// Write everything; returns the files written.
 pub fn init(dir: &Path, hosts: &[String], force: bool) -> Result<Vec<PathBuf>> {
+    let hosts = hosts.iter().map(|h| host_name(h)).collect::<Result<Vec<_>>>()?;
     std::fs::create_dir_all(dir.join("usrpwd"))
         .with_context(|| format!("creating {}", dir.display()))?;
     let dir = dir.canonicalize().with_context(|| format!("resolving {}", dir.display()))?;
@@ -89,7 +90,7 @@ pub fn init(dir: &Path, hosts: &[String], force: bool) -> Result<Vec<PathBuf>> {
     let issuer = Issuer::new(ca_params, ca_key);
 
     let mut sans = vec!["localhost".to_string(), "127.0.0.1".into(), "::1".into()];
-    sans.extend(hosts.iter().cloned());
+    sans.extend(hosts);
     let mut dictionary = String::new();
     for role in ROLES {
         let name = role.as_str();
@@ -114,6 +115,20 @@ pub fn init(dir: &Path, hosts: &[String], force: bool) -> Result<Vec<PathBuf>> {
     }
     files.write(&dir.join("usrpwd/passwords.txt"), &dictionary, true)?;
     Ok(files.written)
+}
+
+/// A `--host` as the certificates name it: an IP address as written, a
+/// domain name in its ASCII form (an international one punycoded).
+fn host_name(host: &str) -> Result<String> {
+    if let Ok(ip) = host.parse::<std::net::IpAddr>() {
+        return Ok(ip.to_string());
+    }
+    match url::Host::parse(host) {
+        Ok(url::Host::Domain(d)) if !d.split('.').any(str::is_empty) => Ok(d),
+        Ok(url::Host::Ipv4(ip)) => Ok(ip.to_string()),
+        Ok(url::Host::Ipv6(ip)) => Ok(ip.to_string()),
+        _ => bail!("--host {host:?} is neither an IP address nor a domain name"),
+    }
 }
 
 fn planned_files() -> Vec<String> {
@@ -245,6 +260,21 @@ mod tests {
         let again = init(&dir, &[], false).unwrap_err().to_string();
         assert!(again.contains("exists"), "{again}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_host_is_an_address_or_a_domain_name_and_nothing_is_written_otherwise() {
+        assert_eq!(host_name("192.168.1.20").unwrap(), "192.168.1.20");
+        assert_eq!(host_name("fe80::1").unwrap(), "fe80::1");
+        assert_eq!(host_name("uav1.local").unwrap(), "uav1.local");
+        assert_eq!(host_name("Bücher.example").unwrap(), "xn--bcher-kva.example");
+        let dir = std::env::temp_dir().join(format!("rrtqx-keys-bad-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for bad in ["uav 1", "", "a..b", "uav1/x", "[::1", "a:b"] {
+            let e = init(&dir, &[bad.into()], false).unwrap_err().to_string();
+            assert!(e.contains("neither an IP address nor a domain name"), "{bad:?}: {e}");
+        }
+        assert!(!dir.exists(), "a refused host left files behind");
     }
 
     /// `config/secure/` ships what `keys init /etc/rrtqx/keys` writes, the

@@ -133,6 +133,9 @@ fn run(args: Args) -> Result<()> {
             return Err(BadInput(format!("--duration must be positive, got {d}")).into());
         }
     }
+    if let Some(path) = &args.summary_json {
+        check_writable(path)?;
+    }
     let mut sim = Simulator::from_scenario(&scenario, args.seed);
     // Lockstep: no message may be dropped (what a run reports must not
     // depend on a queue).
@@ -369,6 +372,21 @@ fn run(args: Args) -> Result<()> {
     drop((zenoh_control, _edit_sub));
     link.close().context("closing the Zenoh session")?;
     Ok(())
+}
+
+/// The summary is written at exit: a path it cannot be written to is
+/// refused at start, before anything flies (nothing is left behind).
+fn check_writable(path: &std::path::Path) -> Result<(), BadInput> {
+    let existed = path.exists();
+    let opened = std::fs::OpenOptions::new().create(true).append(true).open(path);
+    match opened {
+        Ok(_) if !existed => std::fs::remove_file(path)
+            .map_err(|e| BadInput(format!("--summary-json {}: {e}", path.display()))),
+        Ok(_) => Ok(()),
+        Err(e) => {
+            Err(BadInput(format!("--summary-json {}: cannot be written: {e}", path.display())))
+        }
+    }
 }
 
 /// A lockstep state unanswered this long goes out again with a HEARTBEAT: a

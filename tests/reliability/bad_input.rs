@@ -69,6 +69,7 @@ fn scenario_files_with_errors_are_refused_by_every_binary_naming_file_and_field(
         let path = write(name, &text).display().to_string();
         refused("rrtqx-sim", &strs(&["--scenario", &path]), &[name, field]);
         refused("rrtqx-air", &strs(&["--scenario", &path]), &[name, field]);
+        refused("rrtqx-air", &strs(&["--print-config", "--scenario", &path]), &[name, field]);
         refused("rrtqx-ground", &strs(&["demo", &path]), &[name, field]);
         refused("rrtqx-ground", &strs(&["run", &path]), &[name, field]);
     }
@@ -143,6 +144,24 @@ fn arguments_out_of_range_are_refused_before_anything_starts() {
         &["--link-faults", "lockstep"],
     );
     refused("rrtqx-sim", &strs(&["--scenario", &lab, "--duration", "-1"]), &["--duration"]);
+    // written at exit, so checked at start
+    refused(
+        "rrtqx-sim",
+        &strs(&["--scenario", &lab, "--summary-json", "/nonexistent/s.json"]),
+        &["--summary-json", "cannot be written"],
+    );
+    // a demo's folder is made after every other check, and one that cannot
+    // be made is refused before anything flies
+    refused(
+        "rrtqx-ground",
+        &strs(&["demo", &lab, "--out", "/proc/none/demo"]),
+        &["/proc/none/demo"],
+    );
+    refused(
+        "rrtqx-ground",
+        &strs(&["keys", "init", "/proc/none/k", "--host", "uav 1"]),
+        &["--host"],
+    );
     refused("rrtqx-air", &strs(&["--scenario", &lab, "--vehicle", "serial"]), &["serial"]);
     refused("rrtqx-air", &strs(&["--scenario", &lab, "--vehicle-id", "*"]), &["vehicle id"]);
 }

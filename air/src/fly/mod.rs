@@ -157,6 +157,15 @@ pub fn effective_config(args: &FlyArgs) -> Result<AirConfig, BadInput> {
     Ok(config)
 }
 
+/// A scenario or map named on the command line loads: `--print-config`
+/// checks it as a flight would, without flying.
+pub fn check_map_args(args: &FlyArgs) -> Result<(), BadInput> {
+    match args.scenario.as_ref().or(args.map.as_ref()) {
+        Some(path) => Scenario::load(path).map(|_| ()).map_err(|e| BadInput(e.to_string())),
+        None => Ok(()),
+    }
+}
+
 pub fn run(args: FlyArgs) -> Result<()> {
     let config = effective_config(&args)?;
     let map_path = args
