@@ -50,7 +50,7 @@
 //! raw estimate's greedy gain wandered to 5–24 against a Riccati gain of
 //! 1.9 → 0.
 
-use super::bases::N_NODES;
+use super::bases::{NODE_TAU, N_NODES};
 use super::params::LeastSquaresParams;
 use super::qlearning::{Gain, XBar, N_XFEAT};
 use super::svec::{smat, svec};
@@ -150,6 +150,17 @@ impl LsCritic {
         for k in 0..N_THETA {
             if !is_fixed(k) {
                 self.cov[(k, k)] = self.params.p0;
+            }
+        }
+        let ell = self.params.node_correlation_tau;
+        if ell > 0.0 {
+            for (i, j) in (0..N_NODES).flat_map(|i| (0..N_NODES).map(move |j| (i, j))) {
+                if i != j {
+                    let rho = (-(NODE_TAU[i] - NODE_TAU[j]).abs() / ell).exp();
+                    for c in 3..PER_NODE {
+                        self.cov[(i * PER_NODE + c, j * PER_NODE + c)] = self.params.p0 * rho;
+                    }
+                }
             }
         }
     }
@@ -256,7 +267,12 @@ mod tests {
     use super::*;
 
     fn params() -> LeastSquaresParams {
-        LeastSquaresParams { forgetting_s: 0.0, trace_max: 1.0e5, ..LeastSquaresParams::default() }
+        LeastSquaresParams {
+            forgetting_s: 0.0,
+            trace_max: 1.0e5,
+            node_correlation_tau: 0.0,
+            ..LeastSquaresParams::default()
+        }
     }
 
     #[test]
@@ -370,6 +386,63 @@ mod tests {
         assert_eq!((out[g1_p], out[g1_v]), (0.0, 0.0), "node 1 reads the reset's weights");
         // with no certainty required, the raw estimate
         assert_eq!(c.readout(f64::INFINITY), *c.theta());
+    }
+
+    /// The correlated prior: data that identify one node's advantage
+    /// carry to the nodes the data never reach, as far as the prior's
+    /// correlation says, and nowhere with independent nodes.
+    #[test]
+    fn a_correlated_prior_carries_one_nodes_gain_to_the_unvisited_nodes() {
+        let late = 2 * PER_NODE + 3; // τ = ¾, g_p
+        let learn = |ell: f64| {
+            let p = LeastSquaresParams { node_correlation_tau: ell, ..params() };
+            let mut c = LsCritic::new(p, Theta::zeros());
+            for k in 0..200 {
+                // rich data on node 1 (τ = ½) alone: g_p = 2, g_v = 3
+                let mut phi = Theta::zeros();
+                phi[PER_NODE + 3] = 1.0 + (k % 3) as f64;
+                phi[PER_NODE + 4] = 1.0 - (k % 5) as f64 * 0.3;
+                assert!(c.update(
+                    &phi,
+                    2.0 * phi[PER_NODE + 3] + 3.0 * phi[PER_NODE + 4],
+                    1.0,
+                    0.01
+                ));
+            }
+            c
+        };
+        let independent = learn(0.0);
+        assert_eq!(independent.advantage_uncertainty(2), 1.0);
+        assert_eq!(independent.theta()[late], 0.0);
+        let correlated = learn(8.0);
+        // ρ(½, ¾) = e^(−0.25/8): variance 1 − ρ² of the prior's
+        let rho = (-0.25_f64 / 8.0).exp();
+        let u = correlated.advantage_uncertainty(2);
+        assert!((u - (1.0 - rho * rho)).abs() < 0.01, "{u}");
+        assert!(u < 0.3, "τ = ¾ not read out at the default certainty: {u}");
+        assert!(
+            (correlated.theta()[late] - 2.0 * rho).abs() < 0.01,
+            "{}",
+            correlated.theta()[late]
+        );
+        // the value weights stay independent
+        assert_eq!(correlated.theta()[2 * PER_NODE], 0.0);
+    }
+
+    /// The prior covariance is positive definite for any correlation length.
+    #[test]
+    fn the_correlated_prior_is_positive_definite() {
+        for ell in [0.0, 0.1, 1.0, 8.0, 100.0] {
+            let c = LsCritic::new(
+                LeastSquaresParams { node_correlation_tau: ell, ..params() },
+                Theta::zeros(),
+            );
+            let free: Vec<usize> = (0..N_THETA).filter(|&k| !is_fixed(k)).collect();
+            let m = nalgebra::DMatrix::from_fn(free.len(), free.len(), |i, j| {
+                c.cov[(free[i], free[j])]
+            });
+            assert!(m.cholesky().is_some(), "ℓ = {ell}");
+        }
     }
 
     #[test]

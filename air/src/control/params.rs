@@ -103,6 +103,13 @@ pub struct LeastSquaresParams {
     pub actor_whitening: f64,
     /// Time constant of that information R_j (s of learning).
     pub actor_whitening_s: f64,
+    /// Correlation length in τ of the advantage weights' prior: the prior
+    /// covariance of a weight at nodes τ_i and τ_j is p0·exp(−|τ_i − τ_j|/ℓ)
+    /// (0 = independent nodes). The flight's data identify the early nodes
+    /// only (x̄ is centimetres late in a horizon); with the correlation
+    /// what they learn carries to the late ones, and what little the late
+    /// intervals say corrects it. 8 by default (BENCHMARKS.md).
+    pub node_correlation_tau: f64,
 }
 
 impl Default for LeastSquaresParams {
@@ -115,6 +122,7 @@ impl Default for LeastSquaresParams {
             instrument: true,
             actor_whitening: 10.0,
             actor_whitening_s: 5.0,
+            node_correlation_tau: 8.0,
         }
     }
 }
@@ -610,6 +618,12 @@ impl LearningParams {
                 "least_squares.actor_whitening",
                 l.actor_whitening,
                 l.actor_whitening >= 0.0,
+                "must be ≥ 0",
+            )?;
+            check(
+                "least_squares.node_correlation_tau",
+                l.node_correlation_tau,
+                l.node_correlation_tau >= 0.0,
                 "must be ≥ 0",
             )?;
             check(

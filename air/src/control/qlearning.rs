@@ -1568,8 +1568,12 @@ mod tests {
         let ls = l.ls.as_ref().expect("the least-squares critic");
         // (the prior is 1; skipping leaves it there)
         assert!(ls.advantage_uncertainty(0) < 0.6, "{}", ls.advantage_uncertainty(0));
-        assert_eq!(l.critic_weights(), critic0);
-        assert_eq!(*l.actor_weights(), actor0);
+        // (up to the round-off of reading the estimate out per node)
+        let (critic, actor) = (l.critic_weights(), *l.actor_weights());
+        assert!((critic - critic0).amax() < 1e-9, "{critic} vs {critic0}");
+        for (now, then) in actor.iter().zip(&actor0) {
+            assert!((now - then).amax() < 1e-9, "{now} vs {then}");
+        }
     }
 
     /// Probing on demand scales the probe by the critic's uncertainty at
