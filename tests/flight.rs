@@ -435,7 +435,7 @@ fn rejections_give_their_reason_and_change_nothing() {
     assert!(said(&o).contains("rejected: no obstacle 'nosuch'"), "{}", said(&o));
     let o = stack.ground(&["map", "mv", "box-01", "50", "50", "1"]);
     assert_eq!(o.status.code(), Some(1), "{}", said(&o));
-    assert!(said(&o).contains("outside the arena"), "{}", said(&o));
+    assert!(said(&o).contains("rejected: 'box-01' is outside the arena"), "{}", said(&o));
     assert!(t.elapsed() < Duration::from_secs(3), "refused only after {:?}", t.elapsed());
     let o = stack.ground(&["map", "ls", "--json"]);
     let map: serde_json::Value = serde_json::from_str(text(&o.stdout).trim()).expect("map JSON");
@@ -448,7 +448,8 @@ fn rejections_give_their_reason_and_change_nothing() {
 }
 
 /// `map load` of a scenario with a tracked obstacle: the tracker owns it,
-/// so it is skipped and said so; the rest of the file applies.
+/// so it is skipped and said so; the rest of the file applies (a box the
+/// file adds is then on the vehicle's map).
 #[test]
 fn map_load_skips_the_tracked_obstacles_and_applies_the_rest() {
     let _one = serial();
@@ -462,14 +463,17 @@ fn map_load_skips_the_tracked_obstacles_and_applies_the_rest() {
         assert!(Instant::now() < deadline, "the tracked sphere never reached air's map");
         std::thread::sleep(Duration::from_millis(200));
     }
-    let o = stack.ground(&[
-        "map",
-        "load",
-        &repo_path("scenarios/lab-crossing.toml").display().to_string(),
-    ]);
+    let scenario = std::fs::read_to_string(repo_path("scenarios/lab-crossing.toml")).unwrap();
+    let file = std::env::temp_dir().join(format!("rrtqx-map-load-{}.toml", std::process::id()));
+    let added = "\n[[obstacle]]\nid = \"loaded-box\"\nkind = \"box\"\ncenter = [3.9, 0.2, 1.1]\nhalf_extents = [0.05, 0.05, 0.05]\n";
+    std::fs::write(&file, format!("{scenario}{added}")).unwrap();
+    let o = stack.ground(&["map", "load", &file.display().to_string()]);
+    let _ = std::fs::remove_file(&file);
     assert_eq!(o.status.code(), Some(0), "{}", said(&o));
     assert!(said(&o).contains("skipped: 'crosser' is a tracked obstacle"), "{}", said(&o));
     assert!(said(&o).contains("applied"), "{}", said(&o));
+    let o = stack.ground(&["map", "ls"]);
+    assert!(text(&o.stdout).lines().any(|l| l.starts_with("loaded-box")), "{}", said(&o));
 }
 
 /// A crate set down 2.6 cm beside the vehicle (no contact with its 0.2 m

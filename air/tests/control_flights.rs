@@ -220,9 +220,10 @@ fn print(name: &str, f: &Flown, pd: Option<&Flown>) {
 /// ½x̄ᵀP(T)x̄ alone is 10–20 % of the spike; the Riccati law flown on the
 /// same vehicle leaves 5–12 cm, the cheapest law measured, Riccati on
 /// τ ≤ ½ and the PD law after, 12–17 cm. A quarter until the correlated
-/// prior over the nodes, which softens the late nodes too: the second
-/// flight's segments 1–3 end at 23–29 % of their spike, segments 4–12 at
-/// 6–17 %, against 12–20 % throughout without it.)
+/// prior over the nodes, with which the late nodes' advantage is read out,
+/// and their weakly identified value with it: the second flight's segments
+/// 1–3 end at 23–29 % of their spike, segments 4–12 at 6–17 %, against
+/// 12–20 % throughout without it.)
 fn q_hat_spikes_and_decays(r: &FlightReport, horizon_s: f64) {
     let mut checked = 0;
     for seg in 1..r.segments.len() {
@@ -340,6 +341,9 @@ fn learning_carries_over_waypoints_and_flights() {
     // across flights: the second starts where the first ended, and improves
     let start_two = two.report.gain_at_segment_start[0];
     assert!((start_two.0 - one.gain0.0).abs() < 1e-9, "{start_two:?} vs {:?}", one.gain0);
+    // and the second flight learns on: its actor at τ = 0 moves on
+    let moved = (two.gain0.0 - start_two.0).hypot(two.gain0.1 - start_two.1);
+    assert!(moved > 0.05, "flight 2 learned nothing: {start_two:?} → {:?}", two.gain0);
     // the gain target already by the second flight (0.286 against
     // the PD law's 0.653; the default before 2026-12-24 stayed at 0.58)
     assert!(two.gain_err <= 0.5 * pd.gain_err, "gain error {} (PD {})", two.gain_err, pd.gain_err);

@@ -121,7 +121,18 @@ impl Running {
         std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
         let (sim_port, air_port) = (free_port()?, free_port()?);
         let summary_path = work.join("sim-summary.json");
-        let _ = std::fs::remove_file(&summary_path);
+        // A folder flown in before (`demo --out`, `run --out`): nothing of
+        // that flight may pass for this one's.
+        for stale in [
+            summary_path.as_path(),
+            &work.join(crate::record::flight::RECORDING_FILE),
+            &work.join(crate::record::flight::POSITION_PNG),
+            &work.join(crate::record::flight::Q_HAT_PNG),
+            &work.join("result.json"),
+            &work.join("events.txt"),
+        ] {
+            let _ = std::fs::remove_file(stale);
+        }
         let scenario_arg = setup.scenario_path.display().to_string();
         let vid = "uav1";
         let mut sim_args: Vec<String> = vec!["--scenario".into(), scenario_arg.clone()];

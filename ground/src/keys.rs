@@ -117,17 +117,21 @@ pub fn init(dir: &Path, hosts: &[String], force: bool) -> Result<Vec<PathBuf>> {
     Ok(files.written)
 }
 
-/// A `--host` as the certificates name it: an IP address as written, a
-/// domain name in its ASCII form (an international one punycoded).
+/// A `--host` as the certificates name it: an IP address (as Rust's
+/// parser reads it: four decimal octets or IPv6, no octal or short forms),
+/// or a DNS name the TLS client accepts (rustls' own check: letters,
+/// digits, '-' and '_', labels of 1–63, at most 253 in all, not ending in
+/// a number, no wildcard), without a trailing dot.
 fn host_name(host: &str) -> Result<String> {
     if let Ok(ip) = host.parse::<std::net::IpAddr>() {
         return Ok(ip.to_string());
     }
-    match url::Host::parse(host) {
-        Ok(url::Host::Domain(d)) if !d.split('.').any(str::is_empty) => Ok(d),
-        Ok(url::Host::Ipv4(ip)) => Ok(ip.to_string()),
-        Ok(url::Host::Ipv6(ip)) => Ok(ip.to_string()),
-        _ => bail!("--host {host:?} is neither an IP address nor a domain name"),
+    match rustls_pki_types::DnsName::try_from(host) {
+        Ok(name) => Ok(name.as_ref().to_string()),
+        Err(_) => bail!(
+            "--host {host:?} is neither an IP address nor a DNS name (letters, digits, '-', \
+             labels separated by '.')"
+        ),
     }
 }
 
@@ -267,12 +271,34 @@ mod tests {
         assert_eq!(host_name("192.168.1.20").unwrap(), "192.168.1.20");
         assert_eq!(host_name("fe80::1").unwrap(), "fe80::1");
         assert_eq!(host_name("uav1.local").unwrap(), "uav1.local");
-        assert_eq!(host_name("Bücher.example").unwrap(), "xn--bcher-kva.example");
+        assert_eq!(host_name("uav1.local.").unwrap(), "uav1.local");
+        assert_eq!(host_name("xn--bcher-kva.example").unwrap(), "xn--bcher-kva.example");
         let dir = std::env::temp_dir().join(format!("rrtqx-keys-bad-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        for bad in ["uav 1", "", "a..b", "uav1/x", "[::1", "a:b"] {
+        // (what a browser's URL parser reads as an address is refused, not
+        // turned into another address: 10.1 would be 10.0.0.1, 192.168.1.020
+        // 192.168.1.16)
+        let long = "a".repeat(64);
+        for bad in [
+            "uav 1",
+            "",
+            "a..b",
+            "uav1/x",
+            "[::1",
+            "a:b",
+            "10.1",
+            "192.168.1.020",
+            "999",
+            "0x7f.1",
+            "*",
+            "*.example.com",
+            "a!b",
+            "a-.b",
+            "Bücher.example",
+            &long,
+        ] {
             let e = init(&dir, &[bad.into()], false).unwrap_err().to_string();
-            assert!(e.contains("neither an IP address nor a domain name"), "{bad:?}: {e}");
+            assert!(e.contains("neither an IP address nor a DNS name"), "{bad:?}: {e}");
         }
         assert!(!dir.exists(), "a refused host left files behind");
     }

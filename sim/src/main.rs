@@ -375,17 +375,19 @@ fn run(args: Args) -> Result<()> {
 }
 
 /// The summary is written at exit: a path it cannot be written to is
-/// refused at start, before anything flies (nothing is left behind).
+/// refused at start, before anything flies. A file made only to see is
+/// removed at once (made with O_EXCL, so never one that was there, nor a
+/// symbolic link); one that was there is opened, not changed.
 fn check_writable(path: &std::path::Path) -> Result<(), BadInput> {
-    let existed = path.exists();
-    let opened = std::fs::OpenOptions::new().create(true).append(true).open(path);
-    match opened {
-        Ok(_) if !existed => std::fs::remove_file(path)
-            .map_err(|e| BadInput(format!("--summary-json {}: {e}", path.display()))),
-        Ok(_) => Ok(()),
-        Err(e) => {
-            Err(BadInput(format!("--summary-json {}: cannot be written: {e}", path.display())))
+    let refused = |e: std::io::Error| {
+        BadInput(format!("--summary-json {}: cannot be written: {e}", path.display()))
+    };
+    match std::fs::OpenOptions::new().write(true).create_new(true).open(path) {
+        Ok(_) => std::fs::remove_file(path).map_err(refused),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            std::fs::OpenOptions::new().append(true).open(path).map(|_| ()).map_err(refused)
         }
+        Err(e) => Err(refused(e)),
     }
 }
 

@@ -44,11 +44,17 @@
 //! it identifies less well than plain least squares (BENCHMARKS.md).
 //!
 //! [`LsCritic::readout`] is what the rest of the learner sees: the estimate
-//! at the nodes whose advantage block the data identify (its variance below
-//! a fraction of the prior), the weights of the last reset elsewhere. The
-//! flight's probing never identifies the late nodes (τ ≥ 0.75), where the
-//! raw estimate's greedy gain wandered to 5–24 against a Riccati gain of
-//! 1.9 → 0.
+//! (value and advantage) at the nodes whose advantage block is identified
+//! (its variance below a fraction of the prior), the weights of the last
+//! reset elsewhere. The flight's data never identify the late nodes
+//! (τ ≥ 0.75) by themselves; with independent nodes the raw estimate's
+//! greedy gain there wandered to 5–24 against a Riccati gain of 1.9 → 0.
+//! With `node_correlation_tau` the advantage weights' prior is correlated
+//! over the nodes, so what the early nodes learn lowers a late advantage
+//! block's variance too and moves its estimate with it. The value blocks
+//! stay independent, and a late node's value, read out with its advantage,
+//! is the raw estimate of weakly informative data (reading it out on its
+//! own variance, or correlating the values too, was tried: BENCHMARKS.md).
 
 use super::bases::{NODE_TAU, N_NODES};
 use super::params::LeastSquaresParams;
@@ -60,6 +66,10 @@ use nalgebra::{Matrix6, SMatrix, SVector};
 /// interval's start features per this time (s), so that it has the scale
 /// of the rate-form regressor (features per second).
 pub const INSTRUMENT_TIME_S: f64 = 1.0;
+
+/// The longest `node_correlation_tau` accepted: longer, the nodes'
+/// correlation rounds towards 1 and the prior towards singular.
+pub const MAX_NODE_CORRELATION_TAU: f64 = 1.0e3;
 
 /// Weights per node: a, b, c of S_j, then g_p, g_v of G_j.
 pub const PER_NODE: usize = 5;
@@ -134,8 +144,9 @@ pub struct LsCritic {
 }
 
 impl LsCritic {
-    /// θ and the prior covariance p0 · I on every weight but the terminal
-    /// node's value.
+    /// θ and the prior covariance: p0 on the diagonal of every weight but
+    /// the terminal node's value, and across the nodes' advantage weights
+    /// p0·exp(−|τ_i − τ_j|/ℓ) (ℓ = `node_correlation_tau`; 0 = none).
     pub fn new(params: LeastSquaresParams, theta: Theta) -> Self {
         let mut c = Self { params, theta, theta_ref: theta, cov: Covariance::zeros() };
         c.reset(theta);
@@ -170,7 +181,8 @@ impl LsCritic {
     }
 
     /// The advantage block's variance at node j relative to its prior
-    /// (1 = nothing learned there, → 0 as the data identify it).
+    /// (1 = nothing learned there or at a correlated node, → 0 as the data
+    /// identify it).
     pub fn advantage_uncertainty(&self, j: usize) -> f64 {
         let k = j * PER_NODE + 3;
         (self.cov[(k, k)] + self.cov[(k + 1, k + 1)]) / (2.0 * self.params.p0)
@@ -429,10 +441,11 @@ mod tests {
         assert_eq!(correlated.theta()[2 * PER_NODE], 0.0);
     }
 
-    /// The prior covariance is positive definite for any correlation length.
+    /// The prior covariance is symmetric and positive definite over the
+    /// range of correlation lengths the configuration accepts.
     #[test]
     fn the_correlated_prior_is_positive_definite() {
-        for ell in [0.0, 0.1, 1.0, 8.0, 100.0] {
+        for ell in [0.0, 0.1, 1.0, 8.0, 100.0, MAX_NODE_CORRELATION_TAU] {
             let c = LsCritic::new(
                 LeastSquaresParams { node_correlation_tau: ell, ..params() },
                 Theta::zeros(),
@@ -441,6 +454,7 @@ mod tests {
             let m = nalgebra::DMatrix::from_fn(free.len(), free.len(), |i, j| {
                 c.cov[(free[i], free[j])]
             });
+            assert_eq!(m, m.transpose(), "ℓ = {ell}");
             assert!(m.cholesky().is_some(), "ℓ = {ell}");
         }
     }

@@ -623,8 +623,9 @@ impl LearningParams {
             check(
                 "least_squares.node_correlation_tau",
                 l.node_correlation_tau,
-                l.node_correlation_tau >= 0.0,
-                "must be ≥ 0",
+                (0.0..=super::ls_critic::MAX_NODE_CORRELATION_TAU)
+                    .contains(&l.node_correlation_tau),
+                "must be in [0, 1000]",
             )?;
             check(
                 "least_squares.actor_whitening_s",
