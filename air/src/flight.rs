@@ -83,6 +83,10 @@ pub struct FlightCore {
     battery: Option<f64>,
     /// The operator asked for a kill: sent with the next state's answer.
     kill_pending: bool,
+    /// The tracker flew since the learned weights were last saved: a
+    /// landing saves them as one more flight, a repeated disarm (an
+    /// autopilot slow to take it) does not count a flight again.
+    flown_since_save: bool,
     /// The low-battery failsafe already acted in this flight.
     battery_acted: bool,
     /// No reference leaves it; how many were moved inside.
@@ -116,6 +120,7 @@ impl FlightCore {
             failsafe: FailsafeParams::default(),
             battery: None,
             kill_pending: false,
+            flown_since_save: false,
             battery_acted: false,
             fence: None,
             fence_clamps: 0,
@@ -231,7 +236,7 @@ impl FlightCore {
         if std::mem::take(&mut self.kill_pending) {
             tick.command = Some(VehicleCommand::Kill);
         }
-        if out.command == Some(NavCommand::Disarm) {
+        if out.command == Some(NavCommand::Disarm) && std::mem::take(&mut self.flown_since_save) {
             // landed: the weights go to the learned-weights file
             if let Some(Err(e)) = self.save_learned() {
                 tracing::warn!(error = %e, "learned weights not saved");
@@ -270,6 +275,7 @@ impl FlightCore {
         if out.reference_changed || self.tracker.reference().is_none() {
             self.tracker.set_reference(reference, s.stamp_s);
         }
+        self.flown_since_save = true;
         let edge = self.nav.current_edge();
         self.tracker.set_line_from(edge.map(|(from, _)| from));
         let estimate =
@@ -775,6 +781,34 @@ mod tests {
         assert_eq!(core.request(&takeoff, map), RequestOutcome::Reply(NavReply::Accepted));
         core.on_state(&at(1, [0.0, 0.0, 3.0]));
         assert_eq!(core.mode(), Mode::Loiter);
+    }
+
+    /// A landing saves the learned weights as one flight, however many
+    /// times the disarm must be repeated (an autopilot slow to take it; a
+    /// MAVLink lab run counted two flights per landing).
+    #[test]
+    fn a_landing_counts_one_flight_when_the_disarm_is_repeated() {
+        let (mut core, map) = core_and_map();
+        let path =
+            std::env::temp_dir().join(format!("rrtqx-one-flight-{}.json", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let store = LearnedStore::new(&path);
+        assert_eq!(core.attach_learned(store).unwrap(), LoadOutcome::Created);
+        loiter_above_the_floor(&mut core, &map);
+        assert_eq!(
+            core.request(&NavRequest::Land, &map),
+            RequestOutcome::Reply(NavReply::Accepted)
+        );
+        let mut disarms = 0;
+        for seq in 2..2_000 {
+            // on the floor, still armed: the disarm is not taken
+            let tick = core.on_state(&state(seq, 0.0, true));
+            disarms += usize::from(tick.command == Some(VehicleCommand::Disarm));
+        }
+        assert!(disarms >= 2, "{disarms} disarms");
+        let flights = LearnedStore::new(&path).read().unwrap().unwrap().flights;
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(flights, 1);
     }
 
     #[test]
