@@ -37,6 +37,13 @@ fn refused(bin_name: &str, args: &[String], says: &[&str]) {
     assert!(began.elapsed() < Duration::from_secs(10));
 }
 
+/// A listen endpoint on loopback (multicast scouting off), for a sim that
+/// must be refused before it opens its session: should it not be, it
+/// still reaches nothing beyond this machine.
+fn loopback_only() -> Vec<String> {
+    link_flags(Some(free_port()), &[])
+}
+
 fn strs(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
@@ -147,9 +154,27 @@ fn arguments_out_of_range_are_refused_before_anything_starts() {
     // written at exit, so checked at start
     refused(
         "rrtqx-sim",
-        &strs(&["--scenario", &lab, "--summary-json", "/nonexistent/s.json"]),
+        &[strs(&["--scenario", &lab, "--summary-json", "/nonexistent/s.json"]), loopback_only()]
+            .concat(),
         &["--summary-json", "cannot be written"],
     );
+    // a dangling symbolic link is refused and left as it was (the check
+    // once removed the link and left an empty target)
+    let link = write("placeholder", "").with_file_name("gone-target");
+    let dangling = link.with_file_name("dangling.json");
+    let _ = std::fs::remove_file(&dangling);
+    std::os::unix::fs::symlink(&link, &dangling).unwrap();
+    refused(
+        "rrtqx-sim",
+        &[
+            strs(&["--scenario", &lab, "--summary-json", dangling.to_str().unwrap()]),
+            loopback_only(),
+        ]
+        .concat(),
+        &["--summary-json"],
+    );
+    assert!(std::fs::symlink_metadata(&dangling).is_ok_and(|m| m.file_type().is_symlink()));
+    assert!(!link.exists(), "the link's target was created");
     // a demo's folder is made after every other check, and one that cannot
     // be made is refused before anything flies
     refused(
