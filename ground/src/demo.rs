@@ -38,6 +38,8 @@ pub struct DemoArgs {
     pub out: Option<PathBuf>,
     #[command(flatten)]
     pub view: crate::record::live::ViewArgs,
+    #[command(flatten)]
+    pub pin: crate::cpu_slot::PinArgs,
 }
 
 pub fn run(scenario_path: &Path, options: &DemoArgs) -> i32 {
@@ -70,6 +72,7 @@ fn fly(scenario: &Scenario, path: &Path, options: &DemoArgs) -> Result<i32> {
         learned: None,
         link: options.link,
         lockstep: options.lockstep,
+        pin: !options.pin.no_pin,
         sim_bin: sibling("rrtqx-sim")?,
         air_bin: air_bin_checked(options.air_config.as_deref())?,
         work_dir: options.out.clone().unwrap_or_else(|| {

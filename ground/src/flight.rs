@@ -3,6 +3,7 @@
 //! script through them, the sim judge's summary, and the run's verdict and
 //! `result.json` object. `demo` flies one and prints it; `run` flies many.
 
+use crate::cpu_slot::CpuSlot;
 use crate::procs::{free_port, free_udp_port, Proc};
 use crate::script::{self, Monitor, RunResult};
 use anyhow::{Context, Result};
@@ -44,6 +45,8 @@ pub struct FlightSetup {
     pub learned: Option<PathBuf>,
     pub link: VehicleLink,
     pub lockstep: bool,
+    /// Lockstep: sim and air on one CPU held for the flight ([`CpuSlot`]).
+    pub pin: bool,
     /// The sim and air binaries.
     pub sim_bin: PathBuf,
     pub air_bin: PathBuf,
@@ -107,6 +110,8 @@ pub struct Running {
     pub ports: [u16; 2],
     _alive: rrtqx_common::link::Alive,
     summary_path: PathBuf,
+    /// The CPU sim and air run on, held until the flight is done.
+    _cpu: Option<CpuSlot>,
 }
 
 /// What is left when the children are stopped.
@@ -169,10 +174,10 @@ impl Running {
             sim_args.push("--lockstep".into());
             air_args.extend(["--lockstep".into(), "--paced".into()]);
         }
-        let mut sim =
-            Proc::spawn("rrtqx-sim", &setup.sim_bin, &sim_args, Some(&work.join("sim.log")))?;
-        let mut air =
-            Proc::spawn("rrtqx-air", &setup.air_bin, &air_args, Some(&work.join("air.log")))?;
+        let cpu = (setup.lockstep && setup.pin).then(CpuSlot::acquire).flatten();
+        let (sim_log, air_log) = (work.join("sim.log"), work.join("air.log"));
+        let mut sim = Proc::spawn("rrtqx-sim", &setup.sim_bin, &sim_args, &sim_log, cpu.as_ref())?;
+        let mut air = Proc::spawn("rrtqx-air", &setup.air_bin, &air_args, &air_log, cpu.as_ref())?;
 
         let link = Link::open(&LinkArgs {
             connect: vec![loopback(air_port), loopback(sim_port)],
@@ -225,7 +230,7 @@ impl Running {
             std::thread::sleep(Duration::from_millis(5));
         }
         let ports = [sim_port, air_port];
-        Ok(Running { sim, air, link, monitor, ports, _alive: alive, summary_path })
+        Ok(Running { sim, air, link, monitor, ports, _alive: alive, summary_path, _cpu: cpu })
     }
 
     /// Run the scenario's script once, from where the vehicle is.

@@ -12,6 +12,7 @@
 
 mod air_config;
 mod commands;
+mod cpu_slot;
 mod demo;
 mod flight;
 mod flown_path;

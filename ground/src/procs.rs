@@ -1,6 +1,7 @@
 //! Child processes of `demo`: the sibling binaries, free loopback ports,
 //! and children that are stopped (SIGTERM, then kill) whatever happens.
 
+use crate::cpu_slot::CpuSlot;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -170,15 +171,14 @@ impl Proc {
         name: &'static str,
         path: &Path,
         args: &[String],
-        log: Option<&Path>,
+        log: &Path,
+        cpu: Option<&CpuSlot>,
     ) -> Result<Proc> {
-        let stderr = match log {
-            Some(p) => Stdio::from(
-                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
-            ),
-            None => Stdio::null(),
-        };
-        let child = Command::new(path)
+        let stderr =
+            std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
+        let mut command = Command::new(path);
+        crate::cpu_slot::confine(&mut command, cpu);
+        let child = command
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())

@@ -60,6 +60,8 @@ pub struct RunArgs {
     pub link: VehicleLink,
     #[command(flatten)]
     pub view: crate::record::live::ViewArgs,
+    #[command(flatten)]
+    pub pin: crate::cpu_slot::PinArgs,
 }
 
 /// `I/N` with 1 ≤ I ≤ N.
@@ -290,6 +292,7 @@ fn fly_in(
         air_config: args.air_config.clone(),
         link: args.link,
         lockstep: true,
+        pin: !args.pin.no_pin,
         sim_bin: sim_bin.to_path_buf(),
         air_bin: air_bin.to_path_buf(),
         work_dir: dir.to_path_buf(),

@@ -48,6 +48,8 @@ pub struct SoakArgs {
     /// One JSON object on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub pin: crate::cpu_slot::PinArgs,
 }
 
 pub fn run(args: &SoakArgs) -> i32 {
@@ -146,6 +148,7 @@ fn soak(scenario: &Scenario, args: &SoakArgs) -> Result<bool> {
         learned: None,
         link: VehicleLink::Zenoh,
         lockstep: true,
+        pin: !args.pin.no_pin,
         sim_bin: sibling("rrtqx-sim")?,
         air_bin: air_bin_checked(args.air_config.as_deref())?,
         work_dir: work_dir.clone(),
