@@ -145,9 +145,11 @@ mod tests {
                 }
             }
         }
-        // two poles at −4 rad/s: within 5 % of the step after about 1.2 s
+        // two poles at −ω_o: within 5 % of the step after about 4.74 / ω_o
+        // (1.2 s at 4 rad/s, 0.6 s at the default 8)
         let settle = after_step.expect("the step is followed");
-        assert!(settle < 1.6, "{settle}");
+        let expected = 4.74 / params.bandwidth_rad_s;
+        assert!(settle < 1.35 * expected, "{settle} s against {expected} s");
         // never on the ground
         let mut ground = DisturbanceObserver::new(&params);
         for _ in 0..100 {
