@@ -99,7 +99,7 @@ struct MavStack {
 
 impl MavStack {
     fn start(with_relay: bool, lockstep_timeout_ms: u64, air_lockstep: bool) -> MavStack {
-        let (sim_port, air_port) = (free_port(), free_port());
+        let [sim_port, air_port] = free_ports();
         let air_mavlink: SocketAddr = format!("127.0.0.1:{}", free_udp_port()).parse().unwrap();
         let relay_port = free_udp_port();
         let tmp = std::env::temp_dir();

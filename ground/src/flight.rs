@@ -4,7 +4,7 @@
 //! `result.json` object. `demo` flies one and prints it; `run` flies many.
 
 use crate::cpu_slot::CpuSlot;
-use crate::procs::{free_port, free_udp_port, Proc};
+use crate::procs::{free_ports, free_udp_port, Proc};
 use crate::script::{self, Monitor, RunResult};
 use anyhow::{Context, Result};
 use rrtqx_common::keys::Role;
@@ -120,11 +120,34 @@ pub struct Finished {
     pub monitor: Monitor,
 }
 
+/// A child could not listen on the port drawn for it: another process took
+/// it between the draw and the child's bind (an outgoing connection's
+/// ephemeral port, say). The flight is started again on new ports.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct PortTaken(String);
+
+/// Start attempts when a drawn port is taken.
+const PORT_ATTEMPTS: usize = 3;
+
 impl Running {
     pub fn start(setup: &FlightSetup, stop: &AtomicBool) -> Result<Running> {
+        let mut attempt = 1;
+        loop {
+            match Running::start_once(setup, stop) {
+                Err(e) if e.is::<PortTaken>() && attempt < PORT_ATTEMPTS => {
+                    tracing::warn!(attempt, "{e:#}; starting again on new ports");
+                    attempt += 1;
+                }
+                other => return other,
+            }
+        }
+    }
+
+    fn start_once(setup: &FlightSetup, stop: &AtomicBool) -> Result<Running> {
         let work = &setup.work_dir;
         std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
-        let (sim_port, air_port) = (free_port()?, free_port()?);
+        let [sim_port, air_port] = free_ports()?;
         let summary_path = work.join("sim-summary.json");
         // A folder flown in before (`demo --out`, `run --out`): nothing of
         // that flight may pass for this one's.
@@ -210,9 +233,15 @@ impl Running {
             {
                 break;
             }
-            for p in [&mut sim, &mut air] {
+            for (p, log) in [(&mut sim, &sim_log), (&mut air, &air_log)] {
                 if let Some(status) = p.exited() {
-                    anyhow::bail!("{} exited early ({status}); logs in {}", p.name, work.display());
+                    let why =
+                        format!("{} exited early ({status}); logs in {}", p.name, work.display());
+                    let said = std::fs::read_to_string(log).unwrap_or_default();
+                    if said.contains("Address already in use") {
+                        return Err(PortTaken(why).into());
+                    }
+                    anyhow::bail!("{why}");
                 }
             }
             if setup.lockstep && asked.is_none_or(|t| t.elapsed() > Duration::from_millis(250)) {
@@ -427,6 +456,59 @@ pub fn run_dir(out: &Path, scenario: &Scenario, seed: u64) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A stand-in for a child: a shell script that says `said` on stderr,
+    /// counts its starts in `starts`, and exits 1.
+    fn failing_child(dir: &Path, said: &str) -> PathBuf {
+        use std::os::unix::fs::PermissionsExt;
+        let script = dir.join("child.sh");
+        let starts = dir.join("starts");
+        let text =
+            format!("#!/bin/sh\necho x >> '{}'\necho '{said}' >&2\nexit 1\n", starts.display());
+        std::fs::write(&script, text).unwrap();
+        std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+        script
+    }
+
+    fn setup_with(dir: &Path, child: PathBuf) -> FlightSetup {
+        FlightSetup {
+            scenario_path: Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/lab-tour.toml"),
+            seed: 1,
+            air_config: None,
+            learned: None,
+            link: VehicleLink::Zenoh,
+            lockstep: true,
+            pin: false,
+            sim_bin: child.clone(),
+            air_bin: child,
+            work_dir: dir.join("work"),
+            viewer: None,
+        }
+    }
+
+    #[test]
+    fn a_child_whose_port_was_taken_is_started_again_on_new_ports_and_no_other_failure_is() {
+        let dir = std::env::temp_dir().join(format!("rrtqx-port-taken-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let starts =
+            || std::fs::read_to_string(dir.join("starts")).unwrap_or_default().lines().count();
+        let stop = AtomicBool::new(false);
+        let taken =
+            failing_child(&dir, "Can not create a new TCP listener: Address already in use");
+        let e = Running::start(&setup_with(&dir, taken), &stop).err().expect("never listens");
+        assert!(e.is::<PortTaken>(), "{e:#}");
+        // sim and air each start once per attempt (air may not get to it
+        // before the sim's exit is seen).
+        let n = starts();
+        assert!((PORT_ATTEMPTS..=2 * PORT_ATTEMPTS).contains(&n), "{n} starts");
+        std::fs::remove_file(dir.join("starts")).unwrap();
+        let broken = failing_child(&dir, "rrtqx-sim: a broken scenario");
+        let e = Running::start(&setup_with(&dir, broken), &stop).err().expect("never flies");
+        assert!(!e.is::<PortTaken>() && format!("{e:#}").contains("exited early"), "{e:#}");
+        assert!(starts() <= 2, "not started again: {} starts", starts());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn a_run_that_did_not_fly_writes_every_key_of_a_flown_one() {

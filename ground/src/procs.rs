@@ -7,10 +7,19 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// A TCP port on 127.0.0.1 that was free a moment ago.
-pub fn free_port() -> Result<u16> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").context("binding 127.0.0.1:0")?;
-    Ok(l.local_addr()?.port())
+/// `N` distinct TCP ports on 127.0.0.1 that were free a moment ago: all
+/// held at once while they are picked, since a port given back can be the
+/// next one the kernel hands out (a run whose air drew its sim's port
+/// failed to listen).
+pub fn free_ports<const N: usize>() -> Result<[u16; N]> {
+    let mut held = Vec::with_capacity(N);
+    let mut ports = [0; N];
+    for port in &mut ports {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").context("binding 127.0.0.1:0")?;
+        *port = l.local_addr()?.port();
+        held.push(l);
+    }
+    Ok(ports)
 }
 
 /// Is nothing listening on TCP port `port` of 127.0.0.1? (A process that
@@ -227,6 +236,15 @@ impl Drop for Proc {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ports_drawn_together_are_distinct() {
+        let ports = free_ports::<64>().expect("64 loopback ports");
+        let mut sorted = ports.to_vec();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 64, "{ports:?}");
+    }
 
     #[test]
     fn a_port_with_a_listener_is_not_free() {

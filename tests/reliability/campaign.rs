@@ -233,7 +233,7 @@ const QUERY_KEYS: [&str; 3] = ["nav", "map/state", "tree"];
 const GROUND_KEYS: [&str; 5] = ["status", "plan", "tree", "learning", "learning/weights"];
 
 fn campaign(n: usize) {
-    let (sim_port, air_port) = (free_port(), free_port());
+    let [sim_port, air_port, view_port] = free_ports();
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("campaign-{}-{sim_port}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -247,7 +247,6 @@ fn campaign(n: usize) {
     let mut watch = spawn_watch(&[air_port, sim_port]);
     // The ground that listens to every telemetry key: a recorder. It
     // listens too, so that this test's peer reaches it (peers do not relay).
-    let view_port = free_port();
     let mut view_args = vec!["view".to_string(), "--no-viewer".into(), "--record".into()];
     view_args.push(dir.join("live.rrd").display().to_string());
     view_args.extend(link_flags(Some(view_port), &[air_port, sim_port]));
