@@ -157,7 +157,10 @@ impl FlightCore {
     /// Save the learned weights now (also done at every landing).
     pub fn save_learned(&mut self) -> Option<Result<(), LearnedError>> {
         let store = self.learned.as_mut()?;
-        Some(store.save_from(&self.tracker))
+        let saved = store.save_from(&self.tracker);
+        // The next flight of this process is the file's next one.
+        self.tracker.learner_mut().set_flights_flown(store.flights());
+        Some(saved)
     }
 
     pub fn tracker(&self) -> &Tracker {

@@ -237,6 +237,7 @@ impl LearnedStore {
         match self.read()? {
             None => {
                 self.flights = 0;
+                tracker.learner_mut().set_flights_flown(0);
                 self.write(&LearnedFile::from_tracker(tracker, 0))?;
                 Ok(LoadOutcome::Created)
             }
@@ -248,9 +249,15 @@ impl LearnedStore {
                     reason: e.to_string(),
                 })?;
                 self.flights = file.flights;
+                tracker.learner_mut().set_flights_flown(file.flights);
                 Ok(LoadOutcome::Loaded { flights: file.flights })
             }
         }
+    }
+
+    /// Flights the file has flown (as loaded, plus those saved since).
+    pub fn flights(&self) -> u32 {
+        self.flights
     }
 
     /// Save the tracker's weights as one more flight.
@@ -315,6 +322,34 @@ mod tests {
             resolve_path(Some(Path::new("here.json")), "w.json", Some(cfg)),
             Some(PathBuf::from("here.json"))
         );
+    }
+
+    #[test]
+    fn a_new_file_s_first_flights_probe_harder_and_no_file_never_does() {
+        let mut params = TrackerParams::default();
+        params.learning.probing_early_flights = 3;
+        let l = &params.learning.clone();
+        assert!(l.probing_amplitude_early > l.probing_amplitude);
+        let fresh = Tracker::new(params.clone()).unwrap();
+        assert_eq!(fresh.learner().probing_amplitude(), l.probing_amplitude, "no file");
+        let dir = temp_dir("early-probing");
+        let path = dir.join("w.json");
+        let mut tracker = Tracker::new(params.clone()).unwrap();
+        let mut store = LearnedStore::new(&path);
+        assert_eq!(store.load_into(&mut tracker).unwrap(), LoadOutcome::Created);
+        assert_eq!(tracker.learner().probing_amplitude(), l.probing_amplitude_early);
+        for flown in 1..=l.probing_early_flights + 1 {
+            store.save_from(&tracker).unwrap();
+            let mut next = Tracker::new(params.clone()).unwrap();
+            LearnedStore::new(&path).load_into(&mut next).unwrap();
+            let expected = if flown < l.probing_early_flights {
+                l.probing_amplitude_early
+            } else {
+                l.probing_amplitude
+            };
+            assert_eq!(next.learner().probing_amplitude(), expected, "after {flown} flights");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

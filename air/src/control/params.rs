@@ -280,6 +280,20 @@ pub struct LearningParams {
     /// 0.3 m/s² by default: with the isotropic gains it costs clearance,
     /// not contacts (BENCHMARKS.md has every shipped scenario's).
     pub probing_amplitude: f64,
+    /// The probing amplitude (m/s²) of a learner whose learned-weights file
+    /// (`learned_file`, `--learned`) has flown fewer than
+    /// `probing_early_flights` flights: exploration pays when later flights
+    /// inherit what it identifies, so a new file's first flights probe
+    /// harder. Without a file every flight probes at `probing_amplitude`.
+    pub probing_amplitude_early: f64,
+    /// How many of a learned file's flights probe at
+    /// `probing_amplitude_early`: 0 (none) by default. With 3 at 0.5 the
+    /// lab's fifth chained flight met both learning targets on 15 of 21
+    /// seeds (11 without) and the steps in wind on 8 of 9 (7), but the CI
+    /// flight's Fig. 6 check failed in one segment, Q̂'s second quarter
+    /// above its first; at 0.4 the lab met them on 10 of 21
+    /// (BENCHMARKS.md).
+    pub probing_early_flights: u32,
     /// Fraction of each horizon during which probing is applied: 0.6, so
     /// that it reaches into the τ = ½ node's support (τ ∈ (0, ¾)).
     pub probing_fraction: f64,
@@ -362,6 +376,8 @@ impl Default for LearningParams {
             advantage_basis_scale: 1.0,
             terminal_error: true,
             probing_amplitude: 0.3,
+            probing_amplitude_early: 0.5,
+            probing_early_flights: 0,
             probing_fraction: 0.6,
             probing_decay_s: 6.0,
             probing_min_hz: 0.5,
@@ -532,6 +548,12 @@ impl LearningParams {
             "probing_amplitude",
             self.probing_amplitude,
             self.probing_amplitude >= 0.0,
+            "must be ≥ 0",
+        )?;
+        check(
+            "probing_amplitude_early",
+            self.probing_amplitude_early,
+            self.probing_amplitude_early >= 0.0,
             "must be ≥ 0",
         )?;
         check(

@@ -228,6 +228,9 @@ pub struct QLearner {
     interval: Interval,
     learning_enabled: bool,
     probing_enabled: bool,
+    /// The probing amplitude flown (m/s²): `probing_amplitude`, or
+    /// `probing_amplitude_early` for a learned file's first flights.
+    probing_amplitude: f64,
     rng: ChaCha8Rng,
     probing: Probing,
     excitation: ExcitationMonitor,
@@ -324,6 +327,7 @@ impl QLearner {
             },
             learning_enabled: true,
             probing_enabled: true,
+            probing_amplitude: p.probing_amplitude,
             rng,
             probing,
             excitation: ExcitationMonitor::new(p.excitation.window_s),
@@ -424,6 +428,22 @@ impl QLearner {
     /// Enable or disable the probing noise.
     pub fn set_probing_enabled(&mut self, on: bool) {
         self.probing_enabled = on;
+    }
+
+    /// The learned-weights file this learner flies from has flown
+    /// `flights` flights: while fewer than `probing_early_flights`, probe
+    /// at `probing_amplitude_early`.
+    pub fn set_flights_flown(&mut self, flights: u32) {
+        self.probing_amplitude = if flights < self.params.probing_early_flights {
+            self.params.probing_amplitude_early
+        } else {
+            self.params.probing_amplitude
+        };
+    }
+
+    /// The probing amplitude flown (m/s²).
+    pub fn probing_amplitude(&self) -> f64 {
+        self.probing_amplitude
     }
 
     /// The critic weights ½svec(Q̄_j) per node.
@@ -619,7 +639,7 @@ impl QLearner {
     }
 
     fn probe(&self, tau: f64, t_rel: f64) -> Vector3<f64> {
-        let a = self.params.probing_amplitude;
+        let a = self.probing_amplitude;
         let frac = self.params.probing_fraction;
         if !self.probing_enabled || a <= 0.0 || frac <= 0.0 || tau >= frac || tau < 0.0 {
             return Vector3::zeros();
