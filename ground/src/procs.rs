@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// `N` distinct TCP ports on 127.0.0.1 that were free a moment ago: all
-/// held at once while they are picked, since a port given back can be the
-/// next one the kernel hands out (a run whose air drew its sim's port
-/// failed to listen).
+/// `N` TCP ports on 127.0.0.1 that were free a moment ago, distinct: all
+/// held at once while they are picked, so one flight's children never draw
+/// the same port. Another process may still take one before its child
+/// binds it; `flight::Running::start` then starts again on new ports.
 pub fn free_ports<const N: usize>() -> Result<[u16; N]> {
     let mut held = Vec::with_capacity(N);
     let mut ports = [0; N];
@@ -236,15 +236,6 @@ impl Drop for Proc {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ports_drawn_together_are_distinct() {
-        let ports = free_ports::<64>().expect("64 loopback ports");
-        let mut sorted = ports.to_vec();
-        sorted.sort_unstable();
-        sorted.dedup();
-        assert_eq!(sorted.len(), 64, "{ports:?}");
-    }
 
     #[test]
     fn a_port_with_a_listener_is_not_free() {

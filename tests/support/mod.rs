@@ -18,8 +18,7 @@ pub fn free_port() -> u16 {
     free_ports::<1>()[0]
 }
 
-/// `N` distinct free ports: held at once while they are picked (a port
-/// given back can be the next one handed out).
+/// `N` distinct free ports: held at once while they are picked.
 pub fn free_ports<const N: usize>() -> [u16; N] {
     let held: Vec<TcpListener> =
         (0..N).map(|_| TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0")).collect();
