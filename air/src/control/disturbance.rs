@@ -26,6 +26,15 @@
 //! steady wind leaves no steady error. The estimate's norm is bounded; it
 //! runs only airborne (on the ground the contact force is no disturbance)
 //! and holds its value otherwise.
+//!
+//! With `noise_adaptive`, ω_o follows the measured velocity noise, as a
+//! steady-state Kalman filter's bandwidth follows (q/R)^(1/4): clean
+//! velocity (mocap, the sim without noise) affords a fast observer whose
+//! lag on the drag of the vehicle's own speed leaves the learner a plant
+//! nearer the double integrator; noisy velocity a slow one that keeps the
+//! noise out of u. The noise σ̂ is read from the first difference of the
+//! innovation e (white noise doubles its variance there, while the smooth
+//! part of e — attitude lag, a changing d — nearly cancels).
 
 use super::params::DisturbanceParams;
 use nalgebra::Vector2;
@@ -40,11 +49,37 @@ pub struct DisturbanceObserver {
     /// The horizontal specific force c z_B,h commanded for the interval that
     /// ends at the next measurement.
     force_h: Vector2<f64>,
+    /// The last innovation, for the noise estimate's first difference.
+    last_innovation: Option<Vector2<f64>>,
+    /// σ̂², one velocity sample's noise variance per axis (m²/s²).
+    noise_var: f64,
 }
 
 impl DisturbanceObserver {
     pub fn new(params: &DisturbanceParams) -> Self {
-        Self { params: *params, v_hat: None, d_hat: Vector2::zeros(), force_h: Vector2::zeros() }
+        Self {
+            params: *params,
+            v_hat: None,
+            d_hat: Vector2::zeros(),
+            force_h: Vector2::zeros(),
+            last_innovation: None,
+            noise_var: params.reference_noise_mps.powi(2),
+        }
+    }
+
+    /// The observer's bandwidth ω_o now (rad/s).
+    pub fn bandwidth(&self) -> f64 {
+        let p = &self.params;
+        if !p.noise_adaptive {
+            return p.bandwidth_rad_s;
+        }
+        let ratio = p.reference_noise_mps / self.noise_var.sqrt().max(1e-9);
+        (p.bandwidth_rad_s * ratio.sqrt()).clamp(p.min_bandwidth_rad_s, p.max_bandwidth_rad_s)
+    }
+
+    /// The velocity noise estimate σ̂ (m/s).
+    pub fn noise(&self) -> f64 {
+        self.noise_var.sqrt()
     }
 
     /// The estimate (world, m/s²; zero vertical component).
@@ -61,9 +96,11 @@ impl DisturbanceObserver {
         *self = Self::new(&self.params);
     }
 
-    /// Forget the velocity history (a gap, an invalid state); keeps d̂.
+    /// Forget the velocity history (a gap, an invalid state); keeps d̂ and
+    /// the noise estimate.
     pub fn reset_history(&mut self) {
         self.v_hat = None;
+        self.last_innovation = None;
     }
 
     /// One measurement: the time since the last one, the world velocity and
@@ -78,15 +115,24 @@ impl DisturbanceObserver {
             && altitude.is_finite()
             && altitude > p.min_altitude_m;
         if !valid {
-            self.v_hat = None;
+            self.reset_history();
             return;
         }
         let Some(v_hat) = self.v_hat else {
             self.v_hat = Some(v);
             return;
         };
-        let w = p.bandwidth_rad_s;
+        let w = self.bandwidth();
         let e = v - v_hat;
+        if let Some(last) = self.last_innovation {
+            // var(e_k − e_{k−1}) ≈ 2σ² per axis, two axes pooled
+            let sample = (e - last).norm_squared() / 4.0;
+            let a = (dt / p.noise_time_s).min(1.0);
+            if sample.is_finite() {
+                self.noise_var += a * (sample - self.noise_var);
+            }
+        }
+        self.last_innovation = e.iter().all(|x| x.is_finite()).then_some(e);
         let v_next = v_hat + (self.force_h + self.d_hat + e * (2.0 * w)) * dt;
         let mut d = self.d_hat + e * (w * w * dt);
         let n = d.norm();
@@ -97,7 +143,7 @@ impl DisturbanceObserver {
             self.d_hat = d;
             self.v_hat = Some(v_next);
         } else {
-            self.v_hat = None;
+            self.reset_history();
         }
     }
 
@@ -118,7 +164,7 @@ mod tests {
     /// with the observer's bandwidth.
     #[test]
     fn a_steady_force_is_estimated() {
-        let params = DisturbanceParams::default();
+        let params = DisturbanceParams { noise_adaptive: false, ..DisturbanceParams::default() };
         let mut obs = DisturbanceObserver::new(&params);
         let d_true = Vector2::new(1.2, -0.7);
         let (dt, mut v, mut p) = (0.008, Vector2::zeros(), Vector2::zeros());
@@ -146,7 +192,7 @@ mod tests {
             }
         }
         // two poles at −ω_o: within 5 % of the step after about 4.74 / ω_o
-        // (1.2 s at 4 rad/s, 0.6 s at the default 8)
+        // (1.2 s at 4 rad/s)
         let settle = after_step.expect("the step is followed");
         let expected = 4.74 / params.bandwidth_rad_s;
         assert!(settle < 1.35 * expected, "{settle} s against {expected} s");
@@ -159,5 +205,50 @@ mod tests {
         assert_eq!(ground.estimate(), Vec3::zeros());
         let off = DisturbanceObserver::new(&DisturbanceParams { enabled: false, ..params });
         assert_eq!(off.estimate(), Vec3::zeros());
+    }
+
+    /// The bandwidth follows the velocity noise: a point mass held by a PD
+    /// law against a drifting force, measured with white noise of σ. The
+    /// noise estimate reads σ (the smooth force and the vehicle's motion
+    /// do not inflate it), so a clean sensor gets the fastest observer and
+    /// a noisy one a slower observer than the reference.
+    #[test]
+    fn the_bandwidth_follows_the_measured_noise() {
+        use rand::{RngExt, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::StandardNormal;
+        let params = DisturbanceParams::default();
+        assert!(params.noise_adaptive, "the default adapts");
+        let fly = |params: &DisturbanceParams, sigma: f64| {
+            let mut obs = DisturbanceObserver::new(params);
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let (dt, mut v, mut p) = (0.008, Vector2::zeros(), Vector2::new(0.5, -0.3));
+            for i in 0..2500 {
+                let t = i as f64 * dt;
+                let d = Vector2::new(0.8 * (0.7 * t).sin(), 0.4 + 0.3 * (0.3 * t).cos());
+                let n =
+                    Vector2::new(rng.sample::<f64, _>(StandardNormal), rng.sample(StandardNormal));
+                let v_meas = v + n * sigma;
+                obs.observe(dt, &Vec3::new(v_meas.x, v_meas.y, 0.0), 1.0, true);
+                let est = obs.estimate();
+                let u = -p * 2.0 - v_meas * 3.0 - Vector2::new(est.x, est.y);
+                obs.command(1.0, &Vec3::new(u.x, u.y, 1.0));
+                v += (u + d) * dt;
+                p += v * dt;
+            }
+            (obs.noise(), obs.bandwidth())
+        };
+        let (clean, w_clean) = fly(&params, 0.0);
+        assert!(clean < 1e-3, "no noise, σ̂ {clean}");
+        assert_eq!(w_clean, params.max_bandwidth_rad_s);
+        let (reference, w_reference) = fly(&params, params.reference_noise_mps);
+        assert!((reference / params.reference_noise_mps - 1.0).abs() < 0.1, "σ̂ {reference}");
+        assert!((w_reference / params.bandwidth_rad_s - 1.0).abs() < 0.05, "ω {w_reference}");
+        let (noisy, w_noisy) = fly(&params, 0.03);
+        assert!((noisy / 0.03 - 1.0).abs() < 0.1, "σ̂ {noisy}");
+        assert!(w_noisy < 0.65 * params.bandwidth_rad_s, "ω {w_noisy}");
+        // off: the configured bandwidth whatever the noise
+        let fixed = DisturbanceParams { noise_adaptive: false, ..params };
+        assert_eq!(fly(&fixed, 0.0).1, params.bandwidth_rad_s);
     }
 }

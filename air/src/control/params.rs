@@ -475,11 +475,33 @@ pub struct DisturbanceParams {
     /// The observer runs only above this altitude (m): on the ground the
     /// contact force is not a disturbance.
     pub min_altitude_m: f64,
+    /// The bandwidth follows the measured velocity noise σ̂ (the Kalman
+    /// scaling ω ∝ R^(-1/4), R ∝ σ̂²): ω_o = bandwidth_rad_s ·
+    /// (reference_noise_mps / σ̂)^½, within [min_bandwidth_rad_s,
+    /// max_bandwidth_rad_s]. Off: ω_o = bandwidth_rad_s always.
+    pub noise_adaptive: bool,
+    /// The velocity noise (m/s, one sample's std) at which ω_o is
+    /// bandwidth_rad_s.
+    pub reference_noise_mps: f64,
+    pub min_bandwidth_rad_s: f64,
+    pub max_bandwidth_rad_s: f64,
+    /// Time constant of the noise estimate (s).
+    pub noise_time_s: f64,
 }
 
 impl Default for DisturbanceParams {
     fn default() -> Self {
-        Self { enabled: true, bandwidth_rad_s: 4.0, max_accel: 5.0, min_altitude_m: 0.1 }
+        Self {
+            enabled: true,
+            bandwidth_rad_s: 4.0,
+            max_accel: 5.0,
+            min_altitude_m: 0.1,
+            noise_adaptive: true,
+            reference_noise_mps: 0.01,
+            min_bandwidth_rad_s: 2.0,
+            max_bandwidth_rad_s: 8.0,
+            noise_time_s: 1.0,
+        }
     }
 }
 
@@ -769,6 +791,20 @@ impl TrackerParams {
             "must be > 0",
         )?;
         check("disturbance.max_accel", d.max_accel, d.max_accel >= 0.0, "must be ≥ 0")?;
+        check(
+            "disturbance.reference_noise_mps",
+            d.reference_noise_mps,
+            d.reference_noise_mps > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "disturbance.min_bandwidth_rad_s",
+            d.min_bandwidth_rad_s,
+            d.min_bandwidth_rad_s > 0.0 && d.min_bandwidth_rad_s <= d.max_bandwidth_rad_s,
+            "must be in (0, max_bandwidth_rad_s]",
+        )?;
+        check("disturbance.max_bandwidth_rad_s", d.max_bandwidth_rad_s, true, "must be finite")?;
+        check("disturbance.noise_time_s", d.noise_time_s, d.noise_time_s > 0.0, "must be > 0")?;
         check("disturbance.min_altitude_m", d.min_altitude_m, true, "must be finite")?;
         check("yaw_rad", self.yaw_rad, true, "must be finite")?;
         check("gravity", self.gravity, self.gravity > 0.0, "must be > 0")?;
