@@ -297,11 +297,27 @@ impl FlightCore {
             thrust: cmd.thrust_normalised,
         });
         tick.flown_edge = edge.map(|(a, b)| (view.p_world, a, b));
-        let settle = self.nav.params().waypoint_tolerance_m;
-        tick.deviation_m = edge
-            .filter(|(a, _)| (view.p_world - a).norm() > settle)
-            .map(|(a, b)| point_segment_distance(&view.p_world, &a, &b));
+        tick.deviation_m = edge.and_then(|edge| self.deviation_from_path(&view.p_world, edge));
         tick
+    }
+
+    /// How far `p_world` is off the path flown: past a waypoint, the
+    /// polyline through it (the edge before and the edge flown), so an
+    /// overshoot of the corner is measured as it grows — the edge alone,
+    /// hidden within the reach tolerance of its start, let a 7 cm overshoot
+    /// appear at once, after the margin could have grown for it. On the
+    /// path's first edge, which starts where the vehicle was when the path
+    /// was taken, none within the reach tolerance of that start.
+    fn deviation_from_path(&self, p_world: &Vec3, (a, b): (Vec3, Vec3)) -> Option<f64> {
+        let on_edge = point_segment_distance(p_world, &a, &b);
+        let before = self.nav.path().and_then(|(path, i)| i.checked_sub(2).map(|k| path[k]));
+        match before {
+            Some(w) => Some(on_edge.min(point_segment_distance(p_world, &w, &a))),
+            None => {
+                let settle = self.nav.params().waypoint_tolerance_m;
+                ((p_world - a).norm() > settle).then_some(on_edge)
+            }
+        }
     }
 
     /// The map learns the deviation `tick` measured (the kinodynamic margin
@@ -901,11 +917,12 @@ mod tests {
         assert!(core.navigator().is_blocked(), "the leg up to the sphere is refused");
     }
 
-    /// The margin follows how far the vehicle is off the edge it flies, not
-    /// how near the last waypoint counted as reached; a deviation past the
-    /// largest margin slows the tracker.
+    /// The margin follows how far the vehicle is off the path it flies (the
+    /// polyline through the last waypoint), not how near that waypoint
+    /// counted as reached; a deviation past the largest margin slows the
+    /// tracker.
     #[test]
-    fn the_deviation_is_measured_past_the_waypoint_tolerance_and_slows_past_the_margin() {
+    fn the_deviation_is_measured_off_the_path_through_the_waypoint_and_slows_past_the_margin() {
         let (mut core, mut map) = core_and_map();
         loiter_above_the_floor(&mut core, &map);
         let (w0, w1, goal) =
@@ -920,13 +937,19 @@ mod tests {
         assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(0.08)));
         // w1 reached 0.025 m short of it (within the 7 cm its 90° turn
         // allows and 3 cm of the next edge): the next edge starts at w1,
-        // and the 0.025 m are the reach tolerance, not a deviation.
+        // and the 0.025 m are the reach tolerance, not a deviation: the
+        // vehicle is on the path, the polyline through w1.
         let t = deviation(&mut core, 4, [1.975, 0.0, 3.0]);
         assert_eq!(core.navigator().path().map(|(_, i)| i), Some(2));
-        assert_eq!(t.deviation_m, None);
+        assert_eq!(t.deviation_m, Some(0.0));
+        // Overshooting the corner, still within the reach tolerance of the
+        // next edge's start: measured as it grows, off both edges.
+        let t = deviation(&mut core, 5, [2.06, -0.05, 3.0]);
+        let overshoot = (0.06f64.powi(2) + 0.05f64.powi(2)).sqrt();
+        assert!((t.deviation_m.unwrap() - overshoot).abs() < 1e-12, "{t:?}");
         // Far off the edge: the margin stops at its maximum and the vehicle
         // slows in proportion.
-        let t = deviation(&mut core, 5, [2.2, 1.0, 3.0]);
+        let t = deviation(&mut core, 6, [2.2, 1.0, 3.0]);
         assert!((t.deviation_m.unwrap() - 0.2).abs() < 1e-12, "{t:?}");
         let max = MapParams::default().max_margin_m;
         assert_eq!(core.follow_deviation(&t, &mut map), Some(MapEvent::SetMargin(max)));
