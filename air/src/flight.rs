@@ -917,6 +917,29 @@ mod tests {
         assert!(core.navigator().is_blocked(), "the leg up to the sphere is refused");
     }
 
+    /// Within one air process (`soak`), each landing's save makes the next
+    /// flight the file's next one: the early flights' harder probing ends
+    /// after `probing_early_flights` saves, without a reload.
+    #[test]
+    fn each_save_counts_a_flight_for_the_early_probing() {
+        let mut params = TrackerParams::default();
+        params.learning.probing_early_flights = 2;
+        let l = params.learning.clone();
+        let tracker = Tracker::new(params).unwrap();
+        let mut core = FlightCore::new(Navigator::new(NavParams::default()), tracker);
+        let dir = std::env::temp_dir().join(format!("rrtqx-flight-early-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let store = LearnedStore::new(dir.join("w.json"));
+        assert_eq!(core.attach_learned(store).unwrap(), LoadOutcome::Created);
+        let amplitude = |core: &FlightCore| core.tracker().learner().probing_amplitude();
+        assert_eq!(amplitude(&core), l.probing_amplitude_early, "a new file");
+        core.save_learned().unwrap().unwrap();
+        assert_eq!(amplitude(&core), l.probing_amplitude_early, "one flight flown");
+        core.save_learned().unwrap().unwrap();
+        assert_eq!(amplitude(&core), l.probing_amplitude, "two flights flown");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     /// The margin follows how far the vehicle is off the path it flies (the
     /// polyline through the last waypoint), not how near that waypoint
     /// counted as reached; a deviation past the largest margin slows the
