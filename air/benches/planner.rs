@@ -21,7 +21,8 @@
 //! `RRTQX_BENCH_SCENE=NAME` keeps one scene. `RRTQX_BENCH_GAMMA_FACTOR=F` sets the planner's `gamma_factor` (the
 //! shrinking ball's multiplier on the paper's γ bound, default 1.1), and
 //! `RRTQX_BENCH_FOCUS_EXPANSIONS=N` its `focus_expansions` (the focused
-//! repair's budget, 0 = the paper's repair alone).
+//! repair's budget, 0 = the paper's repair alone), `RRTQX_BENCH_FOCUS_WEIGHT=W`
+//! its `focus_weight` (the search's heuristic weight, 1 = plain A*).
 
 #[path = "../tests/common/polyline.rs"]
 mod polyline;
@@ -73,7 +74,8 @@ fn scenes() -> Vec<Scene> {
 /// The flight's planner config for the arena, with `gamma_factor` from
 /// `RRTQX_BENCH_GAMMA_FACTOR` (the neighbour ball's trade-off between
 /// repair time and cost) and `focus_expansions` from
-/// `RRTQX_BENCH_FOCUS_EXPANSIONS` when they are set (BENCHMARKS.md).
+/// `RRTQX_BENCH_FOCUS_EXPANSIONS` and `focus_weight` from
+/// `RRTQX_BENCH_FOCUS_WEIGHT` when they are set (BENCHMARKS.md).
 fn config(arena: &rrtqx_common::geometry::Arena) -> PlannerConfig {
     let mut c = PlannerConfig::for_arena(arena);
     if let Ok(g) = std::env::var("RRTQX_BENCH_GAMMA_FACTOR") {
@@ -81,6 +83,9 @@ fn config(arena: &rrtqx_common::geometry::Arena) -> PlannerConfig {
     }
     if let Ok(n) = std::env::var("RRTQX_BENCH_FOCUS_EXPANSIONS") {
         c.focus_expansions = n.parse().expect("RRTQX_BENCH_FOCUS_EXPANSIONS is a count");
+    }
+    if let Ok(w) = std::env::var("RRTQX_BENCH_FOCUS_WEIGHT") {
+        c.focus_weight = w.parse().expect("RRTQX_BENCH_FOCUS_WEIGHT is a number");
     }
     c
 }
@@ -245,6 +250,22 @@ fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
         .filter(|r| r.focus.is_some_and(|f| f.outcome == FocusOutcome::NoPath))
         .count();
     let expansions = if expansions.is_empty() { f64::NAN } else { quantiles(&mut expansions).0 };
+    // The total's median by how the search ended: a path found, or proved
+    // not to exist (which visits the robot's whole side whatever the
+    // heuristic).
+    let median_of = |outcome: FocusOutcome| {
+        let mut x: Vec<f64> = repairs
+            .iter()
+            .filter(|r| r.focus.is_some_and(|f| f.outcome == outcome))
+            .map(|r| ms(r.total()))
+            .collect();
+        if x.is_empty() {
+            f64::NAN
+        } else {
+            quantiles(&mut x).0
+        }
+    };
+    let (found_ms, proved_ms) = (median_of(FocusOutcome::Found), median_of(FocusOutcome::NoPath));
     let (r50, rmax) = if ratio.is_empty() {
         (f64::NAN, f64::NAN)
     } else {
@@ -255,7 +276,8 @@ fn print_repairs(label: &str, repairs: &[Repair], reference: f64) {
         "  {label:34} n={:3}: median {p50:.3} ms, p95 {p95:.3} ms, max {max:.3} ms \
          (event {event:.3} + read {read:.3}; then settle {settle:.3}); focused {focused} of {searched} searched, \
          {proved} proved no path, {uncut} uncut \
-         (median {expansions:.0} expansions); no path after {blocked}; \
+         (median {expansions:.0} expansions; median {found_ms:.3} ms found, {proved_ms:.3} ms proved); \
+         no path after {blocked}; \
          cost / unchanged reference: median {r50:.4}, max {rmax:.4}",
         repairs.len()
     );

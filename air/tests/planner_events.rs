@@ -404,20 +404,19 @@ fn a_drop_on_the_robots_branch_is_repaired_by_a_focused_search_no_longer_than_th
     assert_eq!(search.outcome, FocusOutcome::Found, "the robot's path came from the search");
     assert!(search.expansions < 3000 / 4, "{} expansions", search.expansions);
     assert_eq!(paper.last_focus(), None);
-    // Read before anything settles the orphans behind it: valid, and no
-    // longer than the paper's full repair (shorter here: the search also
-    // takes the edges CullNeighbors dropped from N+, focus.rs).
+    // Read before anything settles the orphans behind it: valid, and within
+    // the weighted search's bound of the paper's full repair.
     check_path(&focused, 0.2, &arena, &obs, &GOAL.into()).unwrap();
+    let w = focused.config().focus_weight;
     let (f, q) = (focused.cost().unwrap(), paper.cost().unwrap());
-    assert!(f <= q + 1e-9 && f >= q - 0.05, "focused {f} against {q}");
-    // Settling the rest keeps the path's cost and restores the invariants.
+    assert!(f <= w * q + 1e-9 && f >= q - 0.05, "focused {f} against {q}");
+    // Settling the rest restores the invariants and never lengthens the
+    // path: at most what the paper's repair has (shorter where the search
+    // took edges CullNeighbors dropped from N+, focus.rs).
     focused.settle();
     check_invariants(&focused, &arena, &obs).unwrap();
-    assert!(
-        (focused.cost().unwrap() - f).abs() <= 0.01,
-        "{} after settling",
-        focused.cost().unwrap()
-    );
+    let settled = focused.cost().unwrap();
+    assert!(settled <= f + 1e-9 && settled <= q + 1e-9, "{settled} after settling ({f}, {q})");
 }
 
 #[test]
@@ -447,28 +446,39 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
     let radius = lab.scenario.vehicle_radius();
     let cfg = PlannerConfig::for_arena(&lab.arena);
     let mut focused = lab.planner(cfg.clone(), 3);
-    let mut paper = lab.planner(PlannerConfig { focus_expansions: 0, ..cfg }, 3);
-    for p in [&mut focused, &mut paper] {
+    let mut paper = lab.planner(PlannerConfig { focus_expansions: 0, ..cfg.clone() }, 3);
+    // And plain A* (w = 1), to show what the weight saves.
+    let mut plain = lab.planner(PlannerConfig { focus_weight: 1.0, ..cfg.clone() }, 3);
+    for p in [&mut focused, &mut paper, &mut plain] {
         p.step(UntilNodes { nodes: 5000, max_iterations: 500_000 });
         p.settle();
     }
     assert_eq!(focused.cost(), paper.cost(), "the same tree");
     let path = focused.path().expect("a path");
     let mut obstacles = lab.scenario.obstacles.clone();
-    let (mut found, mut proved, mut shorter) = (0, 0, 0);
+    let w = cfg.focus_weight;
+    let (mut found, mut proved, mut shorter, mut longer) = (0, 0, 0, 0);
+    let (mut expanded, mut expanded_plain) = (0, 0);
     for i in 0..51 {
         let spot = drop_spot(&path.waypoints, path.cost, 0.25, i, 51);
         let drop = Obstacle::new("drop", Shape::Sphere { radius: 0.25 }, spot);
         obstacles.push(drop.clone());
         focused.add_obstacle(drop.clone()).unwrap();
-        paper.add_obstacle(drop).unwrap();
+        paper.add_obstacle(drop.clone()).unwrap();
+        plain.add_obstacle(drop).unwrap();
         // Read before anything settles: valid by the brute-force checker.
         check_path(&focused, radius, &lab.arena, &obstacles, &lab.goal)
             .unwrap_or_else(|e| panic!("drop {i}: {e}"));
         let search = focused.last_focus().unwrap_or_else(|| panic!("drop {i}: no search"));
         let (f, q) = (focused.cost(), paper.cost());
+        let plain_search =
+            plain.last_focus().unwrap_or_else(|| panic!("drop {i}: no plain search"));
         match search.outcome {
-            FocusOutcome::Found => found += 1,
+            FocusOutcome::Found => {
+                found += 1;
+                expanded += search.expansions;
+                expanded_plain += plain_search.expansions;
+            }
             FocusOutcome::NoPath => {
                 proved += 1;
                 assert_eq!(f, None, "drop {i}: proved pathless, but a path is read");
@@ -478,22 +488,40 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
         }
         if let Some(q) = q {
             let f = f.unwrap_or_else(|| panic!("drop {i}: no path, the paper's repair has {q}"));
-            assert!(f <= q + 1e-9, "drop {i}: focused {f} against the paper's {q}");
-            shorter += usize::from(f < q - 1e-3);
+            assert!(f <= w * q + 1e-9, "drop {i}: focused {f} against the paper's {q}");
+            longer += usize::from(f > q + 1e-3);
         }
         focused.settle();
-        assert_eq!(focused.cost().is_some(), f.is_some(), "drop {i}: settling changed the answer");
+        let settled = focused.cost();
+        assert_eq!(settled.is_some(), f.is_some(), "drop {i}: settling changed the answer");
+        if let (Some(s), Some(f), Some(q)) = (settled, f, q) {
+            // Settled, the focused tree is the paper's repair or better
+            // (it keeps edges CullNeighbors dropped from N+).
+            assert!(s <= f + 1e-9 && s <= q + 1e-9, "drop {i}: settled {s} ({f}, {q})");
+            shorter += usize::from(s < q - 1e-3);
+        }
         obstacles.pop();
         assert!(focused.remove_obstacle("drop") && paper.remove_obstacle("drop"));
-        focused.settle();
-        paper.settle();
+        assert!(plain.remove_obstacle("drop"));
+        for p in [&mut focused, &mut paper, &mut plain] {
+            p.settle();
+        }
     }
     check_invariants(&focused, &lab.arena, &obstacles).unwrap();
     // Both answers occur; and searching every neighbour entry (culled from
     // N+ or not) finds shorter paths than the paper's repair, whose
     // propagation CullNeighbors has thinned.
     assert!(found >= 5 && proved >= 5, "{found} found, {proved} proved pathless");
-    assert!(shorter >= 1, "{shorter} shorter than the paper's");
+    assert!(shorter >= 1, "{shorter} shorter than the paper's once settled");
+    eprintln!(
+        "{found} found ({longer} longer than the paper's before settling), {proved} proved; \
+         {expanded} expansions on the found drops, {expanded_plain} with w = 1"
+    );
+    // The weight is what makes a detour's search cheap (focus.rs).
+    assert!(
+        2 * expanded < expanded_plain,
+        "{expanded} expansions against {expanded_plain} at w = 1"
+    );
 }
 
 #[test]

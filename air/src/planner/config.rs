@@ -70,6 +70,15 @@ pub struct PlannerConfig {
     /// so the orphans' count is the cap: a search given up pays for itself
     /// and the repair (BENCHMARKS.md).
     pub focus_expansions: usize,
+    /// The focused search's heuristic weight w ≥ 1: A* orders by
+    /// g + w·h and closes each node once (weighted A*), so the path it
+    /// hands over is at most w × the graph's shortest in theory and the
+    /// settling that follows restores the exact tree. 1.1 by default: on
+    /// the lab's detours at 20 000 nodes it expands a quarter of the nodes
+    /// that w = 1 does, for repaired paths 0.3–1 % longer on the forest and
+    /// the maze and the same on the lab (BENCHMARKS.md). 1 = plain A*. A
+    /// proof that the robot has no path visits the same nodes whatever w.
+    pub focus_weight: f64,
 }
 
 impl Default for PlannerConfig {
@@ -90,6 +99,7 @@ impl Default for PlannerConfig {
             informed_fraction: 0.0,
             pull_slack_m: 0.02,
             focus_expansions: 20_000,
+            focus_weight: 1.1,
         }
     }
 }
@@ -139,6 +149,9 @@ impl PlannerConfig {
         }
         if !(self.pull_slack_m.is_finite() && self.pull_slack_m >= 0.0) {
             return Err(format!("pull_slack_m must be non-negative, got {}", self.pull_slack_m));
+        }
+        if !(self.focus_weight.is_finite() && self.focus_weight >= 1.0) {
+            return Err(format!("focus_weight must be at least 1, got {}", self.focus_weight));
         }
         if self.seed_max_nodes == 0 {
             return Err("seed_max_nodes must be positive".into());

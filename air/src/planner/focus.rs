@@ -10,7 +10,14 @@
 //! over every neighbour entry of the graph, blocked ones excluded, ending
 //! at the first node that is not an orphan (its cost to the goal is known
 //! and still exact, since an added obstacle only lengthens paths). The
-//! heuristic of an orphan is its cost before the event.
+//! heuristic of an orphan is its cost before the event, weighted by
+//! `focus_weight` w (weighted A*: each node is expanded once, and the path
+//! is at most w × the shortest when the heuristic is a lower bound). On a
+//! detour the unweighted search floods every orphan whose old cost plus
+//! its distance from the robot is under the detour's cost, which near the
+//! robot is nearly all of them; w = 1.1 cuts the lab's expansions to a
+//! quarter (BENCHMARKS.md), and the settling that follows the hand-over
+//! makes the tree exact again.
 //!
 //! Every entry, not only N+: a rewire gives u the parent v over any entry
 //! of N−(v), but the paper's repair reaches an orphan only over the N+ that
@@ -119,6 +126,8 @@ pub(crate) struct FocusScratch {
     from_robot: Vec<f64>,
     prev: Vec<u32>,
     seen: Vec<u32>,
+    /// Expanded in this search (weighted A* closes a node once).
+    closed: Vec<u32>,
     epoch: u32,
     /// The path found, the robot's target first (its node, or the new
     /// target), with each node's new cost to the goal; the last entry is
@@ -135,7 +144,7 @@ impl FocusScratch {
     pub(crate) fn heap_bytes(&self) -> usize {
         self.open.capacity() * std::mem::size_of::<Open>()
             + self.from_robot.capacity() * 8
-            + (self.prev.capacity() + self.seen.capacity()) * 4
+            + (self.prev.capacity() + self.seen.capacity() + self.closed.capacity()) * 4
             + self.path.capacity() * std::mem::size_of::<(u32, f64)>()
     }
 
@@ -146,9 +155,11 @@ impl FocusScratch {
         self.from_robot.resize(n, INF);
         self.prev.resize(n, NONE);
         self.seen.resize(n, 0);
+        self.closed.resize(n, 0);
         self.epoch = self.epoch.wrapping_add(1);
         if self.epoch == 0 {
             self.seen.iter_mut().for_each(|s| *s = 0);
+            self.closed.iter_mut().for_each(|s| *s = 0);
             self.epoch = 1;
         }
         self.epoch
@@ -244,30 +255,33 @@ impl Rrtx {
         Some(outcome)
     }
 
-    /// The search's heuristic: an orphan's cost before the event (the
-    /// optimum of the thinner N+ graph, so over every entry a lower bound
-    /// in practice only; after a move not even that), a non-orphan's cost,
-    /// 0 for a node without a path. Running out of nodes proves there is no
-    /// path whatever the heuristic.
+    /// The search's heuristic: `focus_weight` × an orphan's cost before
+    /// the event (the optimum of the thinner N+ graph, so over every entry
+    /// a lower bound in practice only; after a move not even that), a
+    /// non-orphan's cost, 0 for a node without a path. Running out of nodes
+    /// proves there is no path whatever the heuristic.
     fn heuristic(&self, v: u32) -> f64 {
         let c = self.graph.cost(v);
         let known = if c.orphan { c.g.min(c.lmc) } else { c.lmc };
         if known < INF {
-            known
+            self.cfg.focus_weight * known
         } else {
             0.0
         }
     }
 
-    /// A* from what `s.open` holds until it pops a non-orphan with a path
-    /// (its cost is exact: an added obstacle only lengthens paths), runs
-    /// out of nodes, or passes `cap` expansions (counted over calls).
+    /// Weighted A* from what `s.open` holds until it pops a non-orphan with
+    /// a path (its cost is exact: an added obstacle only lengthens paths),
+    /// runs out of nodes, or passes `cap` expansions (counted over calls).
+    /// A node is expanded once: with w > 1 reopening would re-expand nodes
+    /// for a bound the settling restores anyway.
     fn expand(&self, s: &mut FocusScratch, cap: usize, epoch: u32) -> Expanded {
         let costs = &self.graph.costs;
         while let Some(Open { g, id, .. }) = s.open.pop() {
-            if g > s.from_robot[id as usize] {
-                continue; // a stale entry
+            if g > s.from_robot[id as usize] || s.closed[id as usize] == epoch {
+                continue; // a stale entry, or a node already expanded
             }
+            s.closed[id as usize] = epoch;
             let c = &costs[id as usize];
             if !c.orphan && c.lmc < INF {
                 return Expanded::Reached { last: id, total: g + c.lmc };
@@ -282,7 +296,7 @@ impl Rrtx {
                 }
                 let u = e.id as usize;
                 let to_u = g + e.d;
-                if s.seen[u] == epoch && to_u >= s.from_robot[u] {
+                if s.closed[u] == epoch || (s.seen[u] == epoch && to_u >= s.from_robot[u]) {
                     continue;
                 }
                 s.open_at(e.id, id, to_u, to_u + self.heuristic(e.id), epoch);
