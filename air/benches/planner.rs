@@ -22,7 +22,8 @@
 //! shrinking ball's multiplier on the paper's γ bound, default 1.1), and
 //! `RRTQX_BENCH_FOCUS_EXPANSIONS=N` its `focus_expansions` (the focused
 //! repair's budget, 0 = the paper's repair alone), `RRTQX_BENCH_FOCUS_WEIGHT=W`
-//! its `focus_weight` (the search's heuristic weight, 1 = plain A*).
+//! its `focus_weight` (the search's heuristic weight, 1 = plain A*) and
+//! `RRTQX_BENCH_FOCUS_FLOOD_AFTER=N` its `focus_flood_after` (0 = no flood).
 
 #[path = "../tests/common/polyline.rs"]
 mod polyline;
@@ -74,8 +75,9 @@ fn scenes() -> Vec<Scene> {
 /// The flight's planner config for the arena, with `gamma_factor` from
 /// `RRTQX_BENCH_GAMMA_FACTOR` (the neighbour ball's trade-off between
 /// repair time and cost) and `focus_expansions` from
-/// `RRTQX_BENCH_FOCUS_EXPANSIONS` and `focus_weight` from
-/// `RRTQX_BENCH_FOCUS_WEIGHT` when they are set (BENCHMARKS.md).
+/// `RRTQX_BENCH_FOCUS_EXPANSIONS`, `focus_weight` from
+/// `RRTQX_BENCH_FOCUS_WEIGHT` and `focus_flood_after` from
+/// `RRTQX_BENCH_FOCUS_FLOOD_AFTER` when they are set (BENCHMARKS.md).
 fn config(arena: &rrtqx_common::geometry::Arena) -> PlannerConfig {
     let mut c = PlannerConfig::for_arena(arena);
     if let Ok(g) = std::env::var("RRTQX_BENCH_GAMMA_FACTOR") {
@@ -86,6 +88,9 @@ fn config(arena: &rrtqx_common::geometry::Arena) -> PlannerConfig {
     }
     if let Ok(w) = std::env::var("RRTQX_BENCH_FOCUS_WEIGHT") {
         c.focus_weight = w.parse().expect("RRTQX_BENCH_FOCUS_WEIGHT is a number");
+    }
+    if let Ok(n) = std::env::var("RRTQX_BENCH_FOCUS_FLOOD_AFTER") {
+        c.focus_flood_after = n.parse().expect("RRTQX_BENCH_FOCUS_FLOOD_AFTER is a count");
     }
     c
 }

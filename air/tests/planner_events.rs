@@ -525,6 +525,53 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
 }
 
 #[test]
+fn the_flood_proves_the_sealed_drops_and_changes_no_answer() {
+    // The lab's drops twice on the same tree: the focused search with the
+    // flood early (after 100 expansions, so it runs at 5 000 nodes) and
+    // without it. Every answer and path must be the same; the sealed
+    // drops are proved by the flood.
+    let lab = ScenarioProblem::load("lab-21-boxes.toml");
+    let cfg = PlannerConfig::for_arena(&lab.arena);
+    let mut flood = lab.planner(PlannerConfig { focus_flood_after: 100, ..cfg.clone() }, 3);
+    let mut astar = lab.planner(PlannerConfig { focus_flood_after: 0, ..cfg }, 3);
+    for p in [&mut flood, &mut astar] {
+        p.step(UntilNodes { nodes: 5000, max_iterations: 500_000 });
+        p.settle();
+    }
+    assert_eq!(flood.cost(), astar.cost(), "the same tree");
+    let path = flood.path().expect("a path");
+    let (mut by_flood, mut resumed) = (0, 0);
+    for i in 0..51 {
+        let spot = drop_spot(&path.waypoints, path.cost, 0.25, i, 51);
+        let drop = Obstacle::new("drop", Shape::Sphere { radius: 0.25 }, spot);
+        flood.add_obstacle(drop.clone()).unwrap();
+        astar.add_obstacle(drop).unwrap();
+        let (f, a) = (flood.last_focus().unwrap(), astar.last_focus().unwrap());
+        assert_eq!(f.outcome, a.outcome, "drop {i}: {f:?} against {a:?}");
+        assert_eq!(flood.cost(), astar.cost(), "drop {i}: {f:?} against {a:?}");
+        assert_eq!(a.flooded, 0, "drop {i}: flooded with the flood off");
+        match f.outcome {
+            FocusOutcome::NoPath if f.flooded > 0 => {
+                by_flood += 1;
+                // The A* stopped at the switch; the flood visited the rest.
+                // The A* stopped at the switch (any more expansions are the
+                // other targets'), the flood visited the rest of the side.
+                assert!(f.expansions < a.expansions, "drop {i}: {f:?} against {a:?}");
+            }
+            FocusOutcome::Found if f.flooded > 0 => resumed += 1,
+            _ => {}
+        }
+        for p in [&mut flood, &mut astar] {
+            p.settle();
+            assert!(p.remove_obstacle("drop"));
+            p.settle();
+        }
+    }
+    eprintln!("{by_flood} drops proved by the flood, {resumed} found after it");
+    assert!(by_flood >= 5, "{by_flood} drops proved by the flood");
+}
+
+#[test]
 fn a_drop_off_the_robots_branch_leaves_its_path_and_defers_the_repair() {
     let (mut p, arena, mut obs) = grown(5, 3000);
     p.settle();

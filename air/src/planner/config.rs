@@ -79,6 +79,11 @@ pub struct PlannerConfig {
     /// the maze and the same on the lab (BENCHMARKS.md). 1 = plain A*. A
     /// proof that the robot has no path visits the same nodes whatever w.
     pub focus_weight: f64,
+    /// Expansions of the focused search after which a flood (no costs, no
+    /// heap) first decides whether anything the robot's node reaches has a
+    /// path: when nothing does, that is the proof, at a third of the A*'s
+    /// time per node; when something does, the A* goes on. 0 = no flood.
+    pub focus_flood_after: usize,
 }
 
 impl Default for PlannerConfig {
@@ -100,6 +105,7 @@ impl Default for PlannerConfig {
             pull_slack_m: 0.02,
             focus_expansions: 20_000,
             focus_weight: 1.1,
+            focus_flood_after: 500,
         }
     }
 }

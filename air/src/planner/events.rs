@@ -336,7 +336,8 @@ impl Rrtx {
         let robot_cut = self.robot != NONE && self.graph.cost(self.robot).orphan;
         let deferrable = only_added && self.cfg.focus_expansions > 0;
         let search = if deferrable && self.robot != NONE && !robot_cut {
-            self.focus.last = Some(FocusReport { expansions: 0, outcome: FocusOutcome::Uncut });
+            self.focus.last =
+                Some(FocusReport { expansions: 0, flooded: 0, outcome: FocusOutcome::Uncut });
             Some(FocusOutcome::Uncut)
         } else {
             self.focused_search()

@@ -34,10 +34,12 @@
 //! from every other node the robot could take as its target (near it, edge
 //! free: what [`Rrtx::refresh_robot`] picks from after a repair), each
 //! started at its distance from the robot; a path found that way comes with
-//! its new target. Exhausting that too proves the robot has no path. (On a
-//! drop that seals the robot's side off the proof costs more than the
-//! repair it spares, whose pull finds almost no orphan next to the goal's
-//! side and stops: BENCHMARKS.md.)
+//! its new target. Exhausting that too proves the robot has no path. On a
+//! drop that seals the robot's side off that proof visits the whole side
+//! whatever the order, so past `focus_flood_after` expansions a flood (no
+//! costs, no heap, a third of the A*'s time per node) first decides
+//! whether anything the robot's node reaches has a path: if nothing does,
+//! that is the proof; if something does, the A* goes on where it stopped.
 //!
 //! The path's nodes then take their costs and parents from the search and
 //! are queued; the other orphans are reset (no parent, infinite cost) and
@@ -87,8 +89,10 @@ impl Ord for Open {
 /// What the last event's focused search did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FocusReport {
-    /// Nodes expanded.
+    /// Nodes expanded by the A*.
     pub expansions: usize,
+    /// Nodes the flood visited (0 when the A* ended first).
+    pub flooded: usize,
     pub outcome: FocusOutcome,
 }
 
@@ -128,6 +132,9 @@ pub(crate) struct FocusScratch {
     seen: Vec<u32>,
     /// Expanded in this search (weighted A* closes a node once).
     closed: Vec<u32>,
+    /// Visited by this search's flood.
+    flooded: Vec<u32>,
+    stack: Vec<u32>,
     epoch: u32,
     /// The path found, the robot's target first (its node, or the new
     /// target), with each node's new cost to the goal; the last entry is
@@ -145,6 +152,7 @@ impl FocusScratch {
         self.open.capacity() * std::mem::size_of::<Open>()
             + self.from_robot.capacity() * 8
             + (self.prev.capacity() + self.seen.capacity() + self.closed.capacity()) * 4
+            + (self.flooded.capacity() + self.stack.capacity()) * 4
             + self.path.capacity() * std::mem::size_of::<(u32, f64)>()
     }
 
@@ -156,10 +164,13 @@ impl FocusScratch {
         self.prev.resize(n, NONE);
         self.seen.resize(n, 0);
         self.closed.resize(n, 0);
+        self.flooded.resize(n, 0);
+        self.stack.clear();
         self.epoch = self.epoch.wrapping_add(1);
         if self.epoch == 0 {
             self.seen.iter_mut().for_each(|s| *s = 0);
             self.closed.iter_mut().for_each(|s| *s = 0);
+            self.flooded.iter_mut().for_each(|s| *s = 0);
             self.epoch = 1;
         }
         self.epoch
@@ -223,13 +234,30 @@ impl Rrtx {
         if self.is_robot_edge_free(&self.graph.get(start).p_world) {
             s.open_at(start, NONE, 0.0, self.heuristic(start), epoch);
         }
-        let mut end = self.expand(&mut s, cap, epoch);
+        // Past `focus_flood_after` expansions, first ask whether anything
+        // the robot's node reaches has a path at all.
+        let flood_after = self.cfg.focus_flood_after;
+        let first_cap = if flood_after > 0 { cap.min(flood_after) } else { cap };
+        let mut end = self.expand(&mut s, first_cap, epoch);
+        let mut flooded = 0;
+        if end == Expanded::Capped && first_cap < cap {
+            let (reaches, visited) = self.flood_reaches_path(&mut s, epoch);
+            flooded = visited;
+            end = if reaches {
+                self.expand(&mut s, cap, epoch)
+            } else {
+                // Proved: the frontier leads nowhere with a path.
+                s.open.clear();
+                Expanded::Exhausted
+            };
+        }
         if end == Expanded::Exhausted {
             let mut region = std::mem::take(&mut self.region);
             self.within(&self.robot_world, self.target_radius(), &mut region);
             for &u in &region {
                 let p_u = self.graph.get(u).p_world;
-                if s.seen[u as usize] != epoch && self.is_robot_edge_free(&p_u) {
+                let reached = s.seen[u as usize] == epoch || s.flooded[u as usize] == epoch;
+                if !reached && self.is_robot_edge_free(&p_u) {
                     let g = (p_u - self.robot_world).norm();
                     s.open_at(u, NONE, g, g + self.heuristic(u), epoch);
                 }
@@ -250,7 +278,7 @@ impl Rrtx {
             Expanded::Exhausted => FocusOutcome::NoPath,
             Expanded::Capped => FocusOutcome::GaveUp,
         };
-        s.last = Some(FocusReport { expansions: s.expansions, outcome });
+        s.last = Some(FocusReport { expansions: s.expansions, flooded, outcome });
         self.focus = s;
         Some(outcome)
     }
@@ -277,19 +305,22 @@ impl Rrtx {
     /// for a bound the settling restores anyway.
     fn expand(&self, s: &mut FocusScratch, cap: usize, epoch: u32) -> Expanded {
         let costs = &self.graph.costs;
-        while let Some(Open { g, id, .. }) = s.open.pop() {
+        while let Some(top) = s.open.pop() {
+            let Open { g, id, .. } = top;
             if g > s.from_robot[id as usize] || s.closed[id as usize] == epoch {
                 continue; // a stale entry, or a node already expanded
             }
-            s.closed[id as usize] = epoch;
             let c = &costs[id as usize];
             if !c.orphan && c.lmc < INF {
                 return Expanded::Reached { last: id, total: g + c.lmc };
             }
-            s.expansions += 1;
-            if s.expansions > cap {
+            if s.expansions >= cap {
+                // Left open: a later call with a larger cap goes on from it.
+                s.open.push(top);
                 return Expanded::Capped;
             }
+            s.closed[id as usize] = epoch;
+            s.expansions += 1;
             for e in &self.graph.get(id).nbrs {
                 if e.d == INF {
                     continue;
@@ -303,6 +334,42 @@ impl Rrtx {
             }
         }
         Expanded::Exhausted
+    }
+
+    /// Whether anything the A*'s open nodes reach over free edges, beyond
+    /// what it has expanded, is a non-orphan with a path; and how many
+    /// nodes that took. A flood (depth first, no costs, no heap): a third
+    /// of the A*'s time per node (BENCHMARKS.md), for the drops that seal
+    /// the robot's side off, whose proof visits the whole side whatever the
+    /// order. The A*'s own state is left as it was, so it can go on.
+    fn flood_reaches_path(&self, s: &mut FocusScratch, epoch: u32) -> (bool, usize) {
+        let costs = &self.graph.costs;
+        let FocusScratch { open, closed, flooded, stack, .. } = s;
+        stack.clear();
+        for o in open.iter() {
+            let v = o.id as usize;
+            if closed[v] != epoch && flooded[v] != epoch {
+                flooded[v] = epoch;
+                stack.push(o.id);
+            }
+        }
+        let mut visited = 0;
+        while let Some(v) = stack.pop() {
+            visited += 1;
+            let c = &costs[v as usize];
+            if !c.orphan && c.lmc < INF {
+                return (true, visited);
+            }
+            for e in &self.graph.get(v).nbrs {
+                let u = e.id as usize;
+                if e.d == INF || closed[u] == epoch || flooded[u] == epoch {
+                    continue;
+                }
+                flooded[u] = epoch;
+                stack.push(e.id);
+            }
+        }
+        (false, visited)
     }
 
     /// After PropagateDescendants reset the orphans: the path's orphans take
