@@ -19,7 +19,9 @@
 
 mod flight_sim;
 
-use flight_sim::{gain_error, riccati_gains, scenario_path, FlightReport, Truth, World};
+use flight_sim::{
+    gain_error, gain_error_by_tenth, riccati_gains, scenario_path, FlightReport, Truth, World,
+};
 use rrtqx_air::config::AirConfig;
 use rrtqx_air::learned::LoadOutcome;
 use rrtqx_common::geometry::Vec3;
@@ -461,6 +463,8 @@ fn gain_error_of_learned_files() {
         let gain_err = gain_error(|tau| learner.actor_gain(tau), &ks);
         let (kp, kd) = kp_kd(&learner.actor_gain(0.0));
         eprintln!("{path}: {outcome:?}, gain error {gain_err:.3}, at τ = 0 ({kp:.2}, {kd:.2})");
+        let bands = gain_error_by_tenth(|tau| learner.actor_gain(tau), &ks);
+        eprintln!("  per tenth of the horizon (they sum to the gain error): {bands:.3?}");
         let n = ks.len() - 1;
         for i in (0..=n).step_by(n / 6) {
             let tau = i as f64 / n as f64;

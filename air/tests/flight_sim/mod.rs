@@ -409,8 +409,17 @@ pub fn gain_error(
     gain: impl Fn(f64) -> rrtqx_air::control::qlearning::Gain,
     kstar: &[(f64, f64)],
 ) -> f64 {
+    gain_error_by_tenth(gain, kstar).iter().sum()
+}
+
+/// [`gain_error`]'s sum split by tenth of the horizon (τ ∈ [0, 0.1), …,
+/// [0.9, 1]), each over the same denominator: where the error lies.
+pub fn gain_error_by_tenth(
+    gain: impl Fn(f64) -> rrtqx_air::control::qlearning::Gain,
+    kstar: &[(f64, f64)],
+) -> [f64; 10] {
     let n = kstar.len() - 1;
-    let (mut num, mut den) = (0.0, 0.0);
+    let (mut num, mut den) = ([0.0; 10], 0.0);
     for (i, &(kp, kd)) in kstar.iter().enumerate() {
         let tau = i as f64 / n as f64;
         let mut k = rrtqx_air::control::qlearning::Gain::zeros();
@@ -418,8 +427,8 @@ pub fn gain_error(
             k[(a, a)] = -kp;
             k[(a, a + 3)] = -kd;
         }
-        num += (gain(tau) - k).norm();
+        num[((tau * 10.0) as usize).min(9)] += (gain(tau) - k).norm();
         den += k.norm();
     }
-    num / den
+    num.map(|x| x / den)
 }
