@@ -476,8 +476,10 @@ fn on_the_labs_drops_the_focused_repair_answers_as_the_paper_repair_or_better() 
         match search.outcome {
             FocusOutcome::Found => {
                 found += 1;
-                expanded += search.expansions;
-                expanded_plain += plain_search.expansions;
+                if plain_search.outcome == FocusOutcome::Found {
+                    expanded += search.expansions;
+                    expanded_plain += plain_search.expansions;
+                }
             }
             FocusOutcome::NoPath => {
                 proved += 1;
@@ -553,7 +555,6 @@ fn the_flood_proves_the_sealed_drops_and_changes_no_answer() {
         match f.outcome {
             FocusOutcome::NoPath if f.flooded > 0 => {
                 by_flood += 1;
-                // The A* stopped at the switch; the flood visited the rest.
                 // The A* stopped at the switch (any more expansions are the
                 // other targets'), the flood visited the rest of the side.
                 assert!(f.expansions < a.expansions, "drop {i}: {f:?} against {a:?}");
@@ -568,7 +569,10 @@ fn the_flood_proves_the_sealed_drops_and_changes_no_answer() {
         }
     }
     eprintln!("{by_flood} drops proved by the flood, {resumed} found after it");
+    // Both ways out of the flood occur: a proof, and a path the A* then
+    // finds from where it stopped (the same path, checked above).
     assert!(by_flood >= 5, "{by_flood} drops proved by the flood");
+    assert!(resumed >= 1, "{resumed} drops found after a flood");
 }
 
 #[test]

@@ -72,17 +72,21 @@ pub struct PlannerConfig {
     pub focus_expansions: usize,
     /// The focused search's heuristic weight w ≥ 1: A* orders by
     /// g + w·h and closes each node once (weighted A*), so the path it
-    /// hands over is at most w × the graph's shortest in theory and the
-    /// settling that follows restores the exact tree. 1.1 by default: on
+    /// hands over is at most w × the graph's shortest for a consistent
+    /// heuristic (the old costs are one in practice) and the settling that
+    /// follows restores the exact tree. 1.1 by default: on
     /// the lab's detours at 20 000 nodes it expands a quarter of the nodes
     /// that w = 1 does, for repaired paths 0.3–1 % longer on the forest and
-    /// the maze and the same on the lab (BENCHMARKS.md). 1 = plain A*. A
-    /// proof that the robot has no path visits the same nodes whatever w.
+    /// the maze and the same on the lab (BENCHMARKS.md). 1 = A* (still
+    /// without reopening a node). A proof that the robot has no path
+    /// visits the same nodes whatever w.
     pub focus_weight: f64,
     /// Expansions of the focused search after which a flood (no costs, no
     /// heap) first decides whether anything the robot's node reaches has a
-    /// path: when nothing does, that is the proof, at a third of the A*'s
-    /// time per node; when something does, the A* goes on. 0 = no flood.
+    /// path: when nothing does, that proves the robot's node has none (at a
+    /// third of the A*'s time per node; the targets near it are searched
+    /// next, as without the flood); when something does, the A* goes on.
+    /// The flood's nodes count against `focus_expansions`. 0 = no flood.
     pub focus_flood_after: usize,
 }
 

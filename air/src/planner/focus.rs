@@ -11,8 +11,9 @@
 //! at the first node that is not an orphan (its cost to the goal is known
 //! and still exact, since an added obstacle only lengthens paths). The
 //! heuristic of an orphan is its cost before the event, weighted by
-//! `focus_weight` w (weighted A*: each node is expanded once, and the path
-//! is at most w × the shortest when the heuristic is a lower bound). On a
+//! `focus_weight` w (weighted A*: each node is expanded once, even at
+//! w = 1, and the path is at most w × the shortest when the heuristic is
+//! consistent; the old costs over every entry are so only in practice). On a
 //! detour the unweighted search floods every orphan whose old cost plus
 //! its distance from the robot is under the detour's cost, which near the
 //! robot is nearly all of them; w = 1.1 cuts the lab's expansions to a
@@ -39,7 +40,10 @@
 //! whatever the order, so past `focus_flood_after` expansions a flood (no
 //! costs, no heap, a third of the A*'s time per node) first decides
 //! whether anything the robot's node reaches has a path: if nothing does,
-//! that is the proof; if something does, the A* goes on where it stopped.
+//! that proves the robot's own node has none and the other targets are
+//! searched as before; if something does, the A* goes on where it
+//! stopped. The flood's nodes count against the same budget as the A*'s
+//! expansions, so a search that would give up still gives up.
 //!
 //! The path's nodes then take their costs and parents from the search and
 //! are queued; the other orphans are reset (no parent, infinite cost) and
@@ -241,14 +245,17 @@ impl Rrtx {
         let mut end = self.expand(&mut s, first_cap, epoch);
         let mut flooded = 0;
         if end == Expanded::Capped && first_cap < cap {
-            let (reaches, visited) = self.flood_reaches_path(&mut s, epoch);
+            let budget = cap - s.expansions;
+            let (found, visited) = self.flood_reaches_path(&mut s, budget, epoch);
             flooded = visited;
-            end = if reaches {
-                self.expand(&mut s, cap, epoch)
-            } else {
-                // Proved: the frontier leads nowhere with a path.
-                s.open.clear();
-                Expanded::Exhausted
+            end = match found {
+                Some(true) => self.expand(&mut s, cap, epoch),
+                Some(false) => {
+                    // Proved: the frontier leads nowhere with a path.
+                    s.open.clear();
+                    Expanded::Exhausted
+                }
+                None => Expanded::Capped,
             };
         }
         if end == Expanded::Exhausted {
@@ -263,7 +270,8 @@ impl Rrtx {
                 }
             }
             self.region = region;
-            end = self.expand(&mut s, cap, epoch);
+            // The flood's nodes spent the same budget.
+            end = self.expand(&mut s, cap.saturating_sub(flooded), epoch);
         }
         let outcome = match end {
             Expanded::Reached { last, total } => {
@@ -337,12 +345,18 @@ impl Rrtx {
     }
 
     /// Whether anything the A*'s open nodes reach over free edges, beyond
-    /// what it has expanded, is a non-orphan with a path; and how many
-    /// nodes that took. A flood (depth first, no costs, no heap): a third
-    /// of the A*'s time per node (BENCHMARKS.md), for the drops that seal
-    /// the robot's side off, whose proof visits the whole side whatever the
+    /// what it has expanded, is a non-orphan with a path (`None`: more
+    /// than `budget` nodes visited without an answer); and how many nodes
+    /// that took. A flood (depth first, no costs, no heap): a third of the
+    /// A*'s time per node (BENCHMARKS.md), for the drops that seal the
+    /// robot's side off, whose proof visits the whole side whatever the
     /// order. The A*'s own state is left as it was, so it can go on.
-    fn flood_reaches_path(&self, s: &mut FocusScratch, epoch: u32) -> (bool, usize) {
+    fn flood_reaches_path(
+        &self,
+        s: &mut FocusScratch,
+        budget: usize,
+        epoch: u32,
+    ) -> (Option<bool>, usize) {
         let costs = &self.graph.costs;
         let FocusScratch { open, closed, flooded, stack, .. } = s;
         stack.clear();
@@ -355,11 +369,14 @@ impl Rrtx {
         }
         let mut visited = 0;
         while let Some(v) = stack.pop() {
-            visited += 1;
             let c = &costs[v as usize];
             if !c.orphan && c.lmc < INF {
-                return (true, visited);
+                return (Some(true), visited);
             }
+            if visited >= budget {
+                return (None, visited);
+            }
+            visited += 1;
             for e in &self.graph.get(v).nbrs {
                 let u = e.id as usize;
                 if e.d == INF || closed[u] == epoch || flooded[u] == epoch {
@@ -369,7 +386,7 @@ impl Rrtx {
                 stack.push(e.id);
             }
         }
-        (false, visited)
+        (Some(false), visited)
     }
 
     /// After PropagateDescendants reset the orphans: the path's orphans take
