@@ -74,12 +74,12 @@ pub struct PlannerConfig {
     /// g + w·h and closes each node once (weighted A*), so the path it
     /// hands over is at most w × the graph's shortest for a consistent
     /// heuristic (the old costs are one in practice) and the settling that
-    /// follows restores the exact tree. 1.1 by default: on
-    /// the lab's detours at 20 000 nodes it expands a quarter of the nodes
-    /// that w = 1 does, for repaired paths 0.3–1 % longer on the forest and
-    /// the maze and the same on the lab (BENCHMARKS.md). 1 = A* (still
-    /// without reopening a node). A proof that the robot has no path
-    /// visits the same nodes whatever w.
+    /// follows restores the exact tree. 1.1 by default: on the lab's
+    /// detours at 20 000 nodes it expands a quarter of the nodes that
+    /// w = 1 does, for repaired paths 0.3–1 % longer on the forest and the
+    /// maze and the same on the lab (BENCHMARKS.md). 1 = A* (still without
+    /// reopening a node). A proof that the robot has no path visits the
+    /// same nodes whatever w.
     pub focus_weight: f64,
     /// Expansions of the focused search after which a flood (no costs, no
     /// heap) first decides whether anything the robot's node reaches has a
