@@ -173,6 +173,9 @@ fn fly_with(
         })
         .collect();
     let (gain0, critic0) = (kp_kd(&learner.actor_gain(0.0)), kp_kd(&greedy(0.0)));
+    if let Some(id) = learner.identification() {
+        eprintln!("seed {seed}: per node (value, advantage) variance / prior: {id:.3?}");
+    }
     Flown { report: world.finish(), gain_err, gain0, critic_err, critic0, profile }
 }
 
@@ -613,8 +616,16 @@ fn twelve_flights_trend() {
 #[test]
 #[ignore]
 fn the_riccati_law_flown_as_a_fixed_law() {
-    let scenario = steps_scenario();
-    let truth = heavy();
+    // RRTQX_RICCATI_SCENARIO (a file in scenarios/, nominal mass) and
+    // RRTQX_RICCATI_SEEDS (comma-separated) fly another scenario
+    // (prints only: the assertions are the steps' series)
+    let (scenario, truth, strict) = match std::env::var("RRTQX_RICCATI_SCENARIO") {
+        Ok(name) => (Scenario::load(&scenario_path(&name)).unwrap(), Truth::default(), false),
+        Err(_) => (steps_scenario(), heavy(), true),
+    };
+    let seeds: Vec<u64> = std::env::var("RRTQX_RICCATI_SEEDS")
+        .map(|s| s.split(',').map(|v| v.parse().unwrap()).collect())
+        .unwrap_or_else(|_| vec![7, 3, 11]);
     let config = AirConfig::default();
     let ks = kstar(&config);
     let n = ks.len() - 1;
@@ -622,8 +633,13 @@ fn the_riccati_law_flown_as_a_fixed_law() {
     let pd_gain = (lp.kp_init, lp.kd_init);
     // (name, the last node τ with the Riccati gain)
     let variants = [("every node", 1.0), ("τ ≤ ½, PD law after", 0.5), ("τ = 0 only", 0.0)];
-    for seed in [7, 3, 11] {
+    for seed in seeds {
         let pd = fly(&scenario, &truth, seed, &pd_config(), None);
+        eprintln!(
+            "seed {seed}, the PD law: goto cost {:.1}, collisions {}",
+            pd.report.goto_cost(),
+            pd.report.collisions
+        );
         for (name, last_tau) in variants {
             let mut world = World::new(&scenario, &truth, seed, &config, None);
             let learner = world.core.tracker_mut().learner_mut();
@@ -640,7 +656,10 @@ fn the_riccati_law_flown_as_a_fixed_law() {
             learner.set_learning_enabled(false);
             learner.set_probing_enabled(false);
             let gain_err = gain_error(|tau| learner.actor_gain(tau), &ks);
-            world.fly_script(&scenario, 30.0).unwrap_or_else(|e| panic!("{name}: {e}"));
+            if let Err(e) = world.fly_script(&scenario, 30.0) {
+                assert!(!strict, "{name}: {e}");
+                eprintln!("seed {seed}, the Riccati law at {name}: {e}");
+            }
             let r = world.finish();
             let ratio = r.goto_cost() / pd.report.goto_cost();
             eprintln!(
@@ -650,8 +669,10 @@ fn the_riccati_law_flown_as_a_fixed_law() {
                 r.collisions,
                 r.max_edge_deviation_m
             );
-            assert!(r.landed && r.collisions == 0, "{name}: {r:?}");
-            assert!(ratio < 1.0, "{name}: the model's optimum costs {ratio:.3} × the PD law's");
+            if strict {
+                assert!(r.landed && r.collisions == 0, "{name}: {r:?}");
+                assert!(ratio < 1.0, "{name}: the model's optimum costs {ratio:.3} × the PD law's");
+            }
         }
     }
 }

@@ -40,6 +40,29 @@ impl ActorInformation {
         }
     }
 
+    /// λ_max(R_j): the node's regressor scale (0 before any data).
+    pub fn largest(&self, j: usize) -> f64 {
+        self.info[j].symmetric_eigenvalues().max()
+    }
+
+    /// Per node, how much its step is scaled up so that it moves at the
+    /// rate of the best-informed node: that node's λ_max over λ_max(R_j),
+    /// within [1, `max`] (1 before the node has data).
+    pub fn equalising_factors(&self, max: f64) -> [f64; N_NODES] {
+        if max <= 1.0 {
+            return [1.0; N_NODES];
+        }
+        let largest: [f64; N_NODES] = std::array::from_fn(|j| self.largest(j));
+        let best = largest.iter().copied().fold(0.0, f64::max);
+        largest.map(|own| {
+            if own > 0.0 && own.is_finite() && best.is_finite() {
+                (best / own).clamp(1.0, max.max(1.0))
+            } else {
+                1.0
+            }
+        })
+    }
+
     /// The isotropic part of `step` (its mean diagonal k_p and k_d
     /// entries, what the projection keeps) preconditioned at node `j` with
     /// gain bound `w`; `step` itself until the node has information.
@@ -109,6 +132,25 @@ mod tests {
         let mut s = step(d[0], d[1]);
         s[(1, 0)] = 5.0;
         assert_eq!(info.whiten(0, &s, w)[(1, 0)], 0.0);
+    }
+
+    #[test]
+    fn a_faintly_excited_node_is_equalised_to_the_best_informed_one() {
+        let mut info = collinear_information();
+        // node 3 sees errors a tenth of node 0's: a hundredth of its scale
+        let b = SVector::<f64, N_NODES>::from_fn(|j, _| if j == 3 { 1.0 } else { 0.0 });
+        for k in 0..2_000 {
+            let e_p = 0.05 * (k as f64 * 0.01).cos();
+            let x = XBar::from_column_slice(&[e_p, 0.0, 0.0, -1.1 * e_p, 0.0, 0.0]);
+            info.observe(&x, &b, 0.01);
+        }
+        let ratio = info.largest(0) / info.largest(3);
+        assert!((50.0..200.0).contains(&ratio), "{ratio}");
+        let k = info.equalising_factors(1.0e3);
+        assert!((k[3] - ratio).abs() < 1e-9, "{k:?}");
+        assert_eq!(k[0], 1.0, "the best-informed node as before");
+        assert_eq!(k[2], 1.0, "no data yet");
+        assert_eq!(info.equalising_factors(10.0)[3], 10.0, "capped");
     }
 
     #[test]

@@ -55,12 +55,18 @@
 //! stay independent, and a late node's value, read out with its advantage,
 //! is the raw estimate of weakly informative data (reading it out on its
 //! own variance, or correlating the values too, was tried: BENCHMARKS.md).
+//!
+//! With `input_structure`, a node whose value is known but whose advantage
+//! is not — the terminal node, S = P(T), always — reads G_j = B̂ᵀS_j, the
+//! input matrix B̂ fitted to the nodes where both blocks are identified
+//! ([`LsCritic::input_matrix`]): the Q-function of ẋ = f(x) + Bu has
+//! Q_ux(τ) = BᵀS(τ) with one B.
 
 use super::bases::{NODE_TAU, N_NODES};
 use super::params::LeastSquaresParams;
 use super::qlearning::{Gain, XBar, N_XFEAT};
 use super::svec::{smat, svec};
-use nalgebra::{Matrix6, SMatrix, SVector};
+use nalgebra::{Matrix2, Matrix6, SMatrix, SVector, Vector2};
 
 /// With `least_squares.instrument`, the value block's instrument is the
 /// interval's start features per this time (s), so that it has the scale
@@ -188,15 +194,71 @@ impl LsCritic {
         (self.cov[(k, k)] + self.cov[(k + 1, k + 1)]) / (2.0 * self.params.p0)
     }
 
+    /// The value block's variance at node j relative to its prior (0 at
+    /// the terminal node, whose value is P(T)).
+    pub fn value_uncertainty(&self, j: usize) -> f64 {
+        let k = j * PER_NODE;
+        (0..3).map(|c| self.cov[(k + c, k + c)]).sum::<f64>() / (3.0 * self.params.p0)
+    }
+
+    /// The input matrix B = [β_p I; β_v I] fitted to the nodes whose value
+    /// and advantage blocks are both identified (variance below
+    /// `certainty`): per axis G_j = S_j β with S_j = [[a, b], [b, c]], so β
+    /// minimises Σ_j |S_j β − g_j|². None without such a node or when the
+    /// fit is singular or not finite.
+    pub fn input_matrix(&self, certainty: f64) -> Option<[f64; 2]> {
+        let (mut normal, mut rhs, mut used) = (Matrix2::zeros(), Vector2::zeros(), 0);
+        for j in 0..N_NODES - 1 {
+            if self.advantage_uncertainty(j) < certainty && self.value_uncertainty(j) < certainty {
+                let t = &self.theta.as_slice()[j * PER_NODE..(j + 1) * PER_NODE];
+                let s = Matrix2::new(t[0], t[1], t[1], t[2]);
+                normal += s * s;
+                rhs += s * Vector2::new(t[3], t[4]);
+                used += 1;
+            }
+        }
+        if used == 0 {
+            return None;
+        }
+        let beta = normal.cholesky()?.solve(&rhs);
+        beta.iter().all(|v| v.is_finite()).then(|| [beta[0], beta[1]])
+    }
+
+    /// Whether the readout's advantage at node j comes from data: its own
+    /// block identified, or (with `input_structure`) B̂ identified and the
+    /// node's value known.
+    pub fn advantage_known(&self, j: usize, certainty: f64) -> bool {
+        self.advantage_uncertainty(j) < certainty || self.structured_value(j, certainty)
+    }
+
+    /// The node's value is known (the terminal node's, P(T), or identified)
+    /// and B̂ is, so that its advantage is read as B̂ᵀS_j.
+    fn structured_value(&self, j: usize, certainty: f64) -> bool {
+        self.params.input_structure
+            && self.value_uncertainty(j) < certainty
+            && self.input_matrix(certainty).is_some()
+    }
+
     /// θ where the node's advantage block is identified (uncertainty below
-    /// `certainty`), the reset's θ elsewhere.
+    /// `certainty`); with `input_structure`, at a node whose value is known
+    /// but advantage is not, the value and G_j = B̂ᵀS_j; the reset's θ
+    /// elsewhere.
     pub fn readout(&self, certainty: f64) -> Theta {
         let mut out = self.theta_ref;
+        let beta = if self.params.input_structure { self.input_matrix(certainty) } else { None };
         for j in 0..N_NODES {
+            let k = j * PER_NODE;
             if self.advantage_uncertainty(j) < certainty {
                 for c in 0..PER_NODE {
-                    out[j * PER_NODE + c] = self.theta[j * PER_NODE + c];
+                    out[k + c] = self.theta[k + c];
                 }
+            } else if let Some([bp, bv]) = beta.filter(|_| self.value_uncertainty(j) < certainty) {
+                let (a, b, c) = (self.theta[k], self.theta[k + 1], self.theta[k + 2]);
+                out[k] = a;
+                out[k + 1] = b;
+                out[k + 2] = c;
+                out[k + 3] = a * bp + b * bv;
+                out[k + 4] = b * bp + c * bv;
             }
         }
         out
@@ -398,6 +460,60 @@ mod tests {
         assert_eq!((out[g1_p], out[g1_v]), (0.0, 0.0), "node 1 reads the reset's weights");
         // with no certainty required, the raw estimate
         assert_eq!(c.readout(f64::INFINITY), *c.theta());
+    }
+
+    /// (15)'s structure Q_ux = BᵀS: with nodes 0 and 1 identified (value
+    /// and advantage) on data of one B, the terminal node, which no data
+    /// reach, reads G = B̂ᵀP(T) and is known to the actor; without the
+    /// structure it reads the reset's weights.
+    #[test]
+    fn the_input_matrix_carries_to_the_terminal_node() {
+        let beta = [0.05, 0.8];
+        let node = |a: f64, b: f64, c: f64| {
+            [a, b, c, a * beta[0] + b * beta[1], b * beta[0] + c * beta[1]]
+        };
+        let terminal = N_NODES - 1;
+        let mut truth = Theta::zeros();
+        for (j, w) in [(0, node(30.0, 16.0, 36.0)), (1, node(40.0, 26.0, 42.0))] {
+            truth.as_mut_slice()[j * PER_NODE..(j + 1) * PER_NODE].copy_from_slice(&w);
+        }
+        let (p_a, p_c) = (100.0, 10.0);
+        let start = Theta::from_fn(|k, _| match k % PER_NODE {
+            _ if k / PER_NODE != terminal => 0.0,
+            0 => p_a,
+            2 => p_c,
+            _ => 0.0,
+        });
+        for k in (0..N_THETA).filter(|&k| is_fixed(k)) {
+            truth[k] = start[k];
+        }
+        let learn = |input_structure: bool| {
+            let mut c = LsCritic::new(LeastSquaresParams { input_structure, ..params() }, start);
+            let mut s = 0.321_f64;
+            for _ in 0..400 {
+                let mut phi = Theta::zeros();
+                for k in 0..2 * PER_NODE {
+                    s = (s * 9301.0 + 0.49297).fract();
+                    phi[k] = s - 0.5;
+                }
+                assert!(c.update(&phi, truth.dot(&phi), 1.0, 0.01));
+            }
+            c
+        };
+        let c = learn(true);
+        let got = c.input_matrix(0.1).expect("two identified nodes");
+        assert!((got[0] - beta[0]).abs() < 1e-3 && (got[1] - beta[1]).abs() < 1e-3, "{got:?}");
+        let out = c.readout(0.1);
+        let k = terminal * PER_NODE;
+        assert!((out[k + 3] - p_a * beta[0]).abs() < 0.05, "g_p(T) {}", out[k + 3]);
+        assert!((out[k + 4] - p_c * beta[1]).abs() < 0.05, "g_v(T) {}", out[k + 4]);
+        assert!(c.advantage_known(terminal, 0.1));
+        // the unvisited interior nodes know neither block: the reset's
+        assert!(!c.advantage_known(2, 0.1));
+        assert_eq!(out[2 * PER_NODE + 3], 0.0);
+        let off = learn(false);
+        assert_eq!(off.readout(0.1)[k + 3], 0.0);
+        assert!(!off.advantage_known(terminal, 0.1));
     }
 
     /// The correlated prior: data that identify one node's advantage

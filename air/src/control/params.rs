@@ -110,6 +110,27 @@ pub struct LeastSquaresParams {
     /// what they learn carries to the late ones, and what little the late
     /// intervals say corrects it. 8 by default (BENCHMARKS.md).
     pub node_correlation_tau: f64,
+    /// The advantage of a node the data leave unidentified is read as
+    /// G_j = B̂ᵀS_j where its value S_j is known: at the terminal node
+    /// S = P(T) always, elsewhere once the value block is identified. B̂
+    /// (one (β_p, β_v) for every axis) is fitted to the identified nodes'
+    /// (S_j, G_j): (15)'s Q-function has Q_ux(τ) = BᵀS(τ) with the one input
+    /// matrix B of ẋ = f(x) + Bu (ARCHITECTURE.md). Late in a horizon x̄ is
+    /// centimetres and no data identify the advantage there; with this the
+    /// greedy gain at τ = 1 is R⁻¹B̂ᵀP(T) instead of the initial law's.
+    /// On by default.
+    pub input_structure: bool,
+    /// With the whitened actor, the step at a node whose regressor scale
+    /// λ_max(R_j) is below the best-informed node's is scaled up by their
+    /// ratio, at most this much: late in a horizon x̄ is centimetres and
+    /// (21)'s step, ∝ |x̄|²/(1 + |x̄|²), is a thousandth of an early node's,
+    /// so the late actor never reached the greedy gain the critic reads
+    /// there. 1 = off, the default: at 100 the lab met both targets on 18
+    /// of 21 seeds (17 off) and the steps on 8 of 9 (7), but the CI
+    /// flight's Q̂ then rose from one quarter of a horizon to the next
+    /// (the softer late law settles slower) and calm air's third flight
+    /// cost more than its second (BENCHMARKS.md).
+    pub actor_equalise_max: f64,
 }
 
 impl Default for LeastSquaresParams {
@@ -123,6 +144,8 @@ impl Default for LeastSquaresParams {
             actor_whitening: 10.0,
             actor_whitening_s: 5.0,
             node_correlation_tau: 8.0,
+            input_structure: true,
+            actor_equalise_max: 1.0,
         }
     }
 }
@@ -670,6 +693,12 @@ impl LearningParams {
                 (0.0..=super::ls_critic::MAX_NODE_CORRELATION_TAU)
                     .contains(&l.node_correlation_tau),
                 "must be in [0, 1000]",
+            )?;
+            check(
+                "least_squares.actor_equalise_max",
+                l.actor_equalise_max,
+                l.actor_equalise_max >= 1.0 && l.actor_equalise_max.is_finite(),
+                "must be ≥ 1 and finite",
             )?;
             check(
                 "least_squares.actor_whitening_s",

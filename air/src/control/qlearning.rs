@@ -583,6 +583,13 @@ impl QLearner {
         actor_gain_of(&self.w.wa, &hat_basis(tau))
     }
 
+    /// Per node, the least-squares critic's value and advantage variance
+    /// relative to their prior (None with the gradient critic).
+    pub fn identification(&self) -> Option<[(f64, f64); N_NODES]> {
+        let ls = self.ls.as_ref()?;
+        Some(std::array::from_fn(|j| (ls.value_uncertainty(j), ls.advantage_uncertainty(j))))
+    }
+
     /// ‖K̂ − K_greedy‖ / ‖K_greedy‖ over the nodes (Frobenius).
     pub fn actor_critic_gap(&self) -> f64 {
         let (mut num, mut den) = (0.0, 0.0);
@@ -1075,16 +1082,19 @@ impl QLearner {
             if whiten {
                 self.actor_info.observe(xbar, b, dt / lsp.actor_whitening_s);
             }
+            let equalise = if whiten {
+                self.actor_info.equalising_factors(lsp.actor_equalise_max)
+            } else {
+                [1.0; N_NODES]
+            };
             for j in 0..N_NODES {
                 // with least squares: only where the critic's advantage
                 // block is identified (certainty equivalence)
-                let certain = self
-                    .ls
-                    .as_ref()
-                    .is_none_or(|ls| ls.advantage_uncertainty(j) < lsp.actor_certainty);
+                let certain =
+                    self.ls.as_ref().is_none_or(|ls| ls.advantage_known(j, lsp.actor_certainty));
                 if b[j] != 0.0 && certain {
                     let step = if whiten {
-                        self.actor_info.whiten(j, &dxe, lsp.actor_whitening)
+                        self.actor_info.whiten(j, &dxe, lsp.actor_whitening) * equalise[j]
                     } else {
                         dxe
                     };
