@@ -120,16 +120,16 @@ pub struct LeastSquaresParams {
     /// greedy gain at τ = 1 is R⁻¹B̂ᵀP(T) instead of the initial law's.
     /// On by default.
     pub input_structure: bool,
-    /// With the whitened actor, the step at a node whose regressor scale
-    /// λ_max(R_j) is below the best-informed node's is scaled up by their
-    /// ratio, at most this much: late in a horizon x̄ is centimetres and
-    /// (21)'s step, ∝ |x̄|²/(1 + |x̄|²), is a thousandth of an early node's,
-    /// so the late actor never reached the greedy gain the critic reads
-    /// there. 1 = off, the default: at 100 the lab met both targets on 18
-    /// of 21 seeds (17 off) and the steps on 8 of 9 (7), but the CI
-    /// flight's Q̂ then rose from one quarter of a horizon to the next
-    /// (the softer late law settles slower) and calm air's third flight
-    /// cost more than its second (BENCHMARKS.md).
+    /// With the whitened actor and `input_structure`, the step at a node
+    /// whose advantage is read from the structure (not from its own data)
+    /// is scaled up by the best-informed node's regressor scale λ_max(R)
+    /// over its own, at most this much: late in a horizon x̄ is centimetres
+    /// and (21)'s step, ∝ |x̄|²/(1 + |x̄|²), a thousandth of an early
+    /// node's, so the terminal actor never moved towards the greedy gain
+    /// R⁻¹B̂ᵀP(T). 1 = off; 100 by default (the steps: both targets on 9
+    /// of 9 seeds, 7 off; the lab 16 of 21, 17 off; BENCHMARKS.md).
+    /// Equalising every node instead (the lab 18 of 21) made the CI
+    /// flight's Q̂ rise from one quarter of a horizon to the next.
     pub actor_equalise_max: f64,
 }
 
@@ -145,7 +145,7 @@ impl Default for LeastSquaresParams {
             actor_whitening_s: 5.0,
             node_correlation_tau: 8.0,
             input_structure: true,
-            actor_equalise_max: 1.0,
+            actor_equalise_max: 100.0,
         }
     }
 }

@@ -1092,9 +1092,15 @@ impl QLearner {
                 // block is identified (certainty equivalence)
                 let certain =
                     self.ls.as_ref().is_none_or(|ls| ls.advantage_known(j, lsp.actor_certainty));
+                // equalised only where the advantage is the structure's
+                let structural = self
+                    .ls
+                    .as_ref()
+                    .is_some_and(|ls| ls.advantage_uncertainty(j) >= lsp.actor_certainty);
                 if b[j] != 0.0 && certain {
                     let step = if whiten {
-                        self.actor_info.whiten(j, &dxe, lsp.actor_whitening) * equalise[j]
+                        let k = if structural { equalise[j] } else { 1.0 };
+                        self.actor_info.whiten(j, &dxe, lsp.actor_whitening) * k
                     } else {
                         dxe
                     };
