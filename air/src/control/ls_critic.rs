@@ -56,11 +56,11 @@
 //! is the raw estimate of weakly informative data (reading it out on its
 //! own variance, or correlating the values too, was tried: BENCHMARKS.md).
 //!
-//! With `input_structure`, a node whose value is known but whose advantage
-//! is not — the terminal node, S = P(T), always — reads G_j = B̂ᵀS_j, the
-//! input matrix B̂ fitted to the nodes where both blocks are identified
+//! With `input_structure`, the terminal node, whose value is P(T) but
+//! whose advantage no data identify, reads G = B̂ᵀP(T), the input matrix B̂
+//! fitted to the nodes where both blocks are identified
 //! ([`LsCritic::input_matrix`]): the Q-function of ẋ = f(x) + Bu has
-//! Q_ux(τ) = BᵀS(τ) with one B.
+//! Q_ux(τ) = BᵀS(τ) with one B. The interior nodes keep the rule above.
 
 use super::bases::{NODE_TAU, N_NODES};
 use super::params::LeastSquaresParams;
@@ -201,11 +201,11 @@ impl LsCritic {
         (0..3).map(|c| self.cov[(k + c, k + c)]).sum::<f64>() / (3.0 * self.params.p0)
     }
 
-    /// The input matrix B = [β_p I; β_v I] fitted to the nodes whose value
-    /// and advantage blocks are both identified (variance below
-    /// `certainty`): per axis G_j = S_j β with S_j = [[a, b], [b, c]], so β
-    /// minimises Σ_j |S_j β − g_j|². None without such a node or when the
-    /// fit is singular or not finite.
+    /// The input matrix B = [β_p I; β_v I] fitted to the non-terminal
+    /// nodes whose value and advantage blocks are both identified (variance
+    /// below `certainty`): per axis G_j = S_j β with S_j = [[a, b], [b, c]],
+    /// so β minimises Σ_j |S_j β − g_j|². None without such a node or when
+    /// the fit is singular or not finite.
     pub fn input_matrix(&self, certainty: f64) -> Option<[f64; 2]> {
         let (mut normal, mut rhs, mut used) = (Matrix2::zeros(), Vector2::zeros(), 0);
         for j in 0..N_NODES - 1 {
@@ -224,42 +224,39 @@ impl LsCritic {
         beta.iter().all(|v| v.is_finite()).then(|| [beta[0], beta[1]])
     }
 
-    /// Whether the readout's advantage at node j comes from data: its own
-    /// block identified, or (with `input_structure`) B̂ identified and the
-    /// node's value known.
-    pub fn advantage_known(&self, j: usize, certainty: f64) -> bool {
-        self.advantage_uncertainty(j) < certainty || self.structured_value(j, certainty)
-    }
-
-    /// The node's value is known (the terminal node's, P(T), or identified)
-    /// and B̂ is, so that its advantage is read as B̂ᵀS_j.
-    fn structured_value(&self, j: usize, certainty: f64) -> bool {
-        self.params.input_structure
-            && self.value_uncertainty(j) < certainty
-            && self.input_matrix(certainty).is_some()
+    /// With `input_structure`, the input matrix that the terminal node's
+    /// advantage is read from: Some while that advantage is not identified
+    /// by its own data and B̂ is ([`Self::input_matrix`]).
+    pub fn terminal_structure(&self, certainty: f64) -> Option<[f64; 2]> {
+        let unidentified = self.advantage_uncertainty(N_NODES - 1) >= certainty;
+        if self.params.input_structure && unidentified {
+            self.input_matrix(certainty)
+        } else {
+            None
+        }
     }
 
     /// θ where the node's advantage block is identified (uncertainty below
-    /// `certainty`); with `input_structure`, at a node whose value is known
-    /// but advantage is not, the value and G_j = B̂ᵀS_j; the reset's θ
-    /// elsewhere.
+    /// `certainty`); with `input_structure`, at the terminal node otherwise
+    /// G = B̂ᵀP(T) (its value, P(T), is fixed); the reset's θ elsewhere.
+    /// Only the terminal node: an interior node's value is the raw estimate
+    /// of data that say little about it (reading it out on its own variance
+    /// was tried and undone, see the module doc).
     pub fn readout(&self, certainty: f64) -> Theta {
         let mut out = self.theta_ref;
-        let beta = if self.params.input_structure { self.input_matrix(certainty) } else { None };
         for j in 0..N_NODES {
-            let k = j * PER_NODE;
             if self.advantage_uncertainty(j) < certainty {
+                let k = j * PER_NODE;
                 for c in 0..PER_NODE {
                     out[k + c] = self.theta[k + c];
                 }
-            } else if let Some([bp, bv]) = beta.filter(|_| self.value_uncertainty(j) < certainty) {
-                let (a, b, c) = (self.theta[k], self.theta[k + 1], self.theta[k + 2]);
-                out[k] = a;
-                out[k + 1] = b;
-                out[k + 2] = c;
-                out[k + 3] = a * bp + b * bv;
-                out[k + 4] = b * bp + c * bv;
             }
+        }
+        if let Some([bp, bv]) = self.terminal_structure(certainty) {
+            let k = (N_NODES - 1) * PER_NODE;
+            let (a, b, c) = (self.theta[k], self.theta[k + 1], self.theta[k + 2]);
+            out[k + 3] = a * bp + b * bv;
+            out[k + 4] = b * bp + c * bv;
         }
         out
     }
@@ -464,8 +461,9 @@ mod tests {
 
     /// (15)'s structure Q_ux = BᵀS: with nodes 0 and 1 identified (value
     /// and advantage) on data of one B, the terminal node, which no data
-    /// reach, reads G = B̂ᵀP(T) and is known to the actor; without the
-    /// structure it reads the reset's weights.
+    /// reach, reads G = B̂ᵀS(T); the unvisited interior nodes, whose start
+    /// weights do not fit that B, neither enter the fit nor change; without
+    /// the structure the terminal node reads the reset's weights.
     #[test]
     fn the_input_matrix_carries_to_the_terminal_node() {
         let beta = [0.05, 0.8];
@@ -477,13 +475,15 @@ mod tests {
         for (j, w) in [(0, node(30.0, 16.0, 36.0)), (1, node(40.0, 26.0, 42.0))] {
             truth.as_mut_slice()[j * PER_NODE..(j + 1) * PER_NODE].copy_from_slice(&w);
         }
-        let (p_a, p_c) = (100.0, 10.0);
-        let start = Theta::from_fn(|k, _| match k % PER_NODE {
-            _ if k / PER_NODE != terminal => 0.0,
-            0 => p_a,
-            2 => p_c,
-            _ => 0.0,
-        });
+        // S(T) with a cross term (the readout's b terms count), and interior
+        // nodes 2, 3 whose start weights are far from B̂ᵀS
+        let s_t = [100.0, 5.0, 10.0];
+        let mut start = Theta::zeros();
+        start.as_mut_slice()[terminal * PER_NODE..terminal * PER_NODE + 3].copy_from_slice(&s_t);
+        for j in [2, 3] {
+            start.as_mut_slice()[j * PER_NODE..(j + 1) * PER_NODE]
+                .copy_from_slice(&[50.0, 1.0, 5.0, 40.0, 60.0]);
+        }
         for k in (0..N_THETA).filter(|&k| is_fixed(k)) {
             truth[k] = start[k];
         }
@@ -502,18 +502,20 @@ mod tests {
         };
         let c = learn(true);
         let got = c.input_matrix(0.1).expect("two identified nodes");
-        assert!((got[0] - beta[0]).abs() < 1e-3 && (got[1] - beta[1]).abs() < 1e-3, "{got:?}");
+        assert!((got[0] - beta[0]).abs() < 1e-4 && (got[1] - beta[1]).abs() < 1e-4, "{got:?}");
+        assert_eq!(c.terminal_structure(0.1), Some(got));
         let out = c.readout(0.1);
         let k = terminal * PER_NODE;
-        assert!((out[k + 3] - p_a * beta[0]).abs() < 0.05, "g_p(T) {}", out[k + 3]);
-        assert!((out[k + 4] - p_c * beta[1]).abs() < 0.05, "g_v(T) {}", out[k + 4]);
-        assert!(c.advantage_known(terminal, 0.1));
-        // the unvisited interior nodes know neither block: the reset's
-        assert!(!c.advantage_known(2, 0.1));
-        assert_eq!(out[2 * PER_NODE + 3], 0.0);
+        let (g_p, g_v) = (s_t[0] * beta[0] + s_t[1] * beta[1], s_t[1] * beta[0] + s_t[2] * beta[1]);
+        assert!((out[k + 3] - g_p).abs() < 0.02, "g_p(T) {} vs {g_p}", out[k + 3]);
+        assert!((out[k + 4] - g_v).abs() < 0.02, "g_v(T) {} vs {g_v}", out[k + 4]);
+        for j in [2, 3] {
+            let r = j * PER_NODE;
+            assert_eq!(out.rows(r, PER_NODE), start.rows(r, PER_NODE), "node {j}");
+        }
         let off = learn(false);
+        assert_eq!(off.terminal_structure(0.1), None);
         assert_eq!(off.readout(0.1)[k + 3], 0.0);
-        assert!(!off.advantage_known(terminal, 0.1));
     }
 
     /// The correlated prior: data that identify one node's advantage

@@ -75,8 +75,9 @@ pub struct LeastSquaresParams {
     /// Forgetting stops while the covariance's trace is above this.
     pub trace_max: f64,
     /// The actor at a node learns only while the critic's advantage block
-    /// there has a variance below this fraction of its prior: it follows
-    /// the greedy gain only where the data identify it (certainty
+    /// there has a variance below this fraction of its prior (or, with
+    /// `input_structure`, at the terminal node while B̂ is identified): it
+    /// follows the greedy gain only where the data identify it (certainty
     /// equivalence). 1 or more: always. 0.3 by default (0.1 until the
     /// τ = ½ node was probed: with it, that node's estimate is followed
     /// once its variance is below 0.3 of its prior, which it reaches in
@@ -110,26 +111,24 @@ pub struct LeastSquaresParams {
     /// what they learn carries to the late ones, and what little the late
     /// intervals say corrects it. 8 by default (BENCHMARKS.md).
     pub node_correlation_tau: f64,
-    /// The advantage of a node the data leave unidentified is read as
-    /// G_j = B̂ᵀS_j where its value S_j is known: at the terminal node
-    /// S = P(T) always, elsewhere once the value block is identified. B̂
-    /// (one (β_p, β_v) for every axis) is fitted to the identified nodes'
-    /// (S_j, G_j): (15)'s Q-function has Q_ux(τ) = BᵀS(τ) with the one input
-    /// matrix B of ẋ = f(x) + Bu (ARCHITECTURE.md). Late in a horizon x̄ is
-    /// centimetres and no data identify the advantage there; with this the
-    /// greedy gain at τ = 1 is R⁻¹B̂ᵀP(T) instead of the initial law's.
-    /// On by default.
+    /// The terminal node's advantage, which no data identify (late in a
+    /// horizon x̄ is centimetres), is read as G = B̂ᵀP(T): (15)'s Q-function
+    /// has Q_ux(τ) = BᵀS(τ) with the one input matrix B of ẋ = f(x) + Bu,
+    /// and S(T) = P(T). B̂ (one (β_p, β_v) for every axis) is fitted to the
+    /// non-terminal nodes whose value and advantage are both identified
+    /// (ARCHITECTURE.md). The greedy gain at τ = 1 is then R⁻¹B̂ᵀP(T) (in
+    /// the (k_p, k_d) sense) instead of the initial law's. On by default.
     pub input_structure: bool,
-    /// With the whitened actor and `input_structure`, the step at a node
-    /// whose advantage is read from the structure (not from its own data)
-    /// is scaled up by the best-informed node's regressor scale λ_max(R)
-    /// over its own, at most this much: late in a horizon x̄ is centimetres
-    /// and (21)'s step, ∝ |x̄|²/(1 + |x̄|²), a thousandth of an early
-    /// node's, so the terminal actor never moved towards the greedy gain
-    /// R⁻¹B̂ᵀP(T). 1 = off; 100 by default (the steps: both targets on 9
-    /// of 9 seeds, 7 off; the lab 16 of 21, 17 off; BENCHMARKS.md).
-    /// Equalising every node instead (the lab 18 of 21) made the CI
-    /// flight's Q̂ rise from one quarter of a horizon to the next.
+    /// With the whitened actor and `input_structure`, the step at the
+    /// terminal node while its advantage is read from B̂ is scaled up by the
+    /// best-informed node's regressor scale λ_max(R) over its own, at most
+    /// this much: late in a horizon x̄ is centimetres and (21)'s step,
+    /// ∝ |x̄|²/(1 + |x̄|²), a thousandth of an early node's, so the
+    /// terminal actor never moved towards R⁻¹B̂ᵀP(T). 1 = off; 100 by
+    /// default (the steps: both targets on 9 of 9 seeds, 7 off; the lab 16
+    /// of 21, 17 off; BENCHMARKS.md). Equalising every node instead (the
+    /// lab 18 of 21) made the CI flight's Q̂ rise from one quarter of a
+    /// horizon to the next.
     pub actor_equalise_max: f64,
 }
 

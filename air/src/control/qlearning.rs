@@ -1082,24 +1082,34 @@ impl QLearner {
             if whiten {
                 self.actor_info.observe(xbar, b, dt / lsp.actor_whitening_s);
             }
-            let equalise = if whiten {
-                self.actor_info.equalising_factors(lsp.actor_equalise_max)
-            } else {
-                [1.0; N_NODES]
-            };
-            for j in 0..N_NODES {
-                // with least squares: only where the critic's advantage
-                // block is identified (certainty equivalence)
-                let certain =
-                    self.ls.as_ref().is_none_or(|ls| ls.advantage_known(j, lsp.actor_certainty));
-                // equalised only where the advantage is the structure's
-                let structural = self
+            // the terminal node's advantage read from the input matrix
+            let terminal = N_NODES - 1;
+            let structural = b[terminal] != 0.0
+                && self
                     .ls
                     .as_ref()
-                    .is_some_and(|ls| ls.advantage_uncertainty(j) >= lsp.actor_certainty);
-                if b[j] != 0.0 && certain {
+                    .is_some_and(|ls| ls.terminal_structure(lsp.actor_certainty).is_some());
+            // equalised there only (an identified node keeps (21)'s rate)
+            let equalise = if whiten && structural {
+                self.actor_info.equalising_factors(lsp.actor_equalise_max)[terminal]
+            } else {
+                1.0
+            };
+            for j in 0..N_NODES {
+                if b[j] == 0.0 {
+                    continue;
+                }
+                // with least squares: only where the critic's advantage is
+                // identified (certainty equivalence) or, at the terminal
+                // node, read from the input matrix
+                let own = self
+                    .ls
+                    .as_ref()
+                    .is_none_or(|ls| ls.advantage_uncertainty(j) < lsp.actor_certainty);
+                let from_structure = j == terminal && structural;
+                if own || from_structure {
                     let step = if whiten {
-                        let k = if structural { equalise[j] } else { 1.0 };
+                        let k = if from_structure { equalise } else { 1.0 };
                         self.actor_info.whiten(j, &dxe, lsp.actor_whitening) * k
                     } else {
                         dxe
