@@ -359,6 +359,12 @@ fn learning_carries_over_waypoints_and_flights() {
         two.report.goto_cost()
     );
     q_hat_spikes_and_decays(&two.report, config.control.learning.horizon_s);
+    // the terminal node follows the greedy gain read from the input matrix
+    // (K*(1) = (0, 0.5); without the structure or its equalised step it
+    // stays near the PD law's (2.07, 3.0))
+    let (_, [_, actor_end, _]) = two.profile.last().unwrap();
+    eprintln!("flight 2: the actor at τ = 1 {actor_end:.2?}");
+    assert!(actor_end.0 < 1.5 && actor_end.1 < 2.0, "the actor at τ = 1: {actor_end:?}");
     // the diagnostics on the `learning` telemetry
     let tel = &two.report.telemetry;
     assert!(tel.len() > 50);
